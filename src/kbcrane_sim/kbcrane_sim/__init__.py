@@ -1,0 +1,1 @@
+"""kbcrane_sim."""
