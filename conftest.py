@@ -1,0 +1,174 @@
+"""Fixtures shared by every kbcrane test: start nodes as separate processes, a node in the test.
+
+ROS tests need the private network namespace that ``scripts/test.sh`` (or
+``scripts/isolated.sh``) sets up; outside one they are skipped with a message, never run.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Iterator
+
+import pytest
+
+REPO = Path(__file__).resolve().parent
+CONFIG = REPO / "config" / "hmf2020k4.yaml"
+VENV_BIN = Path(sys.executable).parent
+
+
+def _isolated() -> bool:
+    return os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST" and "ROS_DOMAIN_ID" in os.environ
+
+
+@pytest.fixture(scope="session")
+def ros_isolated() -> None:
+    """Skip unless inside the private namespace (ROS traffic must not leave the machine)."""
+    if not _isolated():
+        pytest.skip("ROS test needs isolation: run it through scripts/test.sh or scripts/isolated.sh")
+
+
+class NodeProcess:
+    """A node (or any command) running as its own process, with its output in a log file."""
+
+    def __init__(self, name: str, cmd: list[str], log_dir: Path, env: dict[str, str] | None = None) -> None:
+        self.name = name
+        self.cmd = cmd
+        self.log_path = log_dir / f"{name}.log"
+        self._log = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(
+            cmd, stdout=self._log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
+            start_new_session=True,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def log_text(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def kill9(self) -> None:
+        """SIGKILL this process only (the fault tests)."""
+        if self.alive:
+            os.kill(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(5)
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGINT, then SIGTERM, then SIGKILL, each by this process's PID; returns the exit code."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if not self.alive:
+                break
+            os.kill(self.proc.pid, sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        self._log.close()
+        return self.proc.returncode
+
+
+@pytest.fixture
+def launch(ros_isolated: None, tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
+    """Start kbcrane executables as separate processes; all are stopped at teardown.
+
+    ``launch("kbcrane_sim_node", ns="/t1", params=CONFIG, overrides={"x": 1}, args=[...])``
+    """
+    started: list[NodeProcess] = []
+
+    def _launch(
+        executable: str,
+        ns: str = "/kbcrane",
+        params: Path | str | None = CONFIG,
+        overrides: dict[str, object] | None = None,
+        args: list[str] | None = None,
+        name: str | None = None,
+        ros: bool = True,
+        env: dict[str, str] | None = None,
+    ) -> NodeProcess:
+        exe = str(VENV_BIN / executable) if (VENV_BIN / executable).exists() else executable
+        cmd = [exe, *(args or [])]
+        if ros:
+            cmd += ["--ros-args", "-r", f"__ns:={ns}"]
+            if params is not None:
+                cmd += ["--params-file", str(params)]
+            for key, value in (overrides or {}).items():
+                cmd += ["-p", f"{key}:={_param_text(value)}"]
+        proc = NodeProcess(name or f"{executable}_{len(started)}", cmd, tmp_path)
+        started.append(proc)
+        return proc
+
+    yield _launch
+    for proc in reversed(started):
+        proc.stop()
+
+
+def _param_text(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_param_text(v) for v in value) + "]"
+    return str(value)
+
+
+class RosTestNode:
+    """A real rclpy node in the test process, with a helper to spin until a condition holds."""
+
+    def __init__(self, name: str, ns: str) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, namespace=ns, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.01, max(0.0, end - time.monotonic())))
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``predicate()`` is true or ``timeout`` seconds pass; returns the last value."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return bool(predicate())
+
+    def call(self, client, request, timeout: float = 10.0):
+        """Call a service (waiting for it first) and return the response, or fail the test."""
+        if not client.wait_for_service(timeout_sec=timeout):
+            pytest.fail(f"service {client.srv_name} not available within {timeout} s")
+        future = client.call_async(request)
+        if not self.spin_until(future.done, timeout):
+            pytest.fail(f"service {client.srv_name} did not answer within {timeout} s")
+        return future.result()
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def test_node(ros_isolated: None, request: pytest.FixtureRequest) -> Iterator[RosTestNode]:
+    """A node named after the test in namespace ``/kbcrane``."""
+    safe = "".join(c if c.isalnum() else "_" for c in request.node.name)[:40]
+    node = RosTestNode(f"test_{safe}_{os.getpid()}", "/kbcrane")
+    yield node
+    node.close()

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Run a command inside a private network namespace with only loopback, so no DDS or CAN-over-UDP
+# traffic leaves the machine: unshare -rn, lo up, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a
+# per-run ROS_DOMAIN_ID. Where the kernel refuses user namespaces it falls back to those two
+# settings alone and says so (set KBCRANE_REQUIRE_NETNS=1 to make that an error instead).
+#   scripts/isolated.sh CMD [ARGS...]
+set -euo pipefail
+if [ $# -eq 0 ]; then echo "usage: $0 CMD [ARGS...]" >&2; exit 2; fi
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}"
+# Already inside a namespace whose only link is loopback: nothing to do.
+if [ "$(ip -o link 2>/dev/null | awk -F': ' '{print $2}' | tr '\n' ' ')" = "lo " ]; then
+  export KBCRANE_NETNS=1
+  exec "$@"
+fi
+if unshare -rn true 2>/dev/null; then
+  export KBCRANE_NETNS=1
+  exec unshare -rn sh -c 'ip link set lo up && exec "$@"' sh "$@"
+fi
+if [ "${KBCRANE_REQUIRE_NETNS:-0}" = "1" ]; then
+  echo "[isolated] this kernel refuses network namespaces (unshare -rn) and KBCRANE_REQUIRE_NETNS=1" >&2
+  exit 1
+fi
+echo "[isolated] WARNING: no private network namespace here (unshare -rn refused);" \
+     "falling back to ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_DOMAIN_ID=$ROS_DOMAIN_ID" >&2
+export KBCRANE_NETNS=0
+exec "$@"
