@@ -1,0 +1,76 @@
+"""The ROS-free parameters reader and the shared actuator limits."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from kbcrane_path.limits import ActuatorLimits, ConfigError
+from kbcrane_path.params_file import DEFAULT_PARAMS_FILE, ParamsFileError, load_node_params
+
+
+def test_node_section_merges_over_shared(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    a: 1\n    b: 2\nnode_x:\n  ros__parameters:\n    b: 3\n"
+                 "/crane2/node_x:\n  ros__parameters:\n    c: 4\nother:\n  ros__parameters:\n    a: 9\n")
+    assert load_node_params("node_x", f) == {"a": 1, "b": 3, "c": 4}
+    assert load_node_params("nobody", f) == {"a": 1, "b": 2}
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[1, 2]", "not a mapping of node sections"),
+    ("/**: 3", "section '/\\*\\*' is not a mapping"),
+    ("a: [", "not valid YAML"),
+])
+def test_bad_params_files_are_named(tmp_path, text, match):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ParamsFileError, match=match):
+        load_node_params("n", f)
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(ParamsFileError, match="cannot read parameters file .*nope.yaml"):
+        load_node_params("n", tmp_path / "nope.yaml")
+
+
+def test_default_crane_limits_are_the_papers():
+    limits = ActuatorLimits.from_params(load_node_params("kbcrane_path_node", DEFAULT_PARAMS_FILE))
+    assert limits.names == ("slew", "main", "knuckle")
+    # Table 2 and eq 9
+    np.testing.assert_allclose(limits.v_ref_max([True] * 3), [0.08, 0.0256, 0.0288])
+    np.testing.assert_allclose(limits.v_ref_max([False] * 3), [0.08, 0.0368, 0.0376])
+    # Eq 17 on the derated speed: the ramp time is exactly 6 / omega_n (eq 15 with equality).
+    for positive in (True, False):
+        ramp = limits.v_ref_max([positive] * 3) / limits.a_max([positive] * 3)
+        np.testing.assert_allclose(ramp, 6.0 / np.array([1.0, 4.0, 5.0]))
+
+
+BASE = dict(actuator_names=["a", "b"], actuator_units=["m", "m"], v_max_out=[1.0, 1.0], v_max_in=[1.0, 1.0],
+            u_threshold=0.8, omega_n=[1.0, 2.0], position_min=[0.0, 0.0], position_max=[1.0, 1.0])
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"v_max_out": [1.0]}, "v_max_out' has 1 values, expected 2"),
+    ({"v_max_in": [1.0, -1.0]}, "v_max_in of 'b' must be > 0"),
+    ({"omega_n": [1.0, math.nan]}, "omega_n' has a NaN"),
+    ({"u_threshold": 1.5}, "u_threshold must be in \\(0, 1\\]"),
+    ({"position_min": [0.0, 2.0]}, "position_min of 'b' \\(2.0\\) must be below"),
+    ({"actuator_names": ["a", "a"]}, "duplicates"),
+    ({"actuator_names": "ab"}, "list of strings"),
+    ({"v_max_out": "fast"}, "must be a list of numbers"),
+    ({"position_max": None}, "must be a list of numbers"),
+])
+def test_bad_limits_name_the_parameter(change, match):
+    params = {**BASE, **change}
+    with pytest.raises(ConfigError, match=match):
+        ActuatorLimits.from_params(params)
+
+
+def test_missing_parameter_is_named():
+    params = dict(BASE)
+    del params["omega_n"]
+    with pytest.raises(ConfigError, match="parameter 'omega_n' is missing"):
+        ActuatorLimits.from_params(params)
