@@ -28,7 +28,7 @@
     position_min: [-1.5, 1.32, 1.22]
     position_max: [1.5, 1.68, 1.58]
 
-kbcrane_path_node:
+/**/kbcrane_path_node:
   ros__parameters:
     # Rate of the setpoint stream [Hz] (see README for the measurement behind it).
     publish_rate_hz: 1000.0
@@ -45,7 +45,7 @@ kbcrane_path_node:
     area_out: [5.03e-4, 1.227e-2, 9.50e-3]
     area_in: [5.03e-4, 8.42e-3, 7.13e-3]
 
-kbcrane_control_node:
+/**/kbcrane_control_node:
   ros__parameters:
     # Table 4: proportional gains [1/rad, 1/m, 1/m] (eq 29).
     k_p: [4.68, 4.72, 19.71]

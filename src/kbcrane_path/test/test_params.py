@@ -74,3 +74,12 @@ def test_missing_parameter_is_named():
     del params["omega_n"]
     with pytest.raises(ConfigError, match="parameter 'omega_n' is missing"):
         ActuatorLimits.from_params(params)
+
+
+def test_every_node_section_matches_in_any_namespace():
+    """rcl matches a bare ``node:`` key only in the root namespace; the graph runs in /kbcrane."""
+    import yaml
+
+    doc = yaml.safe_load(DEFAULT_PARAMS_FILE.read_text())
+    bad = [key for key in doc if key != "/**" and not str(key).startswith("/**/")]
+    assert not bad, f"sections that would not match a node in a namespace: {bad}"
