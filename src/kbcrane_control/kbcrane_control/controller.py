@@ -1,0 +1,480 @@
+"""The 1 kHz actuator-space controller: eq 29 + eq 34 behind setpoint extrapolation and watchdogs.
+
+Ruckig-like API: a frozen :class:`ControllerConfig` (``from_params``, ``validate() -> str | None``)
+and :meth:`Controller.step` once per cycle, which never raises and returns a :class:`Status`.
+
+Per cycle, for the newest actuator state and setpoint the caller has:
+
+1. Setpoint extrapolation. The latest setpoint (x_sp, v_sp, stamp) is extrapolated to the
+   control instant, x_ref = x_sp + v_sp * dt with dt = now - stamp clipped to
+   [0, extrapolation_horizon]. Beyond the horizon x_ref stays at x_sp + v_sp * horizon and
+   v_ref = 0, so x_ref is continuous and nothing runs away on a late stream.
+2. Watchdogs (a small state machine; the states are those of kbcrane_msgs/ValveCommand):
+
+   ========  =====================================================  ===========================
+   state     valves                                                 left when
+   ========  =====================================================  ===========================
+   RUN       eq 29 on the extrapolated setpoint, then eq 34         setpoint older than
+                                                                    setpoint_timeout -> HOLD;
+                                                                    state stale -> NEUTRAL
+   HOLD      P only (eq 29, v_ref = 0) toward the last commanded    fresh setpoint near the
+             x_ref (the hold anchor), then eq 34; WARN              anchor or the measured
+                                                                    position -> RUN; state
+                                                                    stale -> NEUTRAL
+   NEUTRAL   exactly 0 on every valve (u and u_raw); ERROR while    fresh state and a fresh
+             the state is stale or missing, WARN while waiting      setpoint within
+             for a setpoint to resume on                            resume_tolerance of the
+                                                                    measured position -> RUN
+   ========  =====================================================  ===========================
+
+   The controller starts in NEUTRAL. HOLD is anchored to the last *commanded* setpoint rather
+   than to the measured position: hydraulic cylinders track with errors of millimetres, and
+   holding where the crane happens to be would bake the tracking error in (ros2_controllers
+   PR 2587). NEUTRAL resumes only near the measured position so the valves do not jump.
+
+Times are seconds on one clock chosen by the caller (the node uses a monotonic clock); ages are
+measured from ``received`` (when the caller got the sample), extrapolation from ``stamp`` (the
+instant the setpoint refers to). Imports neither rclpy nor messages.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kbcrane_path.limits import ActuatorLimits, ConfigError
+
+from .control_law import control_law, hold_law
+from .deadband import U_TILDE, compensate, validate_deadband
+
+#: Node name whose section of the parameters file configures the controller.
+NODE_NAME = "kbcrane_control_node"
+
+
+class Status(IntEnum):
+    """Controller state; the values are kbcrane_msgs/ValveCommand's STATE_* constants."""
+
+    RUN = 0
+    HOLD = 1
+    NEUTRAL = 2
+
+
+class Reason(IntEnum):
+    """Why the controller is in its state this cycle."""
+
+    OK = 0  #: RUN on a setpoint within the extrapolation horizon
+    EXTRAPOLATION_LIMIT = 1  #: RUN on a setpoint older than the horizon: x_ref held, v_ref = 0
+    SETPOINT_STALE = 2  #: HOLD: the setpoint is older than setpoint_timeout
+    SETPOINT_FAR = 3  #: HOLD / NEUTRAL: a fresh setpoint is too far away to resume on
+    NO_SETPOINT = 4  #: NEUTRAL: no fresh setpoint to resume on
+    STATE_STALE = 5  #: NEUTRAL: the actuator state is older than state_timeout
+    NO_STATE = 6  #: NEUTRAL: no actuator state yet, or it is invalid (NaN, wrong length)
+
+
+#: diagnostic_msgs/DiagnosticStatus levels.
+LEVEL_OK, LEVEL_WARN, LEVEL_ERROR = 0, 1, 2
+
+
+def severity(status: Status, reason: Reason) -> int:
+    """Diagnostic level of a (status, reason): OK in RUN, ERROR on a state fault, else WARN."""
+    if reason in (Reason.STATE_STALE, Reason.NO_STATE):
+        return LEVEL_ERROR
+    if status == Status.RUN:
+        return LEVEL_OK
+    return LEVEL_WARN
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Fixed configuration of :class:`Controller`, one value per actuator where a tuple.
+
+    Units: positions [rad] (slew) or [m] (cylinders), times [s].
+    """
+
+    names: tuple[str, ...]
+    k_p: tuple[float, ...]  #: eq 29 / Table 4 proportional gain [1/rad, 1/m], >= 0
+    v_ff_out: tuple[float, ...]  #: eq 29 feed-forward for v_ref > 0: 1 / v_max_out [s/rad, s/m]
+    v_ff_in: tuple[float, ...]  #: eq 29 feed-forward for v_ref < 0: 1 / v_max_in [s/rad, s/m]
+    deadband_out: tuple[float, ...]  #: eq 34 / Table 5 u+ in [0, 1)
+    deadband_in: tuple[float, ...]  #: eq 34 / Table 5 u- in (-1, 0]
+    deadband_compensation: tuple[bool, ...]  #: eq 34 on (True) or u passed through (False)
+    resume_tolerance: tuple[float, ...]  #: max |x_ref - x| to resume from NEUTRAL [rad, m]
+    u_tilde: float = U_TILDE  #: eq 34 small deadband
+    extrapolation_horizon: float = 0.005  #: longest setpoint extrapolation [s]
+    setpoint_timeout: float = 0.1  #: setpoint older than this: HOLD [s]
+    state_timeout: float = 0.02  #: actuator state older than this: NEUTRAL [s]
+
+    @property
+    def n(self) -> int:
+        """Number of actuators."""
+        return len(self.names)
+
+    def validate(self) -> str | None:
+        """Return why this configuration is unusable (naming the parameter), or None."""
+        n = self.n
+        if n == 0:
+            return "actuator_names is empty"
+        for key in ("k_p", "v_ff_out", "v_ff_in", "deadband_out", "deadband_in",
+                    "deadband_compensation", "resume_tolerance"):
+            if len(getattr(self, key)) != n:
+                return f"{key} has {len(getattr(self, key))} values, expected {n} (one per actuator)"
+        for name, k in zip(self.names, self.k_p):
+            if not (math.isfinite(k) and k >= 0.0):
+                return f"k_p of '{name}' must be finite and >= 0, got {k}"
+        for key in ("v_ff_out", "v_ff_in", "resume_tolerance"):
+            for name, v in zip(self.names, getattr(self, key)):
+                if not (math.isfinite(v) and v > 0.0):
+                    return f"{key} of '{name}' must be finite and > 0, got {v}"
+        if not all(isinstance(b, bool) for b in self.deadband_compensation):
+            return f"deadband_compensation must be booleans, got {list(self.deadband_compensation)}"
+        reason = validate_deadband(self.deadband_out, self.deadband_in, self.u_tilde)
+        if reason is not None:
+            return reason
+        for key in ("setpoint_timeout", "state_timeout"):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and v > 0.0):
+                return f"{key} must be finite and > 0, got {v}"
+        h = self.extrapolation_horizon
+        if not (math.isfinite(h) and 0.0 <= h <= self.setpoint_timeout):
+            return f"extrapolation_horizon must be in [0, setpoint_timeout={self.setpoint_timeout}], got {h}"
+        return None
+
+    def replace(self, **changes: Any) -> "ControllerConfig":
+        """A copy with ``changes`` (sequences become tuples); not validated: call validate()."""
+        for key, value in changes.items():
+            if isinstance(value, (list, np.ndarray)):
+                changes[key] = tuple(value.tolist() if isinstance(value, np.ndarray) else value)
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any], limits: ActuatorLimits | None = None) -> "ControllerConfig":
+        """Build from a parameters mapping (``load_node_params(NODE_NAME)`` or the node's).
+
+        v_FF comes from the crane's Table 2 top speeds (``v_max_out`` / ``v_max_in``) through
+        ``limits`` (built from the same ``params`` when None), so the path generator and the
+        controller share one set of numbers.
+
+        :raises ConfigError: naming the missing or bad parameter.
+        """
+        if limits is None:
+            limits = ActuatorLimits.from_params(params)
+        n = limits.n
+        comp = params.get("deadband_compensation", [True] * n)
+        if isinstance(comp, (str, bytes)) or not isinstance(comp, Sequence) or len(comp) != n \
+                or not all(isinstance(b, (bool, np.bool_)) for b in comp):
+            raise ConfigError(f"parameter 'deadband_compensation' must be {n} booleans, got {comp!r}")
+
+        def scalar(key: str, default: float) -> float:
+            raw = params.get(key, default)
+            if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+                raise ConfigError(f"parameter '{key}' must be a number, got {raw!r}")
+            return float(raw)
+
+        cfg = cls(
+            names=tuple(limits.names),
+            k_p=_floats(params, "k_p", n),
+            v_ff_out=tuple(1.0 / v for v in limits.v_max_out),
+            v_ff_in=tuple(1.0 / v for v in limits.v_max_in),
+            deadband_out=_floats(params, "deadband_out", n),
+            deadband_in=_floats(params, "deadband_in", n),
+            deadband_compensation=tuple(bool(b) for b in comp),
+            resume_tolerance=_floats(params, "resume_tolerance", n),
+            u_tilde=scalar("u_tilde", U_TILDE),
+            extrapolation_horizon=scalar("extrapolation_horizon", 0.005),
+            setpoint_timeout=scalar("setpoint_timeout", 0.1),
+            state_timeout=scalar("state_timeout", 0.02),
+        )
+        reason = cfg.validate()
+        if reason is not None:
+            raise ConfigError(reason)
+        return cfg
+
+
+def _floats(params: Mapping[str, Any], key: str, n: int) -> tuple[float, ...]:
+    """``params[key]`` as n finite floats, or ConfigError naming ``key``."""
+    if key not in params:
+        raise ConfigError(f"parameter '{key}' is missing")
+    raw = params[key]
+    if isinstance(raw, (str, bytes)) or not isinstance(raw, (Sequence, np.ndarray)):
+        raise ConfigError(f"parameter '{key}' must be a list of {n} numbers, got {raw!r}")
+    try:
+        values = tuple(float(v) for v in raw)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"parameter '{key}' must be a list of {n} numbers, got {raw!r}") from exc
+    if len(values) != n:
+        raise ConfigError(f"parameter '{key}' has {len(values)} values, expected {n} (one per actuator)")
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"parameter '{key}' has a NaN or infinite value: {list(values)}")
+    return values
+
+
+def default_config(path: str | None = None) -> ControllerConfig:
+    """The controller configuration of the default crane file (config/hmf2020k4.yaml)."""
+    from kbcrane_path.params_file import load_node_params
+
+    return ControllerConfig.from_params(load_node_params(NODE_NAME, path))
+
+
+@dataclass(slots=True)
+class StateSample:
+    """Measured actuator positions [rad, m] and when the caller received them [s]."""
+
+    received: float
+    position: NDArray[np.float64]
+
+
+@dataclass(slots=True)
+class SetpointSample:
+    """A setpoint from the path generator (eqs 27-28).
+
+    ``stamp`` is the instant ``position`` refers to, ``received`` when the caller got it, both
+    on the controller's clock [s]. ``stamp`` defaults to ``received`` when NaN.
+    """
+
+    received: float
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    stamp: float = math.nan
+
+
+@dataclass(slots=True)
+class ControlOutput:
+    """One cycle's result. ``u`` goes to the valves (eq 34); ``u_raw`` is eq 29."""
+
+    u: NDArray[np.float64]
+    u_raw: NDArray[np.float64]
+    x_ref: NDArray[np.float64]  #: reference used [rad, m]; NaN in NEUTRAL
+    v_ref: NDArray[np.float64]  #: velocity reference used (0 in HOLD / NEUTRAL)
+    status: Status = Status.NEUTRAL
+    reason: Reason = Reason.NO_STATE
+
+    @classmethod
+    def zeros(cls, n: int) -> "ControlOutput":
+        """An output for ``n`` actuators, for :meth:`Controller.step`'s ``out``."""
+        return cls(np.zeros(n), np.zeros(n), np.full(n, np.nan), np.zeros(n))
+
+
+@dataclass
+class WatchdogCounters:
+    """Counts since start (for /diagnostics)."""
+
+    state_trips: int = 0  #: RUN/HOLD -> NEUTRAL on a stale or missing state
+    setpoint_trips: int = 0  #: RUN -> HOLD on a stale setpoint
+    resumes: int = 0  #: NEUTRAL/HOLD -> RUN
+    rejected_setpoints: int = 0  #: setpoints with NaN or the wrong length, ignored
+    rejected_states: int = 0  #: states with NaN or the wrong length, treated as missing
+    config_changes: int = 0  #: configurations applied at runtime
+
+
+class _Arrays:
+    """The configuration as numpy arrays, rebuilt once per configuration change."""
+
+    __slots__ = ("cfg", "n", "k_p", "v_ff_out", "v_ff_in", "u_plus", "u_minus", "comp", "tol", "zeros")
+
+    def __init__(self, cfg: ControllerConfig) -> None:
+        self.cfg = cfg
+        self.n = cfg.n
+        self.k_p = np.array(cfg.k_p, dtype=float)
+        self.v_ff_out = np.array(cfg.v_ff_out, dtype=float)
+        self.v_ff_in = np.array(cfg.v_ff_in, dtype=float)
+        self.u_plus = np.array(cfg.deadband_out, dtype=float)
+        self.u_minus = np.array(cfg.deadband_in, dtype=float)
+        # True when every actuator compensates: compensate() then skips a np.where.
+        self.comp: NDArray[np.bool_] | bool = (
+            True if all(cfg.deadband_compensation) else np.array(cfg.deadband_compensation, dtype=bool)
+        )
+        self.zeros = np.zeros(cfg.n)
+        self.tol = np.array(cfg.resume_tolerance, dtype=float)
+
+
+def _valid(a: Any, n: int) -> bool:
+    return isinstance(a, np.ndarray) and a.shape == (n,) and bool(np.isfinite(a).all())
+
+
+def _near(a: NDArray[np.float64], b: NDArray[np.float64], tol: NDArray[np.float64]) -> bool:
+    """Every |a - b| <= tol."""
+    return bool((np.abs(a - b) <= tol).all())
+
+
+class Controller:
+    """One crane's controller (N actuators). Single-threaded: call :meth:`step` from one thread;
+    :meth:`request_config` may be called from any thread (applied at the next step).
+    """
+
+    def __init__(self, cfg: ControllerConfig) -> None:
+        """:raises ConfigError: when ``cfg.validate()`` gives a reason (only here, never in step)."""
+        reason = cfg.validate()
+        if reason is not None:
+            raise ConfigError(reason)
+        self._a = _Arrays(cfg)
+        self._pending: _Arrays | None = None
+        self.counters = WatchdogCounters()
+        self.reset()
+
+    @property
+    def config(self) -> ControllerConfig:
+        """The configuration in force (a pending one applies at the next step)."""
+        return self._a.cfg
+
+    @property
+    def status(self) -> Status:
+        """State after the last step."""
+        return self._status
+
+    @property
+    def hold_anchor(self) -> NDArray[np.float64] | None:
+        """Position held in HOLD: the last commanded x_ref (None before the first RUN)."""
+        return None if self._x_cmd is None else self._x_cmd.copy()
+
+    def reset(self) -> None:
+        """Back to the start: NEUTRAL, no setpoint, no hold anchor (counters kept)."""
+        self._status = Status.NEUTRAL
+        self._reason = Reason.NO_STATE
+        self._sp: SetpointSample | None = None
+        self._sp_seen: object = None
+        self._state_seen: object = None
+        self._state_ok = False
+        self._x_cmd: NDArray[np.float64] | None = None
+        self._x_hold: NDArray[np.float64] | None = None
+
+    def request_config(self, cfg: ControllerConfig) -> str | None:
+        """Validate ``cfg`` and apply it atomically at the start of the next step.
+
+        :returns: why it was refused (the old configuration stays), or None when accepted.
+        """
+        reason = cfg.validate()
+        if reason is None and cfg.n != self._a.n:
+            reason = f"configuration has {cfg.n} actuators, the controller runs {self._a.n}"
+        if reason is None:
+            # One reference assignment: the loop thread sees the old or the new arrays, never a mix.
+            self._pending = _Arrays(cfg)
+        return reason
+
+    def step(
+        self,
+        now: float,
+        state: StateSample | None,
+        setpoint: SetpointSample | None,
+        out: ControlOutput | None = None,
+    ) -> ControlOutput:
+        """Compute one cycle's valve inputs. Never raises on bad input; see the module table.
+
+        :param now: the control instant [s], same clock as the samples' times.
+        :param state: the newest actuator state the caller has (None before the first).
+        :param setpoint: the newest setpoint the caller has (None before the first). Passing
+            the same object again is cheap (validated once).
+        :param out: filled in and returned when given (no allocation of the output).
+        """
+        pending = self._pending
+        if pending is not None:
+            self._pending = None
+            self._a = pending
+            self.counters.config_changes += 1
+        a = self._a
+        cfg = a.cfg
+        if out is None:
+            out = ControlOutput.zeros(a.n)
+
+        # -- inputs -------------------------------------------------------------------------
+        if state is not self._state_seen:
+            self._state_seen = state
+            self._state_ok = state is not None and _valid(state.position, a.n) and math.isfinite(state.received)
+            if state is not None and not self._state_ok:
+                self.counters.rejected_states += 1
+        if setpoint is not None and setpoint is not self._sp_seen:
+            self._sp_seen = setpoint
+            if (_valid(setpoint.position, a.n) and _valid(setpoint.velocity, a.n)
+                    and math.isfinite(setpoint.received)):
+                self._sp = setpoint
+            else:
+                self.counters.rejected_setpoints += 1
+
+        if not self._state_ok:
+            return self._neutral(out, Reason.NO_STATE)
+        assert state is not None
+        if not (now - state.received <= cfg.state_timeout):
+            return self._neutral(out, Reason.STATE_STALE)
+        x = state.position
+
+        sp = self._sp
+        sp_fresh = sp is not None and now - sp.received <= cfg.setpoint_timeout
+        x_ref = v_ref = None
+        reason = Reason.OK
+        if sp_fresh:
+            assert sp is not None
+            stamp = sp.stamp if math.isfinite(sp.stamp) else sp.received
+            dt = now - stamp
+            if dt <= cfg.extrapolation_horizon:
+                x_ref = sp.position + sp.velocity * max(dt, 0.0)
+                v_ref = sp.velocity
+            else:
+                x_ref = sp.position + sp.velocity * cfg.extrapolation_horizon
+                v_ref = a.zeros
+                reason = Reason.EXTRAPOLATION_LIMIT
+
+        # -- watchdog state machine ---------------------------------------------------------
+        status = self._status
+        if status == Status.NEUTRAL:
+            if x_ref is None:
+                return self._neutral(out, Reason.NO_SETPOINT)
+            if not _near(x_ref, x, a.tol):
+                return self._neutral(out, Reason.SETPOINT_FAR)
+            status = Status.RUN
+            self.counters.resumes += 1
+        elif status == Status.HOLD:
+            assert self._x_hold is not None
+            if x_ref is not None and (_near(x_ref, x, a.tol)
+                                      or _near(x_ref, self._x_hold, a.tol)):
+                status = Status.RUN
+                self.counters.resumes += 1
+            else:
+                return self._hold(out, x, Reason.SETPOINT_STALE if x_ref is None else Reason.SETPOINT_FAR)
+        elif x_ref is None:  # RUN and the setpoint went stale
+            self.counters.setpoint_trips += 1
+            self._x_hold = self._x_cmd.copy() if self._x_cmd is not None else x.copy()
+            return self._hold(out, x, Reason.SETPOINT_STALE)
+
+        assert x_ref is not None and v_ref is not None
+        self._status = Status.RUN
+        self._reason = reason
+        self._x_cmd = x_ref
+        control_law(x_ref, v_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+        out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.comp)
+        out.x_ref[:] = x_ref
+        out.v_ref[:] = v_ref
+        out.status = Status.RUN
+        out.reason = reason
+        return out
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _neutral(self, out: ControlOutput, reason: Reason) -> ControlOutput:
+        if self._status != Status.NEUTRAL and reason in (Reason.STATE_STALE, Reason.NO_STATE):
+            self.counters.state_trips += 1
+        self._status = Status.NEUTRAL
+        self._reason = reason
+        out.u[:] = 0.0
+        out.u_raw[:] = 0.0
+        out.x_ref[:] = np.nan
+        out.v_ref[:] = 0.0
+        out.status = Status.NEUTRAL
+        out.reason = reason
+        return out
+
+    def _hold(self, out: ControlOutput, x: NDArray[np.float64], reason: Reason) -> ControlOutput:
+        a = self._a
+        assert self._x_hold is not None
+        self._status = Status.HOLD
+        self._reason = reason
+        out.u_raw[:] = hold_law(self._x_hold, x, a.k_p)
+        out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.comp)
+        out.x_ref[:] = self._x_hold
+        out.v_ref[:] = 0.0
+        out.status = Status.HOLD
+        out.reason = reason
+        return out

@@ -1,0 +1,340 @@
+"""Controller core: configuration, extrapolation horizon, every watchdog transition."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from kbcrane_control.control_law import control_law
+from kbcrane_control.controller import (
+    LEVEL_ERROR,
+    LEVEL_OK,
+    LEVEL_WARN,
+    ControlOutput,
+    Controller,
+    ControllerConfig,
+    Reason,
+    SetpointSample,
+    StateSample,
+    Status,
+    default_config,
+    severity,
+)
+from kbcrane_control.deadband import compensate
+from kbcrane_path.limits import ConfigError
+from kbcrane_path.params_file import load_node_params
+
+X0 = np.array([0.0, 1.5, 1.4])
+CFG = default_config()
+
+
+def state(t: float, x: np.ndarray = X0) -> StateSample:
+    return StateSample(received=t, position=np.array(x, dtype=float))
+
+
+def sp(t: float, x: np.ndarray = X0, v: tuple[float, ...] = (0.0, 0.0, 0.0), stamp: float = math.nan) -> SetpointSample:
+    return SetpointSample(received=t, position=np.array(x, dtype=float), velocity=np.array(v, dtype=float), stamp=stamp)
+
+
+def running(cfg: ControllerConfig = CFG) -> Controller:
+    c = Controller(cfg)
+    out = c.step(0.0, state(0.0), sp(0.0))
+    assert out.status == Status.RUN
+    return c
+
+
+# -- configuration ----------------------------------------------------------------------------
+def test_default_config_is_the_paper() -> None:
+    assert CFG.k_p == (4.68, 4.72, 19.71)  # Table 4
+    assert CFG.deadband_out == (0.23, 0.24, 0.21)  # Table 5
+    assert CFG.deadband_in == (-0.26, -0.22, -0.31)
+    assert CFG.u_tilde == 0.01
+    np.testing.assert_allclose(CFG.v_ff_out, [10.0, 1 / 0.032, 1 / 0.036])  # 1 / Table 2
+    np.testing.assert_allclose(CFG.v_ff_in, [10.0, 1 / 0.046, 1 / 0.047])
+    assert CFG.state_timeout == 0.02
+    assert CFG.validate() is None
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "named"),
+    [("k_p", [1.0, 2.0], "k_p"), ("k_p", [1.0, -2.0, 3.0], "k_p"), ("k_p", [1.0, float("nan"), 3.0], "k_p"),
+     ("deadband_out", [0.2, 1.2, 0.2], "deadband_out"), ("deadband_in", [0.2, -0.2, -0.2], "deadband_in"),
+     ("state_timeout", 0.0, "state_timeout"), ("setpoint_timeout", -1.0, "setpoint_timeout"),
+     ("extrapolation_horizon", 0.5, "extrapolation_horizon"), ("resume_tolerance", [0.0, 0.1, 0.1], "resume_tolerance"),
+     ("deadband_compensation", [True, "yes", True], "deadband_compensation"), ("u_tilde", "x", "u_tilde")],
+)
+def test_from_params_names_the_bad_value(key: str, value: object, named: str) -> None:
+    params = load_node_params("kbcrane_control_node")
+    params[key] = value
+    with pytest.raises(ConfigError, match=named):
+        ControllerConfig.from_params(params)
+
+
+def test_missing_key_is_named() -> None:
+    params = load_node_params("kbcrane_control_node")
+    del params["k_p"]
+    with pytest.raises(ConfigError, match="k_p"):
+        ControllerConfig.from_params(params)
+
+
+def test_replace_and_validate() -> None:
+    new = CFG.replace(k_p=[1.0, 2.0, 3.0])
+    assert new.k_p == (1.0, 2.0, 3.0) and new.validate() is None
+    assert "k_p" in (CFG.replace(k_p=[1.0, 2.0]).validate() or "")
+
+
+def test_controller_refuses_bad_config_at_construction_only() -> None:
+    with pytest.raises(ConfigError):
+        Controller(CFG.replace(state_timeout=-1.0))
+
+
+# -- RUN: eq 29 + eq 34 -----------------------------------------------------------------------
+def test_run_applies_eq29_then_eq34() -> None:
+    c = Controller(CFG)
+    x_sp = X0 + [0.01, 0.002, -0.001]
+    v = (0.05, -0.02, 0.01)
+    out = c.step(0.0, state(0.0), sp(0.0, x_sp, v, stamp=0.0))
+    assert out.status == Status.RUN and out.reason == Reason.OK
+    a = np.array
+    u_raw = control_law(x_sp, a(v), X0, a(CFG.k_p), a(CFG.v_ff_out), a(CFG.v_ff_in))
+    np.testing.assert_allclose(out.u_raw, u_raw)
+    np.testing.assert_allclose(out.u, compensate(u_raw, a(CFG.deadband_out), a(CFG.deadband_in), 0.01))
+
+
+def test_deadband_compensation_off_passes_u_raw() -> None:
+    c = Controller(CFG.replace(deadband_compensation=(False, False, False)))
+    out = c.step(0.0, state(0.0), sp(0.0, X0, (0.05, -0.02, 0.01)))
+    np.testing.assert_array_equal(out.u, out.u_raw)
+
+
+def test_step_fills_out_without_allocating() -> None:
+    c = Controller(CFG)
+    out = ControlOutput.zeros(3)
+    res = c.step(0.0, state(0.0), sp(0.0, X0, (0.05, 0.0, 0.0)), out=out)
+    assert res is out and out.u[0] > 0
+
+
+# -- extrapolation horizon --------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("age", "x_expected", "v_expected", "reason"),
+    [
+        (0.0, 1.5, 0.02, Reason.OK),
+        (0.001, 1.5 + 0.02 * 0.001, 0.02, Reason.OK),
+        (0.005, 1.5 + 0.02 * 0.005, 0.02, Reason.OK),  # exactly at the horizon
+        (0.006, 1.5 + 0.02 * 0.005, 0.0, Reason.EXTRAPOLATION_LIMIT),  # beyond: held, v_ref = 0
+        (0.05, 1.5 + 0.02 * 0.005, 0.0, Reason.EXTRAPOLATION_LIMIT),
+        (-0.002, 1.5, 0.02, Reason.OK),  # a stamp in the future is not extrapolated backwards
+    ],
+)
+def test_extrapolation_horizon(age: float, x_expected: float, v_expected: float, reason: Reason) -> None:
+    c = Controller(CFG)
+    setpoint = sp(0.0, X0, (0.0, 0.02, 0.0), stamp=0.0)
+    c.step(0.0, state(0.0), setpoint)
+    out = c.step(age, state(age), setpoint)
+    assert out.status == Status.RUN and out.reason == reason
+    assert out.x_ref[1] == pytest.approx(x_expected)
+    assert out.v_ref[1] == pytest.approx(v_expected)
+
+
+def test_extrapolation_uses_stamp_not_received() -> None:
+    c = Controller(CFG)
+    # Received now, but refers to 3 ms ago (transport latency): extrapolated 3 ms forward.
+    out = c.step(0.010, state(0.010), sp(0.010, X0, (0.0, 0.02, 0.0), stamp=0.007))
+    assert out.x_ref[1] == pytest.approx(1.5 + 0.02 * 0.003)
+
+
+@settings(max_examples=100, deadline=None)
+@given(age=st.floats(0.0, 0.099), v=st.floats(-0.05, 0.05))
+def test_extrapolation_never_beyond_horizon(age: float, v: float) -> None:
+    c = Controller(CFG)
+    setpoint = sp(0.0, X0, (0.0, v, 0.0), stamp=0.0)
+    c.step(0.0, state(0.0), setpoint)
+    out = c.step(age, state(age), setpoint)
+    assert abs(out.x_ref[1] - 1.5) <= abs(v) * CFG.extrapolation_horizon + 1e-15
+
+
+# -- watchdog transitions ---------------------------------------------------------------------
+def test_start_neutral_without_state() -> None:
+    c = Controller(CFG)
+    out = c.step(0.0, None, sp(0.0))
+    assert out.status == Status.NEUTRAL and out.reason == Reason.NO_STATE
+    assert np.all(out.u == 0.0) and np.all(out.u_raw == 0.0)
+    assert severity(out.status, out.reason) == LEVEL_ERROR
+
+
+def test_start_neutral_without_setpoint() -> None:
+    c = Controller(CFG)
+    out = c.step(0.0, state(0.0), None)
+    assert out.status == Status.NEUTRAL and out.reason == Reason.NO_SETPOINT
+    assert np.all(out.u == 0.0)
+    assert severity(out.status, out.reason) == LEVEL_WARN
+
+
+def test_neutral_to_run_needs_setpoint_near_measured() -> None:
+    c = Controller(CFG)
+    far = X0 + [0.0, 0.006, 0.0]  # 6 mm > resume_tolerance 5 mm
+    out = c.step(0.0, state(0.0), sp(0.0, far))
+    assert out.status == Status.NEUTRAL and out.reason == Reason.SETPOINT_FAR and np.all(out.u == 0.0)
+    near = X0 + [0.019, 0.004, -0.004]
+    out = c.step(0.001, state(0.001), sp(0.001, near))
+    assert out.status == Status.RUN and severity(out.status, out.reason) == LEVEL_OK
+    assert c.counters.resumes == 1
+
+
+def test_neutral_stays_on_stale_setpoint() -> None:
+    c = Controller(CFG)
+    out = c.step(0.5, state(0.5), sp(0.0))  # setpoint 0.5 s old
+    assert out.status == Status.NEUTRAL and out.reason == Reason.NO_SETPOINT
+
+
+@pytest.mark.parametrize("start", [Status.RUN, Status.HOLD])
+def test_stale_state_gives_exact_zero(start: Status) -> None:
+    c = running()
+    s = state(0.0)
+    if start == Status.HOLD:
+        out = c.step(0.015, state(0.015), None)
+        # setpoint still fresh at 15 ms; force HOLD by a stale setpoint
+        out = c.step(0.2, state(0.2, X0 + 0.001), None)
+        assert out.status == Status.HOLD
+        s = state(0.2, X0 + 0.001)
+    t0 = s.received
+    out = c.step(t0 + 0.0199, s, None)  # just inside the timeout: still fine
+    assert out.status == start
+    out = c.step(t0 + 0.0201, s, None)
+    assert out.status == Status.NEUTRAL and out.reason == Reason.STATE_STALE
+    assert np.all(out.u == 0.0) and np.all(out.u_raw == 0.0)
+    assert severity(out.status, out.reason) == LEVEL_ERROR
+    assert c.counters.state_trips == 1
+
+
+def test_missing_or_invalid_state_gives_zero() -> None:
+    c = running()
+    out = c.step(0.001, StateSample(0.001, np.array([0.0, math.nan, 1.4])), sp(0.001))
+    assert out.status == Status.NEUTRAL and out.reason == Reason.NO_STATE and np.all(out.u == 0.0)
+    assert c.counters.rejected_states == 1 and c.counters.state_trips == 1
+    c2 = running()
+    out = c2.step(0.001, StateSample(0.001, np.zeros(2)), sp(0.001))  # wrong length
+    assert out.status == Status.NEUTRAL
+
+
+def test_resume_after_state_fault_needs_fresh_state_and_setpoint_near() -> None:
+    c = running()
+    c.step(0.05, state(0.0), sp(0.05))  # state 50 ms old -> NEUTRAL
+    assert c.status == Status.NEUTRAL
+    # fresh state but the setpoint has moved away meanwhile: stay neutral
+    out = c.step(0.06, state(0.06), sp(0.06, X0 + [0.0, 0.01, 0.0]))
+    assert out.status == Status.NEUTRAL and out.reason == Reason.SETPOINT_FAR
+    # fresh state, stale setpoint: stay neutral
+    out = c.step(0.3, state(0.3), None)
+    assert out.status == Status.NEUTRAL and out.reason == Reason.NO_SETPOINT
+    # fresh state and a fresh setpoint near the measured position: run
+    out = c.step(0.31, state(0.31), sp(0.31, X0 + [0.0, 0.001, 0.0]))
+    assert out.status == Status.RUN
+
+
+def test_run_to_hold_on_stale_setpoint_anchored_to_last_command() -> None:
+    c = Controller(CFG)
+    x_sp = X0 + [0.01, 0.003, 0.0]
+    c.step(0.0, state(0.0), sp(0.0, x_sp, (0.01, 0.001, 0.0), stamp=0.0))
+    out = c.step(0.003, state(0.003), None)  # extrapolated 3 ms
+    commanded = out.x_ref.copy()
+    np.testing.assert_allclose(commanded, x_sp + np.array([0.01, 0.001, 0.0]) * 0.003)
+    out = c.step(0.1, state(0.1), None)  # exactly at the timeout: still RUN, beyond the horizon
+    assert out.status == Status.RUN and out.reason == Reason.EXTRAPOLATION_LIMIT
+    commanded = out.x_ref.copy()
+    x_meas = X0 + [0.005, 0.001, 0.0]  # the crane lags its reference
+    out = c.step(0.1001, state(0.1001, x_meas), None)
+    assert out.status == Status.HOLD and out.reason == Reason.SETPOINT_STALE
+    assert severity(out.status, out.reason) == LEVEL_WARN
+    assert c.counters.setpoint_trips == 1
+    # P only toward the last commanded x_ref, not toward the measured position, no feed-forward
+    np.testing.assert_allclose(out.x_ref, commanded)
+    np.testing.assert_allclose(out.v_ref, 0.0)
+    np.testing.assert_allclose(out.u_raw, (commanded - x_meas) * np.array(CFG.k_p))
+    np.testing.assert_allclose(c.hold_anchor, commanded)
+    # Anchor stays while holding
+    out = c.step(0.5, state(0.5, X0), None)
+    np.testing.assert_allclose(out.x_ref, commanded)
+
+
+def test_hold_to_run_on_fresh_setpoint_near_anchor_or_measured() -> None:
+    c = running()
+    c.step(0.2, state(0.2), None)
+    assert c.status == Status.HOLD
+    out = c.step(0.21, state(0.21), sp(0.21, X0 + [0.0, 0.05, 0.0]))  # far from both
+    assert out.status == Status.HOLD and out.reason == Reason.SETPOINT_FAR
+    out = c.step(0.22, state(0.22), sp(0.22, X0 + [0.0, 0.004, 0.0]))
+    assert out.status == Status.RUN
+
+
+def test_hold_to_neutral_on_stale_state() -> None:
+    c = running()
+    c.step(0.15, state(0.14), None)
+    assert c.status == Status.HOLD
+    out = c.step(0.17, state(0.14), None)
+    assert out.status == Status.NEUTRAL and np.all(out.u == 0.0)
+
+
+def test_nan_setpoint_is_ignored_and_counted() -> None:
+    c = running()
+    good = sp(0.001, X0 + [0.0, 0.001, 0.0])
+    c.step(0.001, state(0.001), good)
+    out = c.step(0.002, state(0.002), sp(0.002, np.array([0.0, math.nan, 1.4])))
+    assert c.counters.rejected_setpoints == 1
+    assert out.status == Status.RUN
+    np.testing.assert_allclose(out.x_ref, good.position)
+
+
+def test_runtime_config_applied_at_next_step() -> None:
+    c = running()
+    err = X0 + [0.0, 0.01, 0.0]
+    out = c.step(0.001, state(0.001), sp(0.001, err))
+    assert out.u_raw[1] == pytest.approx(4.72 * 0.01)
+    assert c.request_config(CFG.replace(k_p=(4.68, 10.0, 19.71))) is None
+    assert c.config.k_p[1] == 4.72  # not yet: applied between cycles
+    out = c.step(0.002, state(0.002), sp(0.002, err))
+    assert out.u_raw[1] == pytest.approx(0.1)
+    assert c.counters.config_changes == 1
+
+
+def test_runtime_config_refused_keeps_old() -> None:
+    c = running()
+    assert "k_p" in (c.request_config(CFG.replace(k_p=(1.0, -1.0, 1.0))) or "")
+    assert "actuators" in (c.request_config(CFG.replace(
+        names=("a", "b"), k_p=(1.0, 1.0), v_ff_out=(1.0, 1.0), v_ff_in=(1.0, 1.0), deadband_out=(0.1, 0.1),
+        deadband_in=(-0.1, -0.1), deadband_compensation=(True, True), resume_tolerance=(0.1, 0.1))) or "")
+    c.step(0.001, state(0.001), sp(0.001))
+    assert c.config.k_p == CFG.k_p
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    events=st.lists(
+        st.tuples(st.floats(0.0, 0.05), st.booleans(), st.booleans(), st.floats(-0.02, 0.02)), min_size=1, max_size=40
+    )
+)
+def test_invariants_random_sequences(events: list[tuple[float, bool, bool, float]]) -> None:
+    """Random arrivals: u in [-1, 1]; NEUTRAL iff the state is stale/missing or not yet resumed;
+    in NEUTRAL u is exactly 0; a stale state always gives NEUTRAL."""
+    c = Controller(CFG)
+    t = 0.0
+    st_s: StateSample | None = None
+    sp_s: SetpointSample | None = None
+    for gap, new_state, new_sp, offset in events:
+        t += gap
+        if new_state:
+            st_s = state(t, X0 + [0.0, offset / 4, 0.0])
+        if new_sp:
+            sp_s = sp(t, X0 + [0.0, offset, 0.0], (0.0, 0.01, 0.0))
+        out = c.step(t, st_s, sp_s)
+        assert np.all(np.abs(out.u) <= 1.0) and np.all(np.abs(out.u_raw) <= 1.0)
+        if st_s is None or t - st_s.received > CFG.state_timeout:
+            assert out.status == Status.NEUTRAL
+        if out.status == Status.NEUTRAL:
+            assert np.all(out.u == 0.0) and np.all(out.u_raw == 0.0)
+        if out.status == Status.RUN:
+            assert sp_s is not None and t - sp_s.received <= CFG.setpoint_timeout
