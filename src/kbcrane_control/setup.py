@@ -16,7 +16,6 @@ setup(
     maintainer_email="kbcrane@example.org",
     description="1 kHz P + velocity feed-forward controller with deadband compensation (Jensen et al. 2020, eqs 29, 34) and GA gain tuning.",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "kbcrane_control_node = kbcrane_control.control_node:main",

@@ -16,7 +16,6 @@ setup(
     maintainer_email="kbcrane@example.org",
     description="CAN hardware interface of kbcrane (python-can + DBC), a CAN-side I/O emulator and bring-up tools.",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "kbcrane_hw_node = kbcrane_hw.hw_node:main",

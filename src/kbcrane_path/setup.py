@@ -16,7 +16,6 @@ setup(
     maintainer_email="kbcrane@example.org",
     description="Actuator-space point-to-point path generator (Jensen et al. 2020, eqs 18-28) and the kbcrane command line.",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "kbcrane_path_node = kbcrane_path.path_node:main",

@@ -16,7 +16,6 @@ setup(
     maintainer_email="kbcrane@example.org",
     description="Hydraulic-mechanical simulation of the HMF 2020K4 knuckle boom crane, as a library and a real-time node.",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "kbcrane_sim_node = kbcrane_sim.sim_node:main",

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Start the real-crane graph: path + control + hw (CAN) nodes, each its own process.
+#   scripts/run_hw.sh [--interface socketcan] [--channel can0] [--bitrate 500000]
+#                     [--params FILE] [--ns /kbcrane] [--run-dir DIR] [-p name:=value ...]
+#                     [--emulator]   (also start the CAN-side I/O emulator: no crane needed)
+# With a real interface (socketcan, pcan, kvaser, ...) the nodes share the host network (the
+# CAN interface must be visible); ROS discovery stays on this host
+# (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless already set). With virtual or udp_multicast
+# (emulator, tests) everything runs in a private network namespace.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+interface="socketcan"; channel="can0"; bitrate="500000"; emulator=0
+args=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --interface) interface="$2"; shift 2 ;;
+    --channel) channel="$2"; shift 2 ;;
+    --bitrate) bitrate="$2"; shift 2 ;;
+    --emulator) emulator=1; shift ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    *) args+=("$1"); shift ;;
+  esac
+done
+if [ "$emulator" = 1 ] && [ "$interface" = socketcan ]; then interface="udp_multicast"; channel="${KBCRANE_UDP_CHANNEL:-239.74.163.2}"; fi
+case "$interface" in
+  virtual|udp_multicast)
+    if [ -z "${KBCRANE_NETNS:-}" ]; then
+      exec "$here/scripts/isolated.sh" "$0" --interface "$interface" --channel "$channel" --bitrate "$bitrate" \
+        $([ "$emulator" = 1 ] && echo --emulator) ${args[@]+"${args[@]}"}
+    fi ;;
+  *) export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" ;;
+esac
+VENV_BIN="${KBCRANE_VENV:-$here/.venv}/bin"
+[ -x "$VENV_BIN/kbcrane_hw_node" ] || "$here/scripts/setup.sh"
+# shellcheck source=lib/graph.sh
+. "$here/scripts/lib/graph.sh"
+kb_common_args ${args[@]+"${args[@]}"}
+[ ${#KB_REST[@]} -eq 0 ] || { kb_log "unknown arguments: ${KB_REST[*]}"; exit 2; }
+kb_log "CAN $interface/$channel at $bitrate bit/s, namespace $NS, parameters $PARAMS, run folder $RUN_DIR"
+KB_ROS_ARGS+=(-p "interface:=$interface" -p "channel:=$channel" -p "bitrate:=$bitrate")
+if [ "$emulator" = 1 ]; then
+  "$VENV_BIN/kbcrane_can_emulator" --interface "$interface" --channel "$channel" --params "$PARAMS" \
+    > "$RUN_DIR/logs/emulator.log" 2>&1 &
+  KB_PIDS+=("$!"); KB_NAMES+=("emulator")
+  kb_log "started CAN I/O emulator (pid $!)"
+fi
+kb_start hw kbcrane_hw_node
+KB_ROS_ARGS=("${KB_ROS_ARGS[@]:0:${#KB_ROS_ARGS[@]}-6}")
+kb_start control kbcrane_control_node
+kb_start path kbcrane_path_node
+kb_supervise
