@@ -1,0 +1,188 @@
+"""kbcrane_control_node as its own process over DDS: stale state, stale setpoint, runtime gains.
+
+The test process plays the sim (actuator_state) and the path generator (setpoint) from a
+publisher thread at 500 Hz and reads valve_command by taking the newest sample (as the nodes do).
+No timed asserts: the 50 ms rule is checked as an invariant on the commands' own stamps (no
+command stamped more than 50 ms after the last state may be non-zero), which a slow machine
+cannot break by being slow, and the measured delay is printed.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns, stamp_to_ns  # noqa: E402
+
+NS = "/ctltest"
+NAMES = ["slew", "main", "knuckle"]
+X0 = [0.0, 1.5, 1.4]
+K_P = np.array([4.68, 4.72, 19.71])
+RUN, HOLD, NEUTRAL = 0, 1, 2
+
+
+class FakeGraph:
+    """Publishes actuator_state and setpoint from a thread; collects valve_command samples."""
+
+    def __init__(self, node: Any) -> None:
+        self.node = node
+        self.state_pub = node.create_publisher(JointState, f"{NS}/actuator_state", STREAM_QOS)
+        self.sp_pub = node.create_publisher(ActuatorSetpoint, f"{NS}/setpoint", STREAM_QOS)
+        self.cmd = PolledSubscription(node, ValveCommand, f"{NS}/valve_command")
+        self.position = list(X0)
+        self.setpoint = [X0[0] + 0.01, X0[1] + 0.004, X0[2] - 0.002]  # within resume tolerance
+        self.send_state = True
+        self.send_setpoint = True
+        self.last_state_ns = 0
+        self.last_setpoint_ns = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self.commands: list[tuple[int, list[float], list[float], int]] = []  # (stamp_ns, u, u_raw, state)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+
+    def _run(self) -> None:
+        js = JointState()
+        js.name = NAMES
+        sp = ActuatorSetpoint()
+        while not self._stop.is_set():
+            now = time.time_ns()
+            if self.send_state:
+                js.header.stamp.sec, js.header.stamp.nanosec = stamp_from_ns(now)
+                js.position = list(self.position)
+                js.velocity = [0.0] * 3
+                self.state_pub.publish(js)
+                self.last_state_ns = now
+            if self.send_setpoint:
+                sp.header.stamp.sec, sp.header.stamp.nanosec = stamp_from_ns(now)
+                sp.position = list(self.setpoint)
+                sp.velocity = [0.0] * 3
+                self.sp_pub.publish(sp)
+                self.last_setpoint_ns = now
+            time.sleep(0.002)
+
+    def poll(self, seconds: float) -> None:
+        """Collect commands for ``seconds`` (newest sample every 0.5 ms)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            got = self.cmd.take_latest()
+            if got is not None:
+                m = got[0]
+                self.commands.append((stamp_to_ns(m.header.stamp), list(m.u), list(m.u_raw), int(m.state)))
+            time.sleep(0.0005)
+
+    def poll_until(self, pred: Any, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            n = len(self.commands)
+            self.poll(0.01)
+            if any(pred(c) for c in self.commands[n:]):
+                return True
+        return False
+
+
+@pytest.fixture
+def graph(launch: Any, test_node: Any) -> Any:
+    proc = launch("kbcrane_control_node", ns=NS)
+    g = FakeGraph(test_node.node)
+    g.start()
+    ok = g.poll_until(lambda c: c[3] == RUN, 20.0)
+    if not ok:
+        g.stop()
+        pytest.fail("controller never reached RUN; its log:\n" + proc.log_text()[-3000:])
+    yield g, proc, test_node
+    g.stop()
+
+
+def test_runs_on_fresh_inputs_with_eq29(graph: Any) -> None:
+    g, _, _ = graph
+    g.commands.clear()
+    g.poll(0.2)
+    runs = [c for c in g.commands if c[3] == RUN]
+    assert runs, "no RUN commands"
+    expected = K_P * (np.array(g.setpoint) - np.array(g.position))  # v_ref = 0: P only
+    np.testing.assert_allclose(runs[-1][2], expected, atol=1e-9)
+    assert runs[-1][0] > 0, "valve_command is stamped"
+
+
+def test_stale_state_gives_zero_commands_within_50ms(graph: Any) -> None:
+    g, _, _ = graph
+    g.poll(0.1)
+    g.send_state = False
+    time.sleep(0.003)
+    last_state = g.last_state_ns
+    g.commands.clear()
+    assert g.poll_until(lambda c: c[3] == NEUTRAL, 5.0), "no NEUTRAL command after the state stopped"
+    g.poll(0.1)
+    late = [c for c in g.commands if c[0] > last_state + 50_000_000]
+    assert late, "no command observed more than 50 ms after the last state"
+    for stamp, u, u_raw, state in late:
+        assert state == NEUTRAL and u == [0.0, 0.0, 0.0] and u_raw == [0.0, 0.0, 0.0], (stamp - last_state) / 1e6
+    first = min(c[0] for c in g.commands if c[3] == NEUTRAL)
+    print(f"\nfirst zero command {(first - last_state) / 1e6:.1f} ms after the last state (state_timeout 20 ms)")
+    # Resume: fresh state and the (still fresh, near) setpoint.
+    g.send_state = True
+    assert g.poll_until(lambda c: c[3] == RUN, 5.0)
+
+
+def test_stale_setpoint_gives_hold_on_last_commanded(graph: Any) -> None:
+    g, _, _ = graph
+    g.poll(0.05)
+    anchor = list(g.setpoint)
+    g.send_setpoint = False
+    assert g.poll_until(lambda c: c[3] == HOLD, 5.0), "no HOLD after the setpoint stopped"
+    g.commands.clear()
+    g.position = [X0[0] + 0.005, X0[1] + 0.001, X0[2]]  # the crane moves; the hold stays anchored
+    g.poll(0.2)
+    hold = [c for c in g.commands if c[3] == HOLD]
+    assert hold and all(c[3] != NEUTRAL for c in g.commands)
+    expected = K_P * (np.array(anchor) - np.array(g.position))
+    np.testing.assert_allclose(hold[-1][2], expected, atol=1e-9)
+    # A fresh setpoint near the anchor: back to RUN.
+    g.send_setpoint = True
+    assert g.poll_until(lambda c: c[3] == RUN, 5.0)
+
+
+def _set_params(test_node: Any, **values: list[float]) -> Any:
+    client = test_node.node.create_client(SetParameters, f"{NS}/kbcrane_control_node/set_parameters")
+    req = SetParameters.Request()
+    for name, value in values.items():
+        req.parameters.append(
+            ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value))
+        )
+    return test_node.call(client, req).results
+
+
+def test_runtime_gain_change_takes_effect(graph: Any) -> None:
+    g, _, test_node = graph
+    err = np.array(g.setpoint) - np.array(g.position)
+    results = _set_params(test_node, k_p=[1.0, 10.0, 30.0])
+    assert results[0].successful, results[0].reason
+    target = np.array([1.0, 10.0, 30.0]) * err
+    g.commands.clear()
+    assert g.poll_until(lambda c: c[3] == RUN and np.allclose(c[2], target, atol=1e-9), 5.0)
+    # Invalid: refused with a reason naming it, and the old gains stay.
+    results = _set_params(test_node, k_p=[1.0, -10.0, 30.0])
+    assert not results[0].successful and "k_p" in results[0].reason
+    results = _set_params(test_node, state_timeout=[1.0])
+    assert not results[0].successful and "fixed while running" in results[0].reason
+    g.commands.clear()
+    g.poll(0.1)
+    np.testing.assert_allclose(g.commands[-1][2], target, atol=1e-9)
