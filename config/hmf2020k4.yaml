@@ -70,3 +70,67 @@
     rt_priority: 0
     # CPU to pin the loop thread to; -1 = no affinity.
     cpu_affinity: -1
+
+/**/kbcrane_hw_node:
+  ros__parameters:
+    # python-can bus: any interface (socketcan, pcan, kvaser, virtual, udp_multicast, ...).
+    # SocketCAN's bitrate is set with `ip link set can0 type can bitrate 500000` (README).
+    interface: socketcan
+    channel: can0
+    bitrate: 500000
+    # Protocol description ('' = config/kbcrane_io.dbc); frame IDs -1 = as in the DBC.
+    dbc_path: ""
+    command_id: -1
+    sensor_id: -1
+    status_id: -1
+    # DBC signals per actuator, in actuator_names order.
+    command_signals: [ValveSlew, ValveMain, ValveKnuckle]
+    position_signals: [SlewAngle, MainStroke, KnuckleStroke]
+    valid_signals: [SlewValid, MainValid, KnuckleValid]
+    # SENSOR_POS carries sensor-native values (slew angle [rad], cylinder stroke from fully
+    # retracted [m]); actuator space is x = position_offset + position_sign * value.
+    # ASSUMPTION: retracted pin-to-pin lengths 1.30 m (main) and 1.20 m (knuckle) = the end
+    # stops 0.02 m beyond position_min (see /**); measure them on the crane.
+    position_offset: [0.0, 1.30, 1.20]
+    position_sign: [1.0, 1.0, 1.0]
+    # Alive counter: +1..+max_counter_jump accepted (up to max_counter_jump - 1 lost frames).
+    # ASSUMPTION: 5 tolerates the few-ms stalls of a loaded 2-core PC; data age is bounded by
+    # sensor_timeout anyway.
+    max_counter_jump: 5
+    # Watchdogs [s] (issue 6): no valve_command for 50 ms, no valid sensor frame for 20 ms.
+    command_timeout: 0.05
+    sensor_timeout: 0.02
+    # The I/O module's sample period [s] (velocity = filtered difference over it).
+    sensor_period: 0.001
+    velocity_cutoff_hz: 20.0
+    # Consecutive good frames / sends that clear a sensor or bus fault.
+    recover_frames: 20
+    # No IO_STATUS heartbeat this long [s]: WARN.
+    status_timeout: 0.5
+    # Bus recovery: reopen after this many consecutive send failures, or at once when the
+    # interface is gone; then retry every reopen_period [s].
+    reopen_after_errors: 20
+    reopen_period: 0.5
+    # FOREIGN_COMMANDER (VALVE_CMD frames this node did not send) clears after this long [s].
+    foreign_timeout: 0.5
+    # Loop thread: rate [Hz], real-time priority (0 = off), CPU (-1 = any).
+    loop_rate_hz: 1000.0
+    rt_priority: 0
+    cpu_affinity: -1
+    # valve_command publisher count check period [s] (graph query, off the loop).
+    publisher_check_period: 0.05
+    diagnostics_period: 0.5
+
+/**/kbcrane_can_emulator:
+  ros__parameters:
+    # CAN-side I/O module emulator (not a ROS node; reads this section itself).
+    interface: udp_multicast
+    channel: 239.74.163.2
+    # Crane model: sim (kbcrane_sim) or ideal (eq 8 with a first-order spool lag).
+    plant: sim
+    sample_period: 0.001
+    # Own command watchdog [s]: valves to 0 without a valid VALVE_CMD; above the node's 50 ms.
+    # ASSUMPTION: 100 ms, a common I/O-module setting; set the real module's the same.
+    cmd_timeout: 0.1
+    status_period: 0.1
+    supply_voltage: 24.0
