@@ -1,0 +1,543 @@
+"""The paper's actuator-space point-to-point path generator (Jensen et al. 2020, Section 4.1).
+
+A waypoint list is a chain of segments, standstill to standstill (velocity zero at every
+waypoint, so no actuator reverses inside a segment: the paper's stiction argument). Per
+segment and actuator i (eq 18, for any number N of actuators):
+
+- eq 19  dx_i = |x_i,list - x_i|, direction sign(x_i,list - x_i) (eq 27);
+- eq 9   v_i,max = u_threshold * v_max(direction) (Table 2), times the speed scale;
+- eq 17  a_i,max = omega_n,i * v_i,max / 6 (Table 1), on the speed actually used, so the ramp
+         time meets eq 15 (T_r >= 6 / omega_n) with equality;
+- eq 20  T_r,i = v_i,max / a_i,max;   eq 21  T_i = (dx_i + T_r,i v_i,max) / v_i,max;
+- eq 22, 23  triangle correction when T_r,i > T_i / 2;
+- eq 24  T~ = max_i T^_i, optionally stretched to meet a pump-flow budget (:mod:`flow`);
+- eq 25  v^_i = dx_i / (T~ - T^_r,i);   eq 26, 27  the signed trapezoid;
+- eq 28  position in closed form (the integral of eq 26-27), anchored on the segment's start
+         waypoint during the ramp up and on its end waypoint from the plateau on, so every
+         waypoint is reached exactly (bit for bit) and nothing accumulates over segments.
+
+Choices where the paper is silent (each tested in test_planner.py):
+
+- eq 22/23 with T~ from another actuator: an actuator whose own profile is a triangle keeps
+  T^_r,i = T^_i / 2 of eq 23 and gets v^_i from eq 25 with the longer T~, i.e. a low
+  trapezoid. This is the literal reading (eq 23 is evaluated before T~ is known) and it stays
+  within the limits: v^_i = dx_i / (T~ - T^_r,i) <= dx_i / T^_r,i = a_i,max T^_r,i <= v_i,max.
+- eq 25 with dx_i = 0: 0 / 0 when every actuator stays; v^_i = 0 is used (the actuator holds),
+  and a segment where no actuator moves takes zero time.
+- speed scale s in (0, 1]: scales v_i,max; a_i,max follows from eq 17 on the scaled speed,
+  so T_r = 6 / omega_n still holds (eq 15) and the motion is gentler, not just slower.
+
+A controlled stop (:meth:`Plan.stop_at`) decelerates every actuator from its current velocity
+at its own a_max of eq 17 (the unscaled, derated value: the shortest stop within the limit)
+to standstill, then holds the reached point. It never passes the waypoint being approached.
+
+Imports neither rclpy nor messages.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from kbcrane_path.flow import peak_flow, stretch_for_budget
+from kbcrane_path.limits import ActuatorLimits, ConfigError
+from kbcrane_path.validation import (
+    PlanError,
+    check_speed_scale,
+    check_start,
+    check_waypoints,
+)
+
+__all__ = ["ConfigError", "Plan", "PlanError", "PlannerConfig", "plan_waypoints"]
+
+#: Default maximum number of waypoints per request (issue 3).
+DEFAULT_MAX_WAYPOINTS = 10_000
+
+
+def _optional_floats(params: Mapping[str, Any], key: str, n: int) -> tuple[float, ...] | None:
+    raw = params.get(key)
+    if raw is None:
+        return None
+    if isinstance(raw, (str, bytes)) or not isinstance(raw, Sequence):
+        raise ConfigError(f"parameter '{key}' must be a list of {n} numbers, got {raw!r}")
+    try:
+        values = tuple(float(v) for v in raw)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"parameter '{key}' must be a list of {n} numbers, got {raw!r}") from exc
+    if len(values) == 0:
+        return None
+    return values
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Fixed configuration of the planner: limits, request size, optional pump-flow budget.
+
+    Units: flows [m^3/s]; areas [m^2] for cylinders, [m^3/rad] for the slew (flow per rad/s).
+
+    :raises ConfigError: on construction, naming the bad value (see :meth:`validate`).
+    """
+
+    limits: ActuatorLimits
+    max_waypoints: int = DEFAULT_MAX_WAYPOINTS
+    #: Pump flow available to the valves [m^3/s]; 0 disables the budget.
+    pump_flow_max: float = 0.0
+    #: Effective area per actuator when extending (positive velocity); None = unknown.
+    area_out: tuple[float, ...] | None = None
+    #: Effective area per actuator when retracting (negative velocity); None = unknown.
+    area_in: tuple[float, ...] | None = None
+    # Per-direction limit vectors (N,), derived in __post_init__ so planning does no lookups.
+    _v_pos: np.ndarray = field(init=False, repr=False, compare=False)
+    _v_neg: np.ndarray = field(init=False, repr=False, compare=False)
+    _a_pos: np.ndarray = field(init=False, repr=False, compare=False)
+    _a_neg: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        reason = self.validate()
+        if reason is not None:
+            raise ConfigError(reason)
+        n = self.limits.n
+        ones, zeros = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
+        for name, value in (
+            ("_v_pos", self.limits.v_ref_max(ones)),
+            ("_v_neg", self.limits.v_ref_max(zeros)),
+            ("_a_pos", self.limits.a_max(ones)),
+            ("_a_neg", self.limits.a_max(zeros)),
+        ):
+            value = np.asarray(value, dtype=float)
+            value.flags.writeable = False
+            object.__setattr__(self, name, value)
+
+    @property
+    def has_areas(self) -> bool:
+        """True when both area vectors are given, so flows can be reported."""
+        return self.area_out is not None and self.area_in is not None
+
+    @property
+    def budget_enabled(self) -> bool:
+        return self.pump_flow_max > 0.0
+
+    def validate(self) -> str | None:
+        """Return why this configuration is unusable, or None when it is fine."""
+        reason = self.limits.validate()
+        if reason is not None:
+            return reason
+        n = self.limits.n
+        if isinstance(self.max_waypoints, bool) or not isinstance(self.max_waypoints, int) or self.max_waypoints < 1:
+            return f"max_waypoints must be an integer >= 1, got {self.max_waypoints!r}"
+        if not (math.isfinite(self.pump_flow_max) and self.pump_flow_max >= 0.0):
+            return f"pump_flow_max must be >= 0 (0 disables the budget), got {self.pump_flow_max}"
+        for key in ("area_out", "area_in"):
+            values = getattr(self, key)
+            if values is None:
+                continue
+            if len(values) != n:
+                return f"{key} has {len(values)} values, expected {n} (one per actuator)"
+            for name, v in zip(self.limits.names, values):
+                if not (math.isfinite(v) and v > 0):
+                    return f"{key} of '{name}' must be > 0, got {v}"
+        if self.pump_flow_max > 0 and not self.has_areas:
+            return "pump_flow_max > 0 needs area_out and area_in (one value per actuator each)"
+        return None
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> PlannerConfig:
+        """Build from a node's parameters (``load_node_params("kbcrane_path_node")``).
+
+        Keys: the shared limits (:meth:`ActuatorLimits.from_params`), ``max_waypoints``
+        (default 10,000), ``pump_flow_max`` (default 0 = off), ``area_out`` / ``area_in``.
+
+        :raises ConfigError: naming the bad parameter.
+        """
+        limits = ActuatorLimits.from_params(params)
+        raw_max = params.get("max_waypoints", DEFAULT_MAX_WAYPOINTS)
+        if isinstance(raw_max, bool):
+            raise ConfigError(f"parameter 'max_waypoints' must be an integer >= 1, got {raw_max!r}")
+        try:
+            max_wp_f = float(raw_max)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"parameter 'max_waypoints' must be an integer >= 1, got {raw_max!r}") from exc
+        if not (math.isfinite(max_wp_f) and max_wp_f == int(max_wp_f)):
+            raise ConfigError(f"parameter 'max_waypoints' must be an integer >= 1, got {raw_max!r}")
+        raw_flow = params.get("pump_flow_max", 0.0)
+        try:
+            flow = float(raw_flow)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"parameter 'pump_flow_max' must be a number, got {raw_flow!r}") from exc
+        n = limits.n
+        return cls(
+            limits=limits,
+            max_waypoints=int(max_wp_f),
+            pump_flow_max=flow,
+            area_out=_optional_floats(params, "area_out", n),
+            area_in=_optional_floats(params, "area_in", n),
+        )
+
+    def v_limit(self, positive: np.ndarray) -> np.ndarray:
+        """Derated top speed (eq 9) for the given directions, broadcast like ``positive``."""
+        return np.where(positive, self._v_pos, self._v_neg)
+
+    def a_limit(self, positive: np.ndarray) -> np.ndarray:
+        """a_max of eq 17 for the given directions, broadcast like ``positive``."""
+        return np.where(positive, self._a_pos, self._a_neg)
+
+    def areas(self, positive: np.ndarray) -> np.ndarray | None:
+        """Effective areas for the given directions, or None when not configured."""
+        if not self.has_areas:
+            return None
+        return np.where(positive, np.asarray(self.area_out), np.asarray(self.area_in))
+
+
+# Column order of the per-segment, per-actuator profile table (Plan._table, shape (M, N, 11)).
+# Every segment of every plan kind is described by these numbers (local time tau from 0):
+#   tau < t1        : speed v0 + a1 tau, position x0 + s (v0 tau + a1 tau^2 / 2)
+#   t1 <= tau < t2  : speed vh,          position x1 - s (vh (t2 - tau) + d3)
+#   t2 <= tau < t3  : speed a3 (t3-tau), position x1 - s a3 (t3 - tau)^2 / 2
+#   tau >= t3       : speed 0,           position x1
+# velocity = s * speed. A paper segment (eq 26) has v0 = 0, t1 = T^_r, t2 = T~ - T^_r,
+# t3 = T~; a stop segment has v0 = vh = |v|, t1 = t2 = 0, t3 = |v| / a_max.
+_X0, _X1, _S, _V0, _VH, _A1, _A3, _T1, _T2, _T3, _D3 = range(11)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+class Plan:
+    """A planned motion: segments back to back from t = 0 to :attr:`duration` [s].
+
+    Build it with :func:`plan_waypoints`, :meth:`stop_at` or :meth:`hold`. Immutable;
+    sampling is thread-safe (the per-segment cache is replaced atomically).
+
+    :ivar kind: ``"path"`` (a waypoint list), ``"stop"`` (a controlled stop) or ``"hold"``.
+    """
+
+    __slots__ = (
+        "_a_neg",
+        "_a_pos",
+        "_cache",
+        "_has_areas",
+        "_starts_list",
+        "_table",
+        "duration",
+        "end",
+        "kind",
+        "n",
+        "ramp_times",
+        "segment_peak_flow",
+        "segment_start_times",
+        "segment_times",
+        "speed_scale",
+        "start",
+        "stopped_in_segment",
+    )
+
+    def __init__(
+        self,
+        kind: str,
+        table: np.ndarray,
+        segment_times: np.ndarray,
+        a_pos: np.ndarray,
+        a_neg: np.ndarray,
+        speed_scale: float = 1.0,
+        segment_peak_flow: np.ndarray | None = None,
+        ramp_times: np.ndarray | None = None,
+        stopped_in_segment: int | None = None,
+    ) -> None:
+        self.kind = kind
+        self._table = _frozen(table)
+        self.n = int(table.shape[1])
+        self.segment_times = _frozen(np.asarray(segment_times, dtype=float))
+        starts = np.empty(len(segment_times) + 1)
+        starts[0] = 0.0
+        np.cumsum(segment_times, out=starts[1:])
+        #: Start time of each segment, plus the end time as the last entry (M + 1,) [s].
+        self.segment_start_times = _frozen(starts)
+        #: Total duration [s].
+        self.duration = float(starts[-1])
+        #: Start point (N,) and the point held after the end (N,) [rad or m].
+        self.start = _frozen(table[0, :, _X0].copy())
+        self.end = _frozen(table[-1, :, _X1].copy())
+        self.speed_scale = float(speed_scale)
+        #: Peak summed flow per segment (M,) [m^3/s], None when areas are not configured.
+        self.segment_peak_flow = None if segment_peak_flow is None else _frozen(segment_peak_flow)
+        #: Corrected ramp times T^_r of eq 23 (M, N) [s] (path plans; None otherwise).
+        self.ramp_times = None if ramp_times is None else _frozen(ramp_times)
+        #: For a stop: the segment of the original plan it started in.
+        self.stopped_in_segment = stopped_in_segment
+        self._starts_list: list[float] | None = None
+        self._cache: tuple[int, list[list[float]]] = (-1, [])
+        self._a_pos = a_pos
+        self._a_neg = a_neg
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def hold(cls, position: Sequence[float] | np.ndarray, cfg: PlannerConfig) -> Plan:
+        """A zero-duration plan that holds ``position`` (N,): one segment, no motion."""
+        x = np.asarray(position, dtype=float)
+        table = np.zeros((1, x.size, 11))
+        table[0, :, _X0] = x
+        table[0, :, _X1] = x
+        return cls("hold", table, np.zeros(1), cfg._a_pos, cfg._a_neg)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def segment_count(self) -> int:
+        """Number of segments (a path plan: one per waypoint)."""
+        return int(self._table.shape[0])
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """The end point of every segment (M, N): for a path plan, the waypoints."""
+        return self._table[:, :, _X1]
+
+    @property
+    def segment_peak_velocity(self) -> np.ndarray:
+        """Signed plateau velocity per segment and actuator (M, N) [rad/s or m/s] (eq 25, 27)."""
+        return self._table[:, :, _S] * self._table[:, :, _VH]
+
+    @property
+    def segment_acceleration(self) -> np.ndarray:
+        """Magnitude of the largest acceleration per segment and actuator (M, N)."""
+        return np.maximum(self._table[:, :, _A1], self._table[:, :, _A3])
+
+    @property
+    def peak_flow(self) -> float | None:
+        """Largest summed flow over the whole plan [m^3/s], None when areas are unknown."""
+        if self.segment_peak_flow is None:
+            return None
+        return float(self.segment_peak_flow.max()) if self.segment_peak_flow.size else 0.0
+
+    # ------------------------------------------------------------------ sampling
+    def segment_at(self, t: float) -> int:
+        """Index of the segment running at time ``t`` (clamped to the plan)."""
+        starts = self._starts_list
+        if starts is None:
+            starts = self._starts_list = self.segment_start_times[:-1].tolist()
+        k = bisect_right(starts, t) - 1
+        if k < 0:
+            return 0
+        return min(k, len(starts) - 1)
+
+    def _rows(self, k: int) -> list[list[float]]:
+        cache = self._cache
+        if cache[0] == k:
+            return cache[1]
+        rows = self._table[k].tolist()
+        self._cache = (k, rows)
+        return rows
+
+    def sample_into(self, t: float, pos_out: np.ndarray, vel_out: np.ndarray) -> int:
+        """Write position (eq 28) and velocity (eq 27) at time ``t`` into the given (N,) arrays.
+
+        ``t`` is clamped to [0, duration]; from the end on, the last point is held with v = 0.
+        Cheap enough for a 1 kHz loop: a bisection over segment start times and scalar
+        arithmetic on the cached rows of the current segment, no array allocation.
+
+        :returns: the segment index.
+        """
+        m = self._table.shape[0]
+        if t >= self.duration:
+            rows = self._rows(m - 1)
+            for i, r in enumerate(rows):
+                pos_out[i] = r[_X1]
+                vel_out[i] = 0.0
+            return m - 1
+        t = max(t, 0.0)
+        k = self.segment_at(t)
+        tau = t - self._starts_list[k]  # type: ignore[index]
+        for i, r in enumerate(self._rows(k)):
+            s = r[_S]
+            if tau >= r[_T3]:
+                x, v = r[_X1], 0.0
+            elif tau >= r[_T2]:
+                rem = r[_T3] - tau
+                v = r[_A3] * rem
+                x = r[_X1] - s * 0.5 * v * rem
+            elif tau >= r[_T1]:
+                v = r[_VH]
+                x = r[_X1] - s * (v * (r[_T2] - tau) + r[_D3])
+            else:
+                v = r[_V0] + r[_A1] * tau
+                x = r[_X0] + s * (r[_V0] + 0.5 * r[_A1] * tau) * tau
+            pos_out[i] = x
+            vel_out[i] = s * v
+        return k
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """Position (N,), velocity (N,) and segment index at time ``t`` [s] (clamped)."""
+        pos = np.empty(self.n)
+        vel = np.empty(self.n)
+        k = self.sample_into(t, pos, vel)
+        return pos, vel, k
+
+    def sample_many(self, ts: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorized :meth:`sample` over times (T,): positions (T, N), velocities (T, N)."""
+        t = np.clip(np.asarray(ts, dtype=float), 0.0, self.duration)
+        starts = self.segment_start_times
+        m = self._table.shape[0]
+        k = np.clip(np.searchsorted(starts[:-1], t, side="right") - 1, 0, m - 1)
+        tau = (t - starts[k])[:, None]
+        g = self._table[k]  # (T, N, 11)
+        s = g[..., _S]
+        x0, x1, v0, vh = g[..., _X0], g[..., _X1], g[..., _V0], g[..., _VH]
+        a1, a3, t1, t2, t3, d3 = g[..., _A1], g[..., _A3], g[..., _T1], g[..., _T2], g[..., _T3], g[..., _D3]
+        rem = t3 - tau
+        ph3 = tau >= t2
+        ph2 = tau >= t1
+        speed = np.where(ph3, a3 * rem, np.where(ph2, vh, v0 + a1 * tau))
+        pos = np.where(
+            ph3,
+            x1 - s * 0.5 * a3 * rem * rem,
+            np.where(ph2, x1 - s * (vh * (t2 - tau) + d3), x0 + s * (v0 + 0.5 * a1 * tau) * tau),
+        )
+        done = (tau >= t3) | (t >= self.duration)[:, None]
+        pos = np.where(done, x1, pos)
+        speed = np.where(done, 0.0, speed)
+        return pos, s * speed
+
+    # ------------------------------------------------------------------ stop
+    def stop_at(self, t: float) -> Plan:
+        """A controlled stop starting at time ``t`` of this plan (the new plan's t = 0).
+
+        Every actuator moving at t decelerates at its a_max of eq 17 for its direction of
+        motion (derated, not speed-scaled) to standstill and holds the reached point; the
+        others hold. The reached point never passes the end of the segment being run.
+        """
+        pos, vel, k = self.sample(t)
+        speed = np.abs(vel)
+        positive = vel > 0
+        a = np.where(positive, self._a_pos, self._a_neg)
+        s = np.sign(vel)
+        t_stop = speed / a
+        dist = 0.5 * speed * t_stop
+        x1 = pos + s * dist
+        # Exactly: dist <= the distance left in the segment (the plan decelerates at most at
+        # a_max). Clamp so rounding cannot put the hold point past the waypoint / a limit.
+        target = self._table[k, :, _X1]
+        x1 = np.where(s > 0, np.minimum(x1, np.maximum(target, pos)), np.where(s < 0, np.maximum(x1, np.minimum(target, pos)), pos))
+        table = np.zeros((1, self.n, 11))
+        row = table[0]
+        row[:, _X0] = pos
+        row[:, _X1] = x1
+        row[:, _S] = s
+        row[:, _V0] = speed
+        row[:, _VH] = speed
+        row[:, _A3] = np.where(speed > 0, a, 0.0)
+        row[:, _T3] = t_stop
+        row[:, _D3] = np.abs(x1 - pos)
+        origin = self.stopped_in_segment if self.kind == "stop" else k
+        return Plan(
+            "stop", table, np.array([float(t_stop.max())]), self._a_pos, self._a_neg,
+            speed_scale=self.speed_scale, stopped_in_segment=origin,
+        )
+
+    # ------------------------------------------------------------------ summary
+    def summary(self) -> dict[str, Any]:
+        """Whole-plan summary (plain Python types, JSON-ready).
+
+        Keys: ``kind``, ``duration`` [s], ``segment_count``, ``segment_times`` [s],
+        ``speed_scale``, ``peak_velocity_out`` / ``peak_velocity_in`` per actuator (largest
+        extending / retracting speed, >= 0), ``segment_peak_velocity`` (M x N, signed),
+        ``peak_flow`` [m^3/s] and ``segment_peak_flow`` (None without areas).
+        """
+        v = self.segment_peak_velocity
+        return {
+            "kind": self.kind,
+            "duration": self.duration,
+            "segment_count": self.segment_count,
+            "segment_times": self.segment_times.tolist(),
+            "speed_scale": self.speed_scale,
+            "peak_velocity_out": np.maximum(v, 0.0).max(axis=0).tolist(),
+            "peak_velocity_in": np.maximum(-v, 0.0).max(axis=0).tolist(),
+            "segment_peak_velocity": v.tolist(),
+            "peak_flow": self.peak_flow,
+            "segment_peak_flow": None if self.segment_peak_flow is None else self.segment_peak_flow.tolist(),
+        }
+
+    def __repr__(self) -> str:
+        return f"Plan(kind={self.kind!r}, segments={self.segment_count}, duration={self.duration:.6g} s)"
+
+
+def segment_timing(
+    dx: np.ndarray, v_max: np.ndarray, a_max: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eqs 20-24 for a batch of segments.
+
+    :param dx: distances of eq 19 (M, N), >= 0.
+    :param v_max: top speed per segment and actuator for its direction (M, N), > 0.
+    :param a_max: acceleration limit likewise (M, N), > 0.
+    :returns: ``(T^ (M, N), T^_r (M, N), T~ (M,))``.
+    """
+    t_ramp = v_max / a_max  # eq 20
+    t_total = (dx + t_ramp * v_max) / v_max  # eq 21
+    tri = t_ramp > 0.5 * t_total  # eq 22 condition, i.e. dx < T_r v_max
+    t_hat = np.where(tri, 2.0 * np.sqrt(dx / a_max), t_total)  # eq 22
+    tr_hat = np.where(tri, 0.5 * t_hat, t_ramp)  # eq 23
+    t_common = t_hat.max(axis=1)  # eq 24
+    return t_hat, tr_hat, t_common
+
+
+def plan_waypoints(
+    start: Sequence[float] | np.ndarray,
+    waypoints: Any,
+    cfg: PlannerConfig,
+    speed_scale: float = 1.0,
+) -> Plan:
+    """Plan the chain of segments start -> waypoints[0] -> ... -> waypoints[M-1] (eqs 18-28).
+
+    :param start: start point (N,) [rad or m], normally the measured position.
+    :param waypoints: (M, N) array-like, configured actuator order.
+    :param cfg: limits, request size, pump budget.
+    :param speed_scale: scale of the derated top speeds, in (0, 1] (see module docstring).
+    :raises PlanError: naming the waypoint index and the problem.
+    """
+    limits = cfg.limits
+    scale = check_speed_scale(speed_scale)
+    x_start = check_start(start, limits)
+    wp = check_waypoints(waypoints, limits, cfg.max_waypoints)
+    m, n = wp.shape
+    x0 = np.empty_like(wp)
+    x0[0] = x_start
+    x0[1:] = wp[:-1]
+    d = wp - x0
+    positive = d > 0
+    dx = np.abs(d)  # eq 19
+    v = cfg.v_limit(positive) * scale  # eq 9 and the speed scale
+    a = cfg.a_limit(positive) * scale  # eq 17 on the scaled speed
+    _, tr_hat, t_common = segment_timing(dx, v, a)
+    area = cfg.areas(positive)
+    if cfg.budget_enabled and area is not None:
+        t_common = stretch_for_budget(t_common, dx, tr_hat, area, cfg.pump_flow_max)
+    moving = dx > 0
+    # eq 25; dx = 0 gives v^ = 0 (the 0/0 of an all-still segment included).
+    denom = np.where(moving, t_common[:, None] - tr_hat, 1.0)
+    v_hat = np.where(moving, dx / denom, 0.0)
+    # Mathematically v^ <= v_max and v^ / T^_r <= a_max; clip the last-ulp excess of rounding.
+    v_hat = np.minimum(v_hat, np.minimum(v, a * tr_hat))
+    acc = np.where(moving, v_hat / np.where(moving, tr_hat, 1.0), 0.0)
+    ramp = np.where(moving, tr_hat, 0.0)
+
+    table = np.empty((m, n, 11))
+    table[:, :, _X0] = x0
+    table[:, :, _X1] = wp
+    table[:, :, _S] = np.sign(d)  # eq 27
+    table[:, :, _V0] = 0.0
+    table[:, :, _VH] = v_hat
+    table[:, :, _A1] = acc
+    table[:, :, _A3] = acc
+    table[:, :, _T1] = ramp
+    table[:, :, _T2] = t_common[:, None] - ramp
+    table[:, :, _T3] = t_common[:, None]
+    table[:, :, _D3] = 0.5 * v_hat * ramp
+    flow = None if area is None else peak_flow(v_hat, area)
+    return Plan(
+        "path", table, t_common, cfg._a_pos, cfg._a_neg, speed_scale=scale,
+        segment_peak_flow=flow, ramp_times=ramp,
+    )
