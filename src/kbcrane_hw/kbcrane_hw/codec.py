@@ -236,9 +236,10 @@ class CodecConfig:
         dbc = params.get("dbc_path", "") or d.dbc_path
         if not isinstance(dbc, str):
             raise ConfigError(f"parameter 'dbc_path' must be a string, got {dbc!r}")
-        if not Path(dbc).is_absolute() and not Path(dbc).exists():
-            # Relative paths are relative to the repository (where config/ lives).
-            dbc = str(DEFAULT_DBC.parents[1] / dbc)
+        if not Path(dbc).is_absolute():
+            # Relative paths: to the repository (where config/ lives), else to the working dir.
+            in_repo = DEFAULT_DBC.parents[1] / dbc
+            dbc = str(in_repo if in_repo.exists() else Path(dbc).resolve())
         return cls(
             actuator_names=strs("actuator_names", d.actuator_names),
             dbc_path=dbc,
@@ -293,7 +294,10 @@ class _Frame:
             value = 0.0
         elif math.isinf(value):
             return hi if value > 0 else lo
-        r = round((value - s.offset) / s.scale)
+        q = (value - s.offset) / s.scale
+        if not math.isfinite(q):  # a huge finite value overflows the division
+            return hi if q > 0 else lo
+        r = round(q)
         return lo if r < lo else hi if r > hi else r
 
     def pack(self, raw: dict[str, int], counter: int) -> bytearray:
