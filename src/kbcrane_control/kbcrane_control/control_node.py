@@ -89,22 +89,24 @@ PARAMS: dict[str, str] = {
     "cpu_affinity": "CPU to pin the loop thread to, -1 = none",
     "loop_mode": "'thread' (dedicated thread, absolute deadlines; default) or 'timer' (rclpy timer)",
     "input_mode": "'take' (loop takes the newest sample; default) or 'callback' (executor callbacks)",
+    "stats_window": "ticks in the timing / latency statistics window of /diagnostics (default 4096)",
 }
 
 #: Parameters that may change while running (all of them feed eq 29 / eq 34 only).
 RUNTIME_PARAMS = frozenset({"k_p", "deadband_out", "deadband_in", "u_tilde", "deadband_compensation"})
 
-_LATENCY_WINDOW = 4096
 
-
-def _node_settings(params: dict[str, Any]) -> tuple[float, int, int, str, str]:
+def _node_settings(params: dict[str, Any]) -> tuple[float, int, int, str, str, int]:
     """Loop settings from parameters; :raises ConfigError: naming the bad one."""
     try:
         rate = float(params.get("control_rate_hz", 1000.0))
         prio = int(params.get("rt_priority", 0))
         cpu = int(params.get("cpu_affinity", -1))
+        window = int(params.get("stats_window", 4096))
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"control_rate_hz / rt_priority / cpu_affinity must be numbers: {exc}") from exc
+        raise ConfigError(f"control_rate_hz / rt_priority / cpu_affinity / stats_window must be numbers: {exc}") from exc
+    if not 16 <= window <= 10_000_000:
+        raise ConfigError(f"parameter 'stats_window' must be in [16, 1e7], got {window}")
     if not (math.isfinite(rate) and 1.0 <= rate <= 10_000.0):
         raise ConfigError(f"parameter 'control_rate_hz' must be in [1, 10000], got {rate}")
     if not 0 <= prio <= 99:
@@ -115,7 +117,7 @@ def _node_settings(params: dict[str, Any]) -> tuple[float, int, int, str, str]:
     input_mode = str(params.get("input_mode", "take"))
     if input_mode not in ("take", "callback"):
         raise ConfigError(f"parameter 'input_mode' must be 'take' or 'callback', got {input_mode!r}")
-    return rate, prio, cpu, loop_mode, input_mode
+    return rate, prio, cpu, loop_mode, input_mode, window
 
 
 class _CallbackInput:
@@ -142,7 +144,8 @@ class ControlNode(Node):
         params = declare_params(self, PARAMS)
         limits = ActuatorLimits.from_params(params)
         cfg = ControllerConfig.from_params(params, limits)
-        rate, prio, cpu, self._loop_mode, self._input_mode = _node_settings(params)
+        rate, prio, cpu, self._loop_mode, self._input_mode, window = _node_settings(params)
+        self._lat_window = window
         self._names = list(limits.names)
         self._n = limits.n
         self._controller = Controller(cfg)
@@ -157,7 +160,7 @@ class ControlNode(Node):
         self.bad_state_msgs = 0
         self.bad_setpoint_msgs = 0
         self.commands = 0
-        self._latency = np.zeros(_LATENCY_WINDOW, dtype=np.int64)
+        self._latency = np.zeros(window, dtype=np.int64)
         self._lat_i = 0
         self._lat_n = 0
         self._msg = ValveCommand()
@@ -178,10 +181,12 @@ class ControlNode(Node):
         self._loop: PeriodicLoop | None = None
         self._timer = None
         if self._loop_mode == "thread":
-            self._loop = PeriodicLoop(period, self._tick, name="kbcrane_control", rt_priority=prio, cpu=cpu)
+            self._loop = PeriodicLoop(
+                period, self._tick, name="kbcrane_control", rt_priority=prio, cpu=cpu, window=window
+            )
             self._stats = self._loop.stats
         else:
-            self._stats = LoopStats()
+            self._stats = LoopStats(window=window)
             self._timer_last = 0
             self._timer = self.create_timer(period, self._on_timer)
         # Everything built so far lives as long as the node: move it out of the collector's
@@ -228,8 +233,9 @@ class ControlNode(Node):
         if self._state_stamp_ns and out.status != Status.NEUTRAL:
             # State-to-command latency: from the measurement instant (sim / hw stamp) to publish.
             self._latency[self._lat_i] = time.time_ns() - self._state_stamp_ns
-            self._lat_i = (self._lat_i + 1) % _LATENCY_WINDOW
-            self._lat_n = min(self._lat_n + 1, _LATENCY_WINDOW)
+            self._lat_i = (self._lat_i + 1) % self._lat_window
+            if self._lat_n < self._lat_window:
+                self._lat_n += 1
 
     @staticmethod
     def _age(now_sys: int, then_sys: int) -> float:

@@ -1,0 +1,363 @@
+"""Benchmark of kbcrane_control_node: 1 kHz loop timing with the whole graph running.
+
+    scripts/isolated.sh .venv/bin/python bench/bench_control.py [--duration 60] [--graph sim|fake]
+        [--compare SECONDS] [--json PATH]
+
+Default (``--graph sim``): starts kbcrane_sim_node, kbcrane_control_node and kbcrane_path_node as
+separate processes, sends the demo waypoint list (kbcrane_control.demo_path) as a goal so the
+controller runs in RUN, and measures over ``--duration`` seconds after a warm-up:
+
+- the controller's loop (its own /diagnostics, statistics window = the whole measurement):
+  rate, period p50 / p99 / max, overruns (> 2 ms), compute time, longest gap;
+- state-to-command latency p50 / p99 (the controller measures from the state's measurement
+  stamp to its command's publish, both on this machine's clock);
+- valve_command as received by a 1 kHz listener in this process (as the sim node takes it):
+  rate, inter-arrival p99, longest gap;
+- CPU of every node process.
+
+``--graph fake``: one stand-in process plays both the sim (a first-order valve/cylinder model,
+taking valve_command in its own 1 kHz loop) and the path generator (slow sinusoids), for when
+those nodes are not available. ``--compare SECONDS``: the measurement behind the node's design
+choices: each of loop_mode {thread, timer} x input_mode {take, callback} for SECONDS.
+
+Targets (issue 4): rate >= 999 Hz, period p99 <= 1.2 ms, no gap over 5 ms. Prints figures;
+``--json PATH`` writes them. It re-runs itself in the private network namespace when needed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config" / "hmf2020k4.yaml"
+VENV_BIN = Path(sys.executable).parent
+NS = "/benchctl"
+
+
+def _isolated() -> bool:
+    return os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST" and "ROS_DOMAIN_ID" in os.environ
+
+
+# -- processes --------------------------------------------------------------------------------
+class Proc:
+    """A child process with its log in the run folder; stopped by its own PID only."""
+
+    def __init__(self, name: str, cmd: list[str], log_dir: Path) -> None:
+        self.name = name
+        self.log = open(log_dir / f"{name}.log", "wb")
+        self.p = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def cpu_s(self) -> float:
+        """User + system CPU seconds so far (from /proc)."""
+        try:
+            fields = Path(f"/proc/{self.p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            return math.nan
+
+    def stop(self) -> None:
+        import signal
+
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.p.poll() is not None:
+                break
+            os.kill(self.p.pid, sig)
+            try:
+                self.p.wait(5)
+            except subprocess.TimeoutExpired:
+                continue
+        self.log.close()
+
+
+def node_cmd(exe: str, overrides: dict[str, Any] | None = None) -> list[str]:
+    path = VENV_BIN / exe
+    cmd = [str(path) if path.exists() else exe, "--ros-args", "-r", f"__ns:={NS}", "--params-file", str(CONFIG)]
+    for k, v in (overrides or {}).items():
+        cmd += ["-p", f"{k}:={v}"]
+    return cmd
+
+
+# -- the stand-in for sim + path (--graph fake) -------------------------------------------------
+def fake_source() -> int:
+    """1 kHz: take valve_command, integrate a simple valve + cylinder model, publish
+    actuator_state; publish a slowly varying setpoint."""
+    import numpy as np
+    import rclpy
+    from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
+    from sensor_msgs.msg import JointState
+
+    from kbcrane_path.realtime import PeriodicLoop
+    from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns
+
+    rclpy.init()
+    node = rclpy.create_node("bench_fake_source", namespace=NS)
+    cmd = PolledSubscription(node, ValveCommand, "valve_command")
+    st_pub = node.create_publisher(JointState, "actuator_state", STREAM_QOS)
+    sp_pub = node.create_publisher(ActuatorSetpoint, "setpoint", STREAM_QOS)
+    x0 = np.array([0.0, 1.5, 1.4])
+    x = x0.copy()
+    u = np.zeros(3)
+    spool = np.zeros(3)
+    v_out, v_in = np.array([0.1, 0.032, 0.036]), np.array([0.1, 0.046, 0.047])
+    up, um = np.array([0.23, 0.24, 0.21]), np.array([-0.26, -0.22, -0.31])
+    amp = np.array([0.2, 0.05, 0.05])
+    w = np.array([0.3, 0.4, 0.5])
+    js = JointState()
+    js.name = ["slew", "main", "knuckle"]
+    sp = ActuatorSetpoint()
+    t0 = time.monotonic_ns()
+
+    def tick(now_ns: int) -> None:
+        nonlocal x
+        got = cmd.take_latest()
+        if got is not None:
+            u[:] = got[0].u
+        spool[:] += (u - spool) * (0.001 / 0.02)  # 20 ms spool lag
+        opening = np.where(spool > up, (spool - up) / (1 - up), np.where(spool < um, (spool - um) / (1 + um), 0.0))
+        x = x + np.where(opening > 0, opening * v_out, opening * v_in) * 0.001
+        wall = time.time_ns()
+        js.header.stamp.sec, js.header.stamp.nanosec = stamp_from_ns(wall)
+        js.position = x.tolist()
+        js.velocity = [0.0, 0.0, 0.0]
+        st_pub.publish(js)
+        t = (now_ns - t0) / 1e9
+        sp.header.stamp.sec, sp.header.stamp.nanosec = stamp_from_ns(wall)
+        sp.position = (x0 + amp * np.sin(w * t)).tolist()
+        sp.velocity = (amp * w * np.cos(w * t)).tolist()
+        sp_pub.publish(sp)
+
+    loop = PeriodicLoop(0.001, tick, name="fake_source")
+    loop.start()
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        loop.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+# -- measurement --------------------------------------------------------------------------------
+class Listener:
+    """In this process: takes valve_command at 1 kHz (as the sim node does) and keeps the
+    controller's latest /diagnostics values."""
+
+    def __init__(self) -> None:
+        import numpy as np
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from kbcrane_msgs.msg import ValveCommand
+        from rclpy.executors import SingleThreadedExecutor
+
+        from kbcrane_path.realtime import PeriodicLoop
+        from kbcrane_path.ros_io import PolledSubscription
+
+        self.np = np
+        rclpy.init()
+        self.rclpy = rclpy
+        self.node = rclpy.create_node("bench_control_listener", namespace=NS)
+        self.cmd = PolledSubscription(self.node, ValveCommand, "valve_command")
+        self.diag: dict[str, str] = {}
+        self.diag_count = 0
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._spin = threading.Thread(target=self.executor.spin, daemon=True)
+        self._spin.start()
+        self.recording = False
+        self.rx: list[int] = []
+        self.states: list[int] = []
+        self.loop = PeriodicLoop(0.001, self._tick, name="listener")
+        self.loop.start()
+
+    def _on_diag(self, msg: Any) -> None:
+        for s in msg.status:
+            if "kbcrane_control_node" in s.name:
+                self.diag = {kv.key: kv.value for kv in s.values}
+                self.diag_count += 1
+
+    def _tick(self, _now: int) -> None:
+        got = self.cmd.take_latest()
+        if got is not None and self.recording:
+            self.rx.append(got[1])
+            self.states.append(int(got[0].state))
+
+    def call_move(self, waypoints: list[list[float]], timeout: float = 20.0) -> str:
+        from kbcrane_msgs.msg import Waypoint
+        from kbcrane_msgs.srv import MoveWaypoints
+
+        client = self.node.create_client(MoveWaypoints, "move_waypoints")
+        if not client.wait_for_service(timeout_sec=timeout):
+            return "move_waypoints service not available"
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            req = MoveWaypoints.Request()
+            req.waypoints = [Waypoint(position=list(w)) for w in waypoints]
+            fut = client.call_async(req)
+            while not fut.done() and time.monotonic() < end:
+                time.sleep(0.01)
+            res = fut.result() if fut.done() else None
+            if res is not None and res.accepted:
+                return f"accepted, goal {res.goal_id}, planned {res.duration:.1f} s"
+            time.sleep(0.5)  # e.g. no state yet
+        return f"goal not accepted: {res.message if res is not None else 'no answer'}"
+
+    def close(self) -> None:
+        self.loop.stop()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def measure(graph: str, duration: float, loop_mode: str, input_mode: str, warmup: float, log_dir: Path,
+            listener: Listener) -> dict[str, Any]:
+    """Run one configuration; returns its figures."""
+    import numpy as np
+
+    window = int(duration * 1000)
+    procs: dict[str, Proc] = {}
+    note = ""
+    try:
+        procs["control"] = Proc(f"control_{loop_mode}_{input_mode}", node_cmd(
+            "kbcrane_control_node", {"loop_mode": loop_mode, "input_mode": input_mode, "stats_window": window}), log_dir)
+        if graph == "sim":
+            procs["sim"] = Proc("sim", node_cmd("kbcrane_sim_node"), log_dir)
+            procs["path"] = Proc("path", node_cmd("kbcrane_path_node"), log_dir)
+            from kbcrane_control.demo_path import DEMO_WAYPOINTS
+
+            note = listener.call_move([list(w) for w in DEMO_WAYPOINTS])
+        else:
+            procs["source"] = Proc("fake_source", [sys.executable, __file__, "--_fake-source"], log_dir)
+        time.sleep(warmup)
+        dead = [n for n, p in procs.items() if p.p.poll() is not None]
+        if dead:
+            return {"error": f"processes ended early: {dead} (logs in {log_dir})", "note": note}
+        cpu0 = {n: p.cpu_s() for n, p in procs.items()}
+        listener.rx.clear()
+        listener.states.clear()
+        listener.recording = True
+        t0 = time.monotonic()
+        time.sleep(duration)
+        listener.recording = False
+        elapsed = time.monotonic() - t0
+        cpu = {n: (p.cpu_s() - cpu0[n]) / elapsed * 100 for n, p in procs.items()}
+        # The diagnostics published after the measurement cover its window.
+        n_diag = listener.diag_count
+        end = time.monotonic() + 3
+        while listener.diag_count < n_diag + 1 and time.monotonic() < end:
+            time.sleep(0.05)
+        d = dict(listener.diag)
+    finally:
+        for p in procs.values():
+            p.stop()
+    rx = np.array(listener.rx, dtype=np.int64)
+    gaps = np.diff(rx) / 1e6 if len(rx) > 1 else np.zeros(1)
+    states = np.array(listener.states)
+
+    def f(key: str) -> float:
+        try:
+            return float(d[key])
+        except (KeyError, ValueError):
+            return math.nan
+
+    return {
+        "loop_mode": loop_mode,
+        "input_mode": input_mode,
+        "graph": graph,
+        "note": note,
+        "duration_s": round(elapsed, 1),
+        "rate_hz": f("rate_hz"),
+        "period_p50_ms": f("period_p50_ms"),
+        "period_p99_ms": f("period_p99_ms"),
+        "period_max_ms": f("period_max_ms"),
+        "overruns_over_2ms": f("overruns"),
+        "compute_p50_ms": f("compute_p50_ms"),
+        "compute_max_ms": f("compute_max_ms"),
+        "latency_state_to_command_p50_ms": f("latency_state_to_command_p50_ms"),
+        "latency_state_to_command_p99_ms": f("latency_state_to_command_p99_ms"),
+        "state_watchdog_trips": f("state_watchdog_trips"),
+        "controller_state_at_end": d.get("state", "?"),
+        "commands_received_per_s": round(len(rx) / elapsed, 1),
+        "command_interarrival_p99_ms": float(np.percentile(gaps, 99)),
+        "command_max_gap_ms": float(gaps.max()),
+        "commands_in_run_pct": float((states == 0).mean() * 100) if len(states) else math.nan,
+        "cpu_pct": {n: round(v, 1) for n, v in cpu.items()},
+    }
+
+
+def print_result(r: dict[str, Any]) -> None:
+    if "error" in r:
+        print(f"  ERROR: {r['error']}")
+        return
+    print(f"  [{r['graph']} graph, loop {r['loop_mode']}, inputs by {r['input_mode']}, {r['duration_s']} s] {r['note']}")
+    print(f"  loop: rate {r['rate_hz']:.1f} Hz, period p50 {r['period_p50_ms']:.3f} / p99 {r['period_p99_ms']:.3f} / "
+          f"max {r['period_max_ms']:.2f} ms, overruns {r['overruns_over_2ms']:.0f}, compute p50 {r['compute_p50_ms']:.3f} "
+          f"/ max {r['compute_max_ms']:.2f} ms")
+    print(f"  state-to-command latency p50 {r['latency_state_to_command_p50_ms']:.3f} / p99 "
+          f"{r['latency_state_to_command_p99_ms']:.3f} ms; state watchdog trips {r['state_watchdog_trips']:.0f}; "
+          f"state at end {r['controller_state_at_end']}")
+    print(f"  valve_command received {r['commands_received_per_s']:.1f}/s, inter-arrival p99 "
+          f"{r['command_interarrival_p99_ms']:.2f} ms, max gap {r['command_max_gap_ms']:.1f} ms, RUN {r['commands_in_run_pct']:.1f} %")
+    print(f"  CPU % per process: {r['cpu_pct']}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="measurement time [s] (default 60)")
+    ap.add_argument("--warmup", type=float, default=4.0, help="time before measuring [s]")
+    ap.add_argument("--graph", choices=("sim", "fake"), default="sim")
+    ap.add_argument("--compare", type=float, default=0.0, metavar="SECONDS",
+                    help="also measure loop_mode x input_mode, SECONDS each")
+    ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    ap.add_argument("--_fake-source", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args._fake_source:
+        return fake_source()
+    if not _isolated():
+        os.execv(str(REPO / "scripts" / "isolated.sh"), [str(REPO / "scripts" / "isolated.sh"), sys.executable, *sys.argv])
+    graph = args.graph
+    if graph == "sim" and not (VENV_BIN / "kbcrane_sim_node").exists():
+        graph = "fake"
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_control_"))
+    listener = Listener()
+    results: dict[str, Any] = {"log_dir": str(log_dir)}
+    try:
+        print(f"bench_control: main run ({graph} graph, {args.duration:g} s)")
+        main_run = measure(graph, args.duration, "thread", "take", args.warmup, log_dir, listener)
+        if "error" in main_run and graph == "sim":
+            print(f"  sim graph failed ({main_run['error']}); falling back to the fake graph")
+            graph = "fake"
+            main_run = measure(graph, args.duration, "thread", "take", args.warmup, log_dir, listener)
+        print_result(main_run)
+        results["main"] = main_run
+        results["targets"] = {"rate_hz": ">= 999", "period_p99_ms": "<= 1.2", "command_max_gap_ms": "<= 5"}
+        if args.compare > 0:
+            results["compare"] = []
+            for loop_mode in ("thread", "timer"):
+                for input_mode in ("take", "callback"):
+                    print(f"bench_control: compare loop_mode={loop_mode} input_mode={input_mode} ({args.compare:g} s)")
+                    r = measure(graph, args.compare, loop_mode, input_mode, args.warmup, log_dir, listener)
+                    print_result(r)
+                    results["compare"].append(r)
+    finally:
+        listener.close()
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
