@@ -73,11 +73,11 @@
 
 /**/kbcrane_hw_node:
   ros__parameters:
-    # python-can bus: any interface (socketcan, pcan, kvaser, virtual, udp_multicast, ...).
+    # python-can bus: interface (socketcan, pcan, kvaser, virtual, udp_multicast, ...), channel
+    # and bitrate default to socketcan / can0 / 500000 and are deliberately NOT set here: a
+    # node's own section in a params file overrides command-line `-p` values (rcl applies the
+    # "/**" overrides first), so run_hw.sh's `-p interface:=... -p channel:=...` would be lost.
     # SocketCAN's bitrate is set with `ip link set can0 type can bitrate 500000` (README).
-    interface: socketcan
-    channel: can0
-    bitrate: 500000
     # Protocol description ('' = config/kbcrane_io.dbc); frame IDs -1 = as in the DBC.
     dbc_path: ""
     command_id: -1

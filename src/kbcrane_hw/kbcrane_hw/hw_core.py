@@ -287,6 +287,12 @@ class HwCore:
                 self._send_locked(self.codec.neutral_command(self._tx_counter, mode), mode)
                 self._drop_bus_locked(self._clock(), reason="closed")
 
+    def send_neutral(self) -> bool:
+        """Send one neutral frame now (ESTOP mode while latched), from any thread."""
+        with self._lock:
+            mode = CmdMode.ESTOP if self._estop else CmdMode.NEUTRAL
+            return self.bus is not None and self._send_locked(self.codec.neutral_command(self._tx_counter, mode), mode)
+
     # --- commands from other threads ----------------------------------------------------------
     def estop(self) -> str:
         """Latch the emergency stop and send a neutral frame at once (any thread)."""
