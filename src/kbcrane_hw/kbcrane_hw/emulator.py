@@ -389,6 +389,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             interface=args.interface or str(params.get("interface", "udp_multicast")),
             channel=args.channel or str(params.get("channel", "239.74.163.2")),
             bitrate=args.bitrate or int(params.get("bitrate", 500_000)),
+            port=int(params.get("udp_port", 43113)),
         )
         plant_kind = args.plant or str(params.get("plant", "sim"))
         if args.send_fault is None:
