@@ -13,12 +13,19 @@ Per segment (which actuator sets the segment time T~, eq 24, and at what valve i
 == ========================== ===================================================================
 1  ( 1.0, 1.34, 1.56)          slew out at top speed; cylinders slow (near the valve deadband)
 2  ( 1.0, 1.66, 1.24)          main out at top speed (u ~ 0.8) over 0.32 m, knuckle in; slew still
-3  (-1.0, 1.36, 1.55)          slew in at top speed over 2 rad (the longest segment), cylinders slow
+3  (-1.0, 1.50, 1.55)          slew in at top speed over 2 rad (the longest segment), cylinders slow
 4  (-0.9, 1.46, 1.23)          knuckle in at top speed; short slew move (triangle profile, eq 22)
 5  (-0.9, 1.66, 1.55)          knuckle out at top speed; main out; slew still
 6  (-0.9, 1.34, 1.45)          main in at top speed; knuckle in
 7  ( 0.0, 1.50, 1.40)          back to the start (slew out)
 == ========================== ===================================================================
+
+Segment 3 first had the main cylinder retract 0.30 m slowly (-0.010 m/s, u_raw ~ -0.2) during
+the 31 s slew; in the kbcrane_sim model the main cylinder then runs ~25 % faster than the
+Table 2 ratio predicts (small openings while lowering), and with the Table 4 gain (4.72 1/m, a
+4.6 s correction time constant) the error reached 0.00998 m, at the paper's 0.01 m limit.
+Retracting 0.16 m there instead keeps the main error at ~0.006 m; the wide range of the main
+cylinder is still covered by segments 2, 5 and 6.
 
 Imports neither rclpy nor messages.
 """
@@ -38,7 +45,7 @@ DEMO_START: tuple[float, float, float] = (0.0, 1.50, 1.40)
 DEMO_WAYPOINTS: tuple[tuple[float, float, float], ...] = (
     (1.0, 1.34, 1.56),
     (1.0, 1.66, 1.24),
-    (-1.0, 1.36, 1.55),
+    (-1.0, 1.50, 1.55),
     (-0.9, 1.46, 1.23),
     (-0.9, 1.66, 1.55),
     (-0.9, 1.34, 1.45),

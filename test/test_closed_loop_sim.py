@@ -1,0 +1,56 @@
+"""ROS-free closed loop over the demo path: path core + controller core + sim core at 1 kHz.
+
+The paper's simulation results (Section 5.2) with the Table 4 gains: max |e| < 0.01 m on the
+cylinders and < 0.04 rad on the slew (Fig 15), max valve input ~0.8 = u_threshold (Fig 14) and
+no long saturation, no oscillation in u (RMS du/dt reported, loosely bounded). One batch run
+also carries a second gain set, as the GA tuner runs its population.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("kbcrane_sim.plant")
+
+from kbcrane_control.closed_loop import run_closed_loop  # noqa: E402
+from kbcrane_control.control_law import TABLE4_K_P  # noqa: E402
+from kbcrane_control.demo_path import demo_waypoints  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def demo_run():
+    gains = np.array([TABLE4_K_P, np.array(TABLE4_K_P) * 0.5])
+    return run_closed_loop(gains, seed=0)
+
+
+def test_demo_path_meets_paper_tracking(demo_run) -> None:
+    r = demo_run
+    s = r.summary(0)
+    print("\nclosed loop, demo path, Table 4 gains:\n" + json.dumps(s, indent=1))
+    print(f"wall {r.wall_time:.1f} s for {r.k} copies x {r.duration:.1f} s ({r.real_time_factor:.0f} crane-s per s)")
+    assert r.plan_duration > 60.0 and len(demo_waypoints()) >= 6
+    assert r.max_abs_e[0, 0] < 0.04, "slew"
+    assert np.all(r.max_abs_e[0, 1:] < 0.01), "cylinders"
+
+
+def test_demo_path_valve_inputs(demo_run) -> None:
+    r = demo_run
+    # ~0.8 = u_threshold at the derated top speed (every actuator reaches it on the demo path).
+    assert np.all(np.abs(r.max_abs_u_raw[0] - 0.8) <= 0.08), r.max_abs_u_raw[0]
+    # Never saturated for long (the paper's lab test saturated "slightly").
+    assert np.all(r.longest_saturation[0] <= 0.1), r.longest_saturation[0]
+    # No sustained oscillation: a 1 Hz oscillation of amplitude 0.25 would already give ~1.1 /s.
+    assert np.all(r.rms_du_raw_dt[0] < 1.5), r.rms_du_raw_dt[0]
+    assert np.all(np.isfinite(r.rms_du_dt[0]))
+
+
+def test_batch_copy_with_other_gains_differs(demo_run) -> None:
+    r = demo_run
+    assert r.k == 2
+    np.testing.assert_allclose(r.k_p[1], np.array(TABLE4_K_P) * 0.5)
+    assert r.objective[0] != r.objective[1]
+    # Half the P gain tracks worse on the cylinders (the feed-forward carries both).
+    assert r.rms_e[1, 1] > r.rms_e[0, 1]
