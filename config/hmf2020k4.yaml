@@ -71,6 +71,101 @@
     # CPU to pin the loop thread to; -1 = no affinity.
     cpu_affinity: -1
 
+/**/kbcrane_sim_node:
+  ros__parameters:
+    # Hydraulic-mechanical simulation of the crane (paper Section 3, eqs 2-13). Valve flows are
+    # derived, not configured: Q_max_out = v_max_out * area_out, Q_max_in = v_max_in * area_in
+    # (eq 8 with Table 2), so the simulated top speeds are Table 2's.
+    # --- timing
+    dt: 0.001                       # fixed step [s]; the node advances one step per tick
+    substeps: 1                     # integrator substeps per step (1 is stable, see bench_sim)
+    publish_rate_hz: 1000.0         # actuator_state rate [Hz] (real time = 1 / dt)
+    command_timeout: 0.05           # valve_command watchdog [s] (as on the hardware node)
+    seed: 0                         # sensor-noise seed
+    # initial_position: [0.0, 1.5, 1.4]  # default when absent: the middle of each position range
+    # Real-time scheduling of the loop thread (applied where the OS permits): 0 = off.
+    rt_priority: 0
+    cpu_affinity: -1
+    # --- valves (eqs 7-8). Effective area per direction as in kbcrane_path_node (keep equal;
+    # a test checks): A_a = area_out, A_b = area_in [m^2; slew m^3/rad].
+    area_out: [5.03e-4, 1.227e-2, 9.50e-3]
+    area_in: [5.03e-4, 8.42e-3, 7.13e-3]
+    # Table 5 as the valves' own spool overlap: no flow inside, linear flow beyond (eq 34 undoes it).
+    valve_deadband_out: [0.23, 0.24, 0.21]
+    valve_deadband_in: [-0.26, -0.22, -0.31]
+    # ASSUMPTION: spool first-order lag [s].
+    spool_time_constant: [0.05, 0.05, 0.05]
+    compensator_pressure: 10.0e5    # p_set of eq 7 [Pa], 10 bar (paper)
+    # ASSUMPTION: load-sensing pump top pressure [Pa]; above supply - p_set the flow falls.
+    supply_pressure: 250.0e5
+    # ASSUMPTION: drop over the return (meter-out) edge at full opening and full flow [Pa].
+    meter_out_pressure_drop: 10.0e5
+    # ASSUMPTION: motor spool: in neutral A and B vent to tank (so the CB pilots close) through
+    # this fraction of the full return-edge conductance (1: a chamber without a CB valve is
+    # at tank pressure while holding; much less leaves it half trapped, see bench_sim).
+    neutral_vent_ratio: 1.0
+    # Orifice law blends from laminar to turbulent around this pressure [Pa] (numerical).
+    orifice_transition_pressure: 0.5e5
+    # --- cylinders (eqs 3-6)
+    # ASSUMPTION: effective bulk modulus of oil, hoses and cylinder walls [Pa].
+    bulk_modulus: 0.7e9
+    # ASSUMPTION: chamber volume at the stroke end, hoses and fittings included [m^3]
+    # (knuckle: about 6 m of 3/4" hose along the main boom per side).
+    dead_volume_a: [1.0e-3, 1.5e-3, 2.0e-3]
+    dead_volume_b: [1.0e-3, 1.2e-3, 2.0e-3]
+    # End stops just beyond the position limits of /** [rad, m, m].
+    stop_min: [-1.6, 1.30, 1.20]
+    stop_max: [1.6, 1.70, 1.60]
+    # ASSUMPTION: piston-seal leakage a -> b [m^3/(s Pa)]; 1e-14 ~ 0.005 L/min at 80 bar.
+    internal_leakage: [1.0e-14, 1.0e-14, 1.0e-14]
+    # ASSUMPTION: trapped pressure of the lighter chamber behind counterbalance valves at reset.
+    rest_pressure: 20.0e5
+    # --- counterbalance valves (eqs 10-13): slew and knuckle double, main on chamber a only.
+    cb_side_a: [true, true, true]
+    cb_side_b: [true, false, true]
+    # ASSUMPTION: crack pressures [Pa] (about 1.3 x the highest holding pressure) and pilot ratio.
+    cb_crack_pressure_a: [100.0e5, 160.0e5, 160.0e5]
+    cb_crack_pressure_b: [100.0e5, 160.0e5, 160.0e5]
+    cb_pilot_ratio: [3.0, 3.0, 3.0]
+    cb_delta_p: 10.0e5              # closed to fully open [Pa], 10 bar (paper)
+    # ASSUMPTION: poppet first-order lag [s] and drop when fully open at full flow [Pa].
+    cb_time_constant: 0.02
+    cb_open_pressure_drop: 5.0e5
+    # --- friction in actuator space: stiction, Coulomb [N m, N, N], viscous [N m s/rad, N s/m]
+    # ASSUMPTION (seal and slew-bearing friction). The viscous part lumps seal and structural
+    # damping: it gives damping ratios of about 0.1 at the natural frequencies (seal friction
+    # alone, ~1e4 N s/m, leaves the coupled main/knuckle mode and CB lowering oscillating).
+    friction_static: [600.0, 3000.0, 2500.0]
+    friction_coulomb: [400.0, 2000.0, 1600.0]
+    friction_viscous: [1.0e4, 3.0e5, 4.0e5]
+    # --- mechanics: slew column (rack and pinion), main and knuckle booms in the vertical plane
+    gravity: 9.81
+    column_inertia: 300.0           # ASSUMPTION [kg m^2] about the slew axis
+    main_hinge_offset: 0.3          # ASSUMPTION [m] from the slew axis
+    main_hinge_height: 2.0          # ASSUMPTION [m] above the base
+    main_boom_mass: 700.0           # paper Section 3
+    main_boom_length: 2.4           # paper Section 3
+    main_boom_cog: 1.2              # ASSUMPTION (uniform boom: 700 * 2.4^2 / 3 = 1344 ~ 1350)
+    main_boom_inertia: 1350.0       # paper Section 3, about the main hinge
+    # ASSUMPTION: knuckle boom with the telescopic extensions retracted (the paper omits them).
+    knuckle_boom_mass: 800.0
+    knuckle_boom_length: 3.5        # knuckle hinge to tool point [m]
+    knuckle_boom_cog: 1.6
+    knuckle_boom_inertia: 2900.0    # about the knuckle hinge [kg m^2]
+    # ASSUMPTION: each linkage as an equivalent pin triangle [a, b, phi0]: cylinder length
+    # x^2 = a^2 + b^2 - 2 a b cos(phi), joint angle = phi - phi0 [m, m, rad]. Main: elevation
+    # 2..74 deg over the stops; knuckle: relative angle -101..+5 deg (extending unfolds).
+    main_linkage: [0.35, 1.45, 0.9844]
+    knuckle_linkage: [0.25, 1.40, 2.3544]
+    payload_mass: 0.0               # point mass at the tool point [kg]
+    # --- sensors (ASSUMPTION): quantization, white noise, delay, filtered-difference velocity
+    position_resolution: [1.0e-4, 1.0e-5, 1.0e-5]
+    position_noise: [1.0e-4, 5.0e-6, 5.0e-6]
+    pressure_resolution: 0.01e5
+    pressure_noise: 0.2e5
+    sample_delay: 0.001             # [s]
+    velocity_filter_hz: 20.0
+
 /**/kbcrane_hw_node:
   ros__parameters:
     # python-can bus: interface (socketcan, pcan, kvaser, virtual, udp_multicast, ...), channel

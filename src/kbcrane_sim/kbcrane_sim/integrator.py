@@ -1,0 +1,229 @@
+"""The fixed-step integrator: one compiled kernel advancing K cranes by whole steps.
+
+Per substep h and crane, in this order (semi-implicit / symplectic Euler):
+
+1. spool: exact first-order lag toward the command, then the deadband (valve.py);
+2. mechanics: velocities from the forces at the current pressures (eq 3 and the actuator-
+   space rigid-body model of mechanics.py), with friction and end stops as velocity-level
+   constraints: an actuator whose friction (stiction when at rest, Coulomb when moving) can
+   stop it within the step is held at exactly zero velocity; one at an end stop pushing
+   into it is held there (inelastic stop). Held actuators are taken out of the coupled
+   main/knuckle solve, so a cylinder on its stop does not drag the other one. This is the
+   implicit treatment of the friction discontinuity: friction never reverses a velocity,
+   so stick-slip is stable at any step;
+3. positions from the new velocities, clipped at the end stops;
+4. hydraulics with the new velocities (hydraulics.py, linearly implicit pressures);
+
+then the sensors once per step. Measured (tests and bench): stable with one substep at
+1 ms for the default crane; ``substeps`` is there for stiffer variants.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from kbcrane_sim.hydraulics import update_hydraulics
+from kbcrane_sim.jit import jit
+from kbcrane_sim.layout import (
+    A_AREA_A, A_AREA_B, A_DB_IN, A_DB_OUT, A_F_COULOMB, A_F_STATIC, A_F_VISCOUS, A_POS_NOISE,
+    A_POS_RES, A_SPOOL_ALPHA, A_STOP_MAX, A_STOP_MIN, C_P_NOISE, C_P_RES, C_VF_ALPHA, S_PA, S_PB,
+    S_SPOOL, S_V, S_X,
+)
+from kbcrane_sim.mechanics import actuator_dynamics
+from kbcrane_sim.valve import effective_opening
+
+
+@jit
+def _held(v: float, v_trial: float, x: float, pa: np.ndarray, i: int, h_inv_mass: float) -> bool:
+    """True when actuator i ends the step at rest: on a stop pushing into it, or stuck."""
+    if x <= pa[i, A_STOP_MIN] and v_trial <= 0.0:
+        return True
+    if x >= pa[i, A_STOP_MAX] and v_trial >= 0.0:
+        return True
+    f = pa[i, A_F_STATIC] if v == 0.0 else pa[i, A_F_COULOMB]
+    return abs(v_trial) <= h_inv_mass * f
+
+
+@jit
+def _integrate_position(st: np.ndarray, i: int, pa: np.ndarray, v_new: float, h: float) -> None:
+    x = st[i, S_X] + h * v_new
+    lo = pa[i, A_STOP_MIN]
+    hi = pa[i, A_STOP_MAX]
+    if x <= lo:
+        x = lo
+        if v_new < 0.0:
+            v_new = 0.0
+    elif x >= hi:
+        x = hi
+        if v_new > 0.0:
+            v_new = 0.0
+    st[i, S_X] = x
+    st[i, S_V] = v_new
+
+
+@jit
+def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray, h: float, work: np.ndarray) -> None:
+    """Advance one crane by ``h`` seconds in place.
+
+    :param u: valve commands (3,), NaN = neutral, clipped to [-1, 1].
+    :param work: scratch (2, 3), so the kernel allocates nothing per step.
+    """
+    n = st.shape[0]
+    opening = work[0]
+    force = work[1]
+    for i in range(n):
+        ui = u[i]
+        if not (ui == ui):  # NaN: neutral
+            ui = 0.0
+        elif ui > 1.0:
+            ui = 1.0
+        elif ui < -1.0:
+            ui = -1.0
+        s = st[i, S_SPOOL]
+        s += (ui - s) * pa[i, A_SPOOL_ALPHA]
+        st[i, S_SPOOL] = s
+        opening[i] = effective_opening(s, pa[i, A_DB_OUT], pa[i, A_DB_IN])
+        # Eq 3 plus viscous friction (explicit: b h / m << 1 for any sane crane).
+        force[i] = st[i, S_PA] * pa[i, A_AREA_A] - st[i, S_PB] * pa[i, A_AREA_B] - pa[i, A_F_VISCOUS] * st[i, S_V]
+
+    m11, m12, m22, g1, g2, i_slew = actuator_dynamics(st[1, S_X], st[2, S_X], pc)
+
+    # Slew: one degree of freedom.
+    v0 = st[0, S_V]
+    vt0 = v0 + h * force[0] / i_slew
+    if _held(v0, vt0, st[0, S_X], pa, 0, h / i_slew):
+        n0 = 0.0
+    else:
+        n0 = vt0 - math.copysign(h * pa[0, A_F_COULOMB] / i_slew, vt0)
+    _integrate_position(st, 0, pa, n0, h)
+
+    # Main and knuckle: coupled through the arm's inertia (mechanics.actuator_dynamics).
+    f1 = force[1] - g1
+    f2 = force[2] - g2
+    det = m11 * m22 - m12 * m12
+    i11 = m22 / det
+    i22 = m11 / det
+    i12 = -m12 / det
+    v1 = st[1, S_V]
+    v2 = st[2, S_V]
+    vt1 = v1 + h * (i11 * f1 + i12 * f2)
+    vt2 = v2 + h * (i12 * f1 + i22 * f2)
+    held1 = _held(v1, vt1, st[1, S_X], pa, 1, h * i11)
+    held2 = _held(v2, vt2, st[2, S_X], pa, 2, h * i22)
+    n1 = 0.0
+    n2 = 0.0
+    if held1 and not held2:
+        # Main held: its acceleration is -v1/h; the knuckle moves with its own inertia.
+        fr2 = math.copysign(pa[2, A_F_COULOMB], vt2)
+        n2 = v2 + h * (f2 - fr2 + m12 * v1 / h) / m22
+        if n2 * vt2 <= 0.0:
+            n2 = 0.0
+    elif held2 and not held1:
+        fr1 = math.copysign(pa[1, A_F_COULOMB], vt1)
+        n1 = v1 + h * (f1 - fr1 + m12 * v2 / h) / m11
+        if n1 * vt1 <= 0.0:
+            n1 = 0.0
+    elif not held1 and not held2:
+        fr1 = math.copysign(pa[1, A_F_COULOMB], vt1)
+        fr2 = math.copysign(pa[2, A_F_COULOMB], vt2)
+        n1 = v1 + h * (i11 * (f1 - fr1) + i12 * (f2 - fr2))
+        n2 = v2 + h * (i12 * (f1 - fr1) + i22 * (f2 - fr2))
+        # Friction never reverses a motion within a step (it would inject energy).
+        if n1 * vt1 <= 0.0:
+            n1 = 0.0
+        if n2 * vt2 <= 0.0:
+            n2 = 0.0
+    _integrate_position(st, 1, pa, n1, h)
+    _integrate_position(st, 2, pa, n2, h)
+
+    for i in range(n):
+        update_hydraulics(st, i, pa, pc, h, opening[i])
+
+
+@jit
+def _quantize(v: float, res: float) -> float:
+    return math.floor(v / res + 0.5) * res
+
+
+@jit
+def _normal(rng: np.ndarray, k: int) -> float:
+    """Approximately standard-normal sample from crane k's xorshift64* stream.
+
+    Irwin-Hall sum of the four 16-bit parts of one draw, scaled to unit variance (bounded at
+    3.46 sigma): about 3 ns, where a NumPy draw per sample would cost more than the physics.
+    Each crane has its own stream, so a crane's noise does not depend on the batch around it.
+    """
+    x = rng[k]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    rng[k] = x
+    y = x * np.uint64(0x2545F4914F6CDD1D)
+    m = np.uint64(0xFFFF)
+    total = (y & m) + ((y >> np.uint64(16)) & m) + ((y >> np.uint64(32)) & m) + (y >> np.uint64(48))
+    return (float(total) / 65536.0 - 2.0) * 1.7320508075688772
+
+
+@jit
+def advance(
+    u: np.ndarray,
+    n_steps: int,
+    state: np.ndarray,
+    act: np.ndarray,
+    crane: np.ndarray,
+    substeps: int,
+    h: float,
+    dt: float,
+    ring: np.ndarray,
+    head: int,
+    delay: int,
+    meas: np.ndarray,
+    prev: np.ndarray,
+    rng: np.ndarray,
+) -> None:
+    """Advance every crane by ``n_steps`` steps of ``dt`` with the valve commands held.
+
+    :param u: commands (K, 3), or (1, 3) for all cranes.
+    :param state: (K, 3, N_STATE), in place.
+    :param ring: (K, delay + 1, 3, 2) measured position and effort history, in place.
+    :param head: ring slot of the newest sample before this call (the caller advances it).
+    :param meas: (K, 3, 3) latest delayed measurement: position, velocity, effort; in place.
+    :param prev: (K, 3) previous delayed position (for the filtered difference), in place.
+    :param rng: (K,) uint64 xorshift states, in place.
+    """
+    n_k = state.shape[0]
+    n = state.shape[1]
+    depth = ring.shape[1]
+    work = np.empty((2, n))
+    for k in range(n_k):
+        uk = u[k] if u.shape[0] > 1 else u[0]
+        st = state[k]
+        pa = act[k]
+        pc = crane[k]
+        p_res = pc[C_P_RES]
+        p_noise = pc[C_P_NOISE]
+        vf_alpha = pc[C_VF_ALPHA]
+        for s in range(n_steps):
+            for _ in range(substeps):
+                crane_substep(uk, st, pa, pc, h, work)
+            slot = (head + 1 + s) % depth
+            old = (slot - delay) % depth
+            for i in range(n):
+                x = st[i, S_X]
+                sx = pa[i, A_POS_NOISE]
+                if sx > 0.0:
+                    x += sx * _normal(rng, k)
+                pma = st[i, S_PA]
+                pmb = st[i, S_PB]
+                if p_noise > 0.0:
+                    pma += p_noise * _normal(rng, k)
+                    pmb += p_noise * _normal(rng, k)
+                ring[k, slot, i, 0] = _quantize(x, pa[i, A_POS_RES])
+                ring[k, slot, i, 1] = _quantize(pma, p_res) * pa[i, A_AREA_A] - _quantize(pmb, p_res) * pa[i, A_AREA_B]
+                pd = ring[k, old, i, 0]
+                meas[k, i, 1] += vf_alpha * ((pd - prev[k, i]) / dt - meas[k, i, 1])
+                prev[k, i] = pd
+                meas[k, i, 0] = pd
+                meas[k, i, 2] = ring[k, old, i, 1]

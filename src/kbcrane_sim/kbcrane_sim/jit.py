@@ -1,0 +1,33 @@
+"""numba when it is installed, plain Python otherwise (same results, about 100x slower).
+
+Why numba: the plant is a few hundred scalar operations per crane and step with branches
+(deadband, counterbalance, stiction, end stops). Vectorized NumPy pays ~1 us per array
+operation whatever the size, so one crane or a batch of 64 is overhead-bound; the measured
+figures are in ``bench/bench_sim.py --compare``. Compiled functions are cached on disk
+(``cache=True``), so only the first process after a change pays the compile time.
+Set ``KBCRANE_SIM_NO_JIT=1`` to run the plain-Python path (debugging, coverage).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Callable, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+try:
+    if os.environ.get("KBCRANE_SIM_NO_JIT") == "1":
+        raise ImportError("disabled by KBCRANE_SIM_NO_JIT=1")
+    from numba import njit as _njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    _njit = None
+    HAVE_NUMBA = False
+
+
+def jit(fn: F) -> F:
+    """Compile ``fn`` with numba (nopython, cached, no GIL) when available."""
+    if _njit is None:
+        return fn
+    return _njit(cache=True, nogil=True)(fn)  # type: ignore[no-any-return]

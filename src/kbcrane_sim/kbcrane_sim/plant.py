@@ -1,0 +1,279 @@
+"""The crane simulation: K independent HMF 2020K4 copies advanced in fixed 1 ms steps.
+
+Usage (the API the tuner, the tests and the sim node share)::
+
+    params = SimParams.from_params(load_node_params("kbcrane_sim_node"))
+    sim = CraneSim(params, k=64, seed=0, variations={"payload_mass": np.linspace(0, 500, 64)})
+    sim.reset()
+    sim.step(u)            # u (K, 3) or (3,) valve commands in [-1, 1], NaN = neutral
+    sim.measure()          # what the sensors report (quantized, noisy, delayed)
+    sim.position           # the true state
+
+The model is paper Section 3 (eqs 2-13) with the pieces the paper names but does not give as
+numbers marked ASSUMPTION in the config; see valve.py, hydraulics.py, mechanics.py,
+kinematics.py and integrator.py for each part. Imports neither rclpy nor messages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from kbcrane_path.limits import ConfigError
+from kbcrane_sim import layout as L
+from kbcrane_sim.integrator import advance
+from kbcrane_sim.mechanics import actuator_dynamics
+from kbcrane_sim.packing import pack_actuators, pack_crane, substep
+from kbcrane_sim.sim_params import SimParams
+from kbcrane_sim.valve import effective_opening_array
+
+__all__ = ["CraneSim", "Measurement", "SimParams", "holding_pressures"]
+
+_MASK64 = (1 << 64) - 1
+
+
+def _splitmix64(x: int) -> int:
+    x = (x + 0x9E3779B97F4A7C15) & _MASK64
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK64
+    return (x ^ (x >> 31)) or 1  # xorshift state must be non-zero
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the sensors report, per crane and actuator (K, 3) each.
+
+    position [rad, m, m]: quantized, noisy, ``sample_delay`` old. velocity: first-order
+    filtered difference of those positions (what a real system computes). effort: cylinder
+    force ``p_a A_a - p_b A_b`` from the pressure transducers [N m for the slew, N].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def holding_pressures(params: SimParams, gravity_force: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Chamber pressures (p_a, p_b) that hold ``gravity_force`` (3,) with closed valves [Pa].
+
+    A chamber behind a counterbalance valve is trapped; one without is vented to tank by the
+    neutral spool (0 Pa). With both trapped the lighter one keeps ``rest_pressure``. Used
+    by :meth:`CraneSim.reset` so a reset crane starts at rest, not with a pressure transient.
+    """
+    g = np.asarray(gravity_force, dtype=float)
+    aa = np.asarray(params.area_out)
+    ab = np.asarray(params.area_in)
+    side_a = np.asarray(params.cb_side_a)
+    side_b = np.asarray(params.cb_side_b)
+    rest = params.rest_pressure
+    p_a = np.zeros(3)
+    p_b = np.zeros(3)
+    for i in range(3):
+        if side_a[i] and side_b[i]:
+            if g[i] >= 0:
+                p_b[i] = rest
+                p_a[i] = (g[i] + rest * ab[i]) / aa[i]
+            else:
+                p_a[i] = rest
+                p_b[i] = (rest * aa[i] - g[i]) / ab[i]
+        elif side_a[i]:
+            p_a[i] = max(g[i], 0.0) / aa[i]
+        else:
+            p_b[i] = max(-g[i], 0.0) / ab[i]
+    return p_a, p_b
+
+
+class CraneSim:
+    """K independent cranes; state arrays are (K, N) with N = 3 (slew, main, knuckle).
+
+    :param params: the crane (validated :class:`SimParams`).
+    :param k: number of copies.
+    :param seed: seeds each copy's sensor-noise stream (copy i of seed s is the same in any batch).
+    :param variations: per-copy values of SimParams fields, e.g. ``{"payload_mass": (K,),
+        "valve_deadband_out": (K, 3)}``; each copy is validated.
+    :raises ConfigError: when a variation names an unknown field or gives an invalid value.
+    """
+
+    def __init__(
+        self,
+        params: SimParams,
+        k: int = 1,
+        seed: int = 0,
+        variations: Mapping[str, ArrayLike] | None = None,
+    ) -> None:
+        reason = params.validate()
+        if reason is not None:
+            raise ConfigError(reason)
+        if k < 1:
+            raise ValueError(f"k must be >= 1, got {k}")
+        self.params = params
+        self.k = int(k)
+        self.n = params.n
+        self.dt = params.dt
+        self._h = substep(params)
+        self._substeps = params.substeps
+        self.copies: list[SimParams] = self._copies(params, variations or {})
+        self._act = np.ascontiguousarray(np.stack([pack_actuators(p) for p in self.copies]))
+        self._crane = np.ascontiguousarray(np.stack([pack_crane(p) for p in self.copies]))
+        self._delay = int(round(params.sample_delay / params.dt))
+        self._state = np.zeros((self.k, self.n, L.N_STATE))
+        self._ring = np.zeros((self.k, self._delay + 1, self.n, 2))
+        self._meas = np.zeros((self.k, self.n, 3))
+        self._prev = np.zeros((self.k, self.n))
+        self._rng = np.array([_splitmix64(seed * 1_000_003 + i) for i in range(self.k)], dtype=np.uint64)
+        self._head = 0
+        self._steps = 0
+        self._u = np.zeros((self.k, self.n))
+        self.reset()
+
+    def _copies(self, params: SimParams, variations: Mapping[str, ArrayLike]) -> list[SimParams]:
+        if not variations:
+            return [params] * self.k
+        arrays: dict[str, np.ndarray] = {}
+        for key, value in variations.items():
+            if not hasattr(params, key) or key in ("limits",):
+                raise ConfigError(f"variations: '{key}' is not a simulation parameter")
+            arr = np.asarray(value)
+            if arr.shape[:1] != (self.k,):
+                raise ConfigError(f"variations: '{key}' needs one value per copy ({self.k}), got shape {arr.shape}")
+            arrays[key] = arr
+        copies = []
+        for i in range(self.k):
+            changes: dict[str, Any] = {}
+            for key, arr in arrays.items():
+                v = arr[i]
+                if np.ndim(v) == 0:
+                    changes[key] = v.item() if isinstance(v, np.generic) else v
+                else:
+                    changes[key] = tuple(x.item() if isinstance(x, np.generic) else x for x in v)
+            try:
+                copies.append(params.replace(**changes))
+            except ConfigError as exc:
+                raise ConfigError(f"variations, copy {i}: {exc}") from exc
+        return copies
+
+    # ------------------------------------------------------------------ state
+    def reset(self, x0: ArrayLike | None = None) -> None:
+        """Put every copy at rest at ``x0`` ((3,) or (K, 3); None = the configured initial position).
+
+        Valves neutral, counterbalance valves closed, pressures at load-holding equilibrium
+        (:func:`holding_pressures`), sensor history filled with the reset position, time 0.
+        Positions are clipped to the end stops.
+        """
+        if x0 is None:
+            x = np.array([p.initial_position for p in self.copies], dtype=float)
+        else:
+            x = np.broadcast_to(np.asarray(x0, dtype=float), (self.k, self.n)).copy()
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"x0 must be finite, got {x0!r}")
+        lo = self._act[:, :, L.A_STOP_MIN]
+        hi = self._act[:, :, L.A_STOP_MAX]
+        x = np.clip(x, lo, hi)
+        st = self._state
+        st[:] = 0.0
+        st[:, :, L.S_X] = x
+        for k in range(self.k):
+            m = actuator_dynamics(float(x[k, 1]), float(x[k, 2]), self._crane[k])
+            p_a, p_b = holding_pressures(self.copies[k], [0.0, m[3], m[4]])
+            st[k, :, L.S_PA] = p_a
+            st[k, :, L.S_PB] = p_b
+        eff = st[:, :, L.S_PA] * self._act[:, :, L.A_AREA_A] - st[:, :, L.S_PB] * self._act[:, :, L.A_AREA_B]
+        res = self._act[:, :, L.A_POS_RES]
+        xq = np.floor(x / res + 0.5) * res
+        self._ring[:, :, :, 0] = xq[:, None, :]
+        self._ring[:, :, :, 1] = eff[:, None, :]
+        self._meas[:, :, 0] = xq
+        self._meas[:, :, 1] = 0.0
+        self._meas[:, :, 2] = eff
+        self._prev[:] = xq
+        self._head = 0
+        self._steps = 0
+        self._u[:] = 0.0
+
+    def step(self, u: ArrayLike, steps: int = 1) -> None:
+        """Advance ``steps`` steps of ``params.dt`` with valve commands ``u`` held.
+
+        :param u: (K, 3) or (3,) in [-1, 1] (clipped; NaN = neutral).
+        """
+        if steps <= 0:
+            return
+        ua = np.asarray(u, dtype=float)
+        if ua.shape == (self.n,):
+            ua = ua.reshape(1, self.n)
+        elif ua.shape != (self.k, self.n):
+            raise ValueError(f"u must have shape ({self.n},) or ({self.k}, {self.n}), got {ua.shape}")
+        advance(
+            ua, int(steps), self._state, self._act, self._crane, self._substeps, self._h, self.dt,
+            self._ring, self._head, self._delay, self._meas, self._prev, self._rng,
+        )
+        self._head = (self._head + steps) % (self._delay + 1)
+        self._steps += steps
+
+    @property
+    def time(self) -> float:
+        """Seconds since the last reset."""
+        return self._steps * self.dt
+
+    @property
+    def position(self) -> np.ndarray:
+        """True actuator positions (K, 3) [rad, m, m]."""
+        return self._state[:, :, L.S_X].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """True actuator velocities (K, 3) [rad/s, m/s, m/s]."""
+        return self._state[:, :, L.S_V].copy()
+
+    @property
+    def pressures(self) -> tuple[np.ndarray, np.ndarray]:
+        """True chamber pressures (p_a, p_b), each (K, 3) [Pa gauge]."""
+        return self._state[:, :, L.S_PA].copy(), self._state[:, :, L.S_PB].copy()
+
+    @property
+    def force(self) -> np.ndarray:
+        """True cylinder force ``p_a A_a - p_b A_b`` (K, 3) [N m, N, N] (eq 3)."""
+        return (
+            self._state[:, :, L.S_PA] * self._act[:, :, L.A_AREA_A]
+            - self._state[:, :, L.S_PB] * self._act[:, :, L.A_AREA_B]
+        )
+
+    @property
+    def spool(self) -> np.ndarray:
+        """Spool positions (K, 3) in [-1, 1] (the lagged command)."""
+        return self._state[:, :, L.S_SPOOL].copy()
+
+    @property
+    def valve_opening(self) -> np.ndarray:
+        """Effective flow openings (K, 3) in [-1, 1]: the spool through the deadband."""
+        return effective_opening_array(self.spool, self._act[:, :, L.A_DB_OUT], self._act[:, :, L.A_DB_IN])
+
+    @property
+    def cb_opening(self) -> tuple[np.ndarray, np.ndarray]:
+        """Counterbalance valve openings (a, b), each (K, 3) in [0, 1] (eqs 10-13)."""
+        return self._state[:, :, L.S_CBA].copy(), self._state[:, :, L.S_CBB].copy()
+
+    def measure(self) -> Measurement:
+        """The sensors' view of the newest step (copies; see :class:`Measurement`)."""
+        m = self._meas
+        return Measurement(position=m[:, :, 0].copy(), velocity=m[:, :, 1].copy(), effort=m[:, :, 2].copy())
+
+    def measure_into(self, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
+        """Like :meth:`measure` into caller-owned (K, 3) arrays (no allocation; the 1 kHz node)."""
+        np.copyto(position, self._meas[:, :, 0])
+        np.copyto(velocity, self._meas[:, :, 1])
+        np.copyto(effort, self._meas[:, :, 2])
+
+    def tool_point(self) -> np.ndarray:
+        """Tool point (x, y, z) [m] of each copy (K, 3), from the true positions."""
+        c = self._crane
+        x = self._state[:, :, L.S_X]
+        am, bm, pm = c[:, L.C_MAIN_A], c[:, L.C_MAIN_B], c[:, L.C_MAIN_PHI0]
+        ak, bk, pk = c[:, L.C_KNUCKLE_A], c[:, L.C_KNUCKLE_B], c[:, L.C_KNUCKLE_PHI0]
+        a1 = np.arccos(np.clip((am**2 + bm**2 - x[:, 1] ** 2) / (2 * am * bm), -1, 1)) - pm
+        a2 = a1 + np.arccos(np.clip((ak**2 + bk**2 - x[:, 2] ** 2) / (2 * ak * bk), -1, 1)) - pk
+        r = c[:, L.C_R0] + c[:, L.C_L1] * np.cos(a1) + c[:, L.C_L2] * np.cos(a2)
+        z = c[:, L.C_H0] + c[:, L.C_L1] * np.sin(a1) + c[:, L.C_L2] * np.sin(a2)
+        return np.stack([r * np.cos(x[:, 0]), r * np.sin(x[:, 0]), z], axis=-1)
