@@ -37,6 +37,55 @@ from .objective import C1, C2, ObjectiveAccumulator
 SATURATION = 0.999
 
 
+def _control_step_numpy(
+    x_ref: NDArray[np.float64], ff: NDArray[np.float64], x: NDArray[np.float64], k_p: NDArray[np.float64],
+    a_p: NDArray[np.float64], b_p: NDArray[np.float64], a_m: NDArray[np.float64], b_m: NDArray[np.float64],
+    u_t: NDArray[np.float64], e_out: NDArray[np.float64], u_raw_out: NDArray[np.float64], u_out: NDArray[np.float64],
+) -> None:
+    """One step of eq 29 + eq 34 for K copies, into the ``*_out`` arrays (K, N).
+
+    ``ff`` is eq 29's feed-forward v_ref * v_FF (N,); eq 34 as a + b * u_raw per region with
+    (a_p, b_p) = (u+, 1 - u+), (a_m, b_m) = (u-, 1 + u-), 0 for |u_raw| <= u~.
+    """
+    np.subtract(x_ref, x, out=e_out)
+    np.multiply(e_out, k_p, out=u_raw_out)
+    u_raw_out += ff
+    np.minimum(np.maximum(u_raw_out, -1.0, out=u_raw_out), 1.0, out=u_raw_out)
+    ur = u_raw_out
+    u_out[...] = np.where(ur > u_t, a_p + b_p * ur, np.where(ur < -u_t, a_m + b_m * ur, 0.0))
+
+
+def _control_step_loops(x_ref, ff, x, k_p, a_p, b_p, a_m, b_m, u_t, e_out, u_raw_out, u_out):  # type: ignore[no-untyped-def]
+    """:func:`_control_step_numpy` as scalar loops, for numba (same arithmetic, same results)."""
+    k, n = x.shape
+    for c in range(k):
+        for i in range(n):
+            e = x_ref[i] - x[c, i]
+            e_out[c, i] = e
+            u = e * k_p[c, i] + ff[i]
+            if u > 1.0:
+                u = 1.0
+            elif u < -1.0:
+                u = -1.0
+            u_raw_out[c, i] = u
+            if u > u_t[i]:
+                u_out[c, i] = a_p[i] + b_p[i] * u
+            elif u < -u_t[i]:
+                u_out[c, i] = a_m[i] + b_m[i] * u
+            else:
+                u_out[c, i] = 0.0
+
+
+try:  # numba is a pinned dependency (the sim core uses it); numpy is the fallback.
+    from numba import njit
+
+    _control_step = njit(cache=True)(_control_step_loops)
+    JIT = True
+except ImportError:  # pragma: no cover - only without numba
+    _control_step = _control_step_numpy
+    JIT = False
+
+
 class Measurement(Protocol):
     position: NDArray[np.float64]
 
@@ -183,12 +232,16 @@ class _Running:
         self.last_u = u[-1].copy()
         sat = np.abs(u_raw) >= SATURATION
         self.sat += sat.sum(axis=0) * self.dt
-        # Longest unbroken saturation, carried across blocks (a short python loop over B).
-        run, longest = self.run, self.longest
-        for b in range(sat.shape[0]):
-            run = np.where(sat[b], run + self.dt, 0.0)
-            np.maximum(longest, run, out=longest)
-        self.run = run
+        # Longest unbroken saturation, carried across blocks: the run at sample b is the
+        # distance to the last unsaturated sample (or, when none in this block, plus the run
+        # carried in from the previous block).
+        nb = sat.shape[0]
+        idx = np.arange(nb).reshape(nb, 1, 1)
+        last_off = np.maximum.accumulate(np.where(sat, -1, idx), axis=0)
+        # With no unsaturated sample yet in the block, idx - (-1) = b + 1 samples, plus the carry.
+        run = np.where(sat, (idx - last_off) * self.dt + np.where(last_off < 0, self.run, 0.0), 0.0)
+        np.maximum(self.longest, run.max(axis=0), out=self.longest)
+        self.run = run[-1].copy()
         self.samples += e.shape[0]
 
 
@@ -267,22 +320,26 @@ def run_closed_loop(
     UR = np.empty((block, k, n))
     U = np.empty((block, k, n))
     X = np.empty((block, k, n))
+    x_meas = np.empty((k, n))
+    v_meas = np.empty((k, n))
+    f_meas = np.empty((k, n))
+    measure_into = getattr(plant, "measure_into", None)
+    step_law = _control_step
     t0 = time.perf_counter()
     for b0 in range(0, steps, block):
         nb = min(block, steps - b0)
         ts = (b0 + np.arange(nb)) * dt
         pos, vel = plan.sample_many(ts)
-        ff = vel * np.where(vel >= 0.0, vff_out, vff_in)  # eq 29's feed-forward, (nb, N)
+        pos = np.ascontiguousarray(pos, dtype=float)
+        ff = np.ascontiguousarray(vel * np.where(vel >= 0.0, vff_out, vff_in))  # eq 29's feed-forward (nb, N)
         for j in range(nb):
-            x_meas = plant.measure().position
+            if measure_into is not None:
+                measure_into(x_meas, v_meas, f_meas)
+            else:
+                x_meas[...] = plant.measure().position
             X[j] = plant.position
-            em = np.subtract(pos[j], x_meas, out=Em[j])
-            ur = np.multiply(em, gains, out=UR[j])
-            ur += ff[j]
-            np.minimum(np.maximum(ur, -1.0, out=ur), 1.0, out=ur)
-            u = np.where(ur > u_t, a_p + b_p * ur, np.where(ur < -u_t, a_m + b_m * ur, 0.0))
-            U[j] = u
-            plant.step(u)
+            step_law(pos[j], ff[j], x_meas, gains, a_p, b_p, a_m, b_m, u_t, Em[j], UR[j], U[j])
+            plant.step(U[j])
         np.subtract(pos[:nb, None, :], X[:nb], out=E[:nb])
         acc.add(Em[:nb], UR[:nb])
         run.add(E[:nb], UR[:nb], U[:nb])

@@ -104,3 +104,39 @@ def test_deadband_switch_and_saturation_figures() -> None:
     hot = run_closed_loop([50.0, 200.0, 200.0], waypoints=SHORT_WPS[:1], plant=StandInPlant(1, speed=0.1), settle=0.2)
     assert hot.longest_saturation.max() > 0.0
     assert np.all(hot.saturated_time >= hot.longest_saturation - 1e-12)
+
+
+def test_running_saturation_matches_brute_force() -> None:
+    from kbcrane_control.closed_loop import _Running
+
+    rng = np.random.default_rng(3)
+    sat_all = rng.random((1000, 2, 3)) < 0.9  # long runs, some crossing block boundaries
+    u = np.where(sat_all, 1.0, 0.5)
+    run = _Running(2, 3, 0.001)
+    for b0 in range(0, 1000, 128):
+        blk = u[b0:b0 + 128]
+        run.add(np.zeros_like(blk), blk, blk)
+    cur = np.zeros((2, 3))
+    longest = np.zeros((2, 3))
+    for b in range(1000):
+        cur = np.where(sat_all[b], cur + 0.001, 0.0)
+        longest = np.maximum(longest, cur)
+    np.testing.assert_allclose(run.longest, longest, atol=1e-12)
+    np.testing.assert_allclose(run.sat, sat_all.sum(axis=0) * 0.001)
+
+
+def test_jit_and_numpy_steps_agree() -> None:
+    from kbcrane_control.closed_loop import _control_step, _control_step_numpy
+
+    rng = np.random.default_rng(7)
+    k, n = 5, 3
+    args = dict(
+        x_ref=rng.normal(size=n) * 0.05, ff=rng.normal(size=n) * 0.5, x=rng.normal(size=(k, n)) * 0.05,
+        k_p=rng.uniform(0, 40, (k, n)), a_p=np.array([0.23, 0.24, 0.0]), b_p=np.array([0.77, 0.76, 1.0]),
+        a_m=np.array([-0.26, -0.22, 0.0]), b_m=np.array([0.74, 0.78, 1.0]), u_t=np.array([0.01, 0.01, 0.0]),
+    )
+    outs = [tuple(np.empty((k, n)) for _ in range(3)) for _ in range(2)]
+    _control_step(**args, e_out=outs[0][0], u_raw_out=outs[0][1], u_out=outs[0][2])
+    _control_step_numpy(**args, e_out=outs[1][0], u_raw_out=outs[1][1], u_out=outs[1][2])
+    for a, b in zip(*outs):
+        np.testing.assert_allclose(a, b, atol=1e-15)
