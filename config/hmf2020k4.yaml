@@ -30,8 +30,13 @@
 
 /**/kbcrane_path_node:
   ros__parameters:
-    # Rate of the setpoint stream [Hz] (see README for the measurement behind it).
-    publish_rate_hz: 1000.0
+    # Rate of the setpoint stream [Hz]. Measured (bench/bench_path.py, 2 cores, 1 kHz
+    # actuator_state in, node following a goal): 250 Hz: node 8 % CPU, receive gaps p99
+    # 5.6 ms; 500 Hz: 12 %, p99 3.4 ms; 1000 Hz: 19 %, p99 2.0 ms. The controller extrapolates a
+    # setpoint with its velocity for up to extrapolation_horizon = 5 ms; at 500 Hz the p99 gap
+    # stays inside it and the extrapolation error is a_max dt^2 / 2 < 1e-7 m, while 1 kHz would
+    # cost the 2-core graph 7 % more CPU for no accuracy; 250 Hz exceeds the horizon at p99.
+    publish_rate_hz: 500.0
     # Goals with more waypoints are rejected.
     max_waypoints: 10000
     # A goal is rejected when no actuator_state arrived within this time [s].
@@ -44,6 +49,14 @@
     # slew rack 2 x 80 mm plungers on a 0.1 m pinion radius.
     area_out: [5.03e-4, 1.227e-2, 9.50e-3]
     area_in: [5.03e-4, 8.42e-3, 7.13e-3]
+    # How actuator_state is read: "poll" = the newest sample is taken on demand (goal
+    # arrival, 10 Hz status); "callback" = an executor callback per message. Measured at 1 kHz
+    # state: node 19 % CPU with poll, 85 % with callback.
+    state_input: poll
+    # Real-time scheduling of the setpoint loop thread (applied where the OS permits): 0 = off.
+    rt_priority: 0
+    # CPU to pin the setpoint loop thread to; -1 = no affinity.
+    cpu_affinity: -1
 
 /**/kbcrane_control_node:
   ros__parameters:

@@ -1,0 +1,308 @@
+"""Goal execution of the path node, as a pure state machine (no rclpy, no messages).
+
+The node's setpoint loop thread owns a :class:`PathExecutive` and calls :meth:`tick` every
+period; service and action callbacks (the executor thread) hand it requests through a
+one-slot hand-off (:meth:`request_stop`, :meth:`start`, :meth:`init_hold`). Only the loop
+thread changes the schedule, so the setpoint stream is continuous by construction: a stop is
+computed by the loop at its own tick from the exact state it last published.
+
+Behaviour (documented in the README, section "kbcrane_path_node"):
+
+- Idle: the hold setpoint (the first measured position, then the end of the last goal or
+  stop) is published continuously, so the controller always has a fresh one.
+- A goal while idle starts at once from the measured position (planned by the caller).
+- Stop: every actuator decelerates within its a_max (eq 17) to standstill (Plan.stop_at) and
+  the reached setpoint is held (anchored to the setpoint, not to the measured position, since
+  hydraulics track with large errors). The goal ends as ABORTED with the stop's reason.
+- Preemption (a new goal while moving): the caller asks for a controlled stop, waits for the
+  loop to compute it (one period), plans the new goal from the stop's end point and hands it
+  over; the old goal keeps STOPPING until standstill, ends ABORTED "preempted by goal N", and
+  the new goal starts from that very point (no jump in position or velocity).
+- Cancel of a goal that waits behind a preemption stop drops it; cancel of the moving goal is
+  a controlled stop.
+
+Thread safety: requests are put by one thread (the executor); the slot is lock-protected;
+:attr:`snapshot` is an immutable object replaced atomically; events go through a deque and a
+``notify`` callable (the node triggers a guard condition with it).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+from kbcrane_path.planner import Plan, PlannerConfig
+
+_NS = 1_000_000_000
+
+
+class PathState(IntEnum):
+    """Values of kbcrane_msgs/PathStatus.state."""
+
+    IDLE = 0
+    MOVING = 1
+    STOPPING = 2
+    DONE = 3
+    ABORTED = 4
+    REJECTED = 5
+
+
+@dataclass
+class Goal:
+    """An accepted goal: its id, its plan (from the point it starts at), where it came from."""
+
+    goal_id: int
+    plan: Plan
+    source: str = "service"  #: "service" or "action"
+    started_ns: int = 0  #: monotonic time its motion started (0 = not yet)
+    stop_reason: str = ""  #: why it is stopping / was stopped
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What the loop is doing, for status and feedback (immutable; replaced on every change).
+
+    ``plan`` sampled at ``(now_ns - t0_ns) / 1e9`` gives the setpoint being published.
+    """
+
+    state: PathState  #: IDLE (holding), MOVING or STOPPING
+    goal: Goal | None  #: the goal moving or stopping, None when holding
+    plan: Plan | None  #: the plan being sampled (the goal's, a stop, or a hold); None before any state
+    t0_ns: int  #: monotonic start time of ``plan``
+    last_goal_id: int  #: the goal whose setpoint is published (0 before the first goal)
+    queued: Goal | None  #: a goal waiting for the current stop to end
+
+    @property
+    def moving(self) -> bool:
+        return self.state in (PathState.MOVING, PathState.STOPPING)
+
+
+@dataclass(frozen=True)
+class Event:
+    """A goal's state change, for path_status and action results."""
+
+    state: PathState
+    goal: Goal
+    message: str
+    t_ns: int
+
+
+@dataclass
+class StopTicket:
+    """A pending stop request; the loop fills it in and sets ``done``."""
+
+    reason: str
+    goal_id: int | None = None  #: cancel only this goal (None: whatever moves)
+    done: threading.Event = field(default_factory=threading.Event)
+    state_before: PathState = PathState.IDLE
+    end: np.ndarray | None = None  #: where the stop (or the hold) ends
+    stop_duration: float = 0.0  #: [s] from the request's tick to standstill
+    stopped_goal: int = 0  #: goal that is now stopping (0 = none)
+    dropped_goal: int = 0  #: queued goal that was dropped (0 = none)
+
+    def wait(self, timeout: float) -> bool:
+        """Wait until the loop handled the request; False on timeout."""
+        return self.done.wait(timeout)
+
+
+@dataclass(frozen=True)
+class _Start:
+    goal: Goal
+
+
+@dataclass(frozen=True)
+class _InitHold:
+    position: np.ndarray
+
+
+class _Slot:
+    """One-slot hand-off (the pure twin of kbcrane_path.ros_io.LatestSlot)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._value: object | None = None
+
+    def put(self, value: object, only_if_empty: bool = False) -> bool:
+        with self._lock:
+            if only_if_empty and self._value is not None:
+                return False
+            self._value = value
+            return True
+
+    def take(self) -> object | None:
+        with self._lock:
+            value, self._value = self._value, None
+        return value
+
+
+class PathExecutive:
+    """The loop-side schedule: which plan is sampled, since when, for which goal.
+
+    :param cfg: planner configuration (for hold plans).
+    :param notify: called (from the loop thread) after events were queued; must be cheap
+        and thread-safe (the node passes a guard condition's ``trigger``).
+    """
+
+    def __init__(self, cfg: PlannerConfig, notify: Callable[[], None] | None = None) -> None:
+        self.cfg = cfg
+        self._notify = notify or (lambda: None)
+        self._slot = _Slot()
+        self.events: deque[Event] = deque(maxlen=1000)
+        self._plan: Plan | None = None
+        self._t0 = 0
+        self._state = PathState.IDLE
+        self._goal: Goal | None = None
+        self._queued: Goal | None = None
+        self._last_goal_id = 0
+        self._segment = 0
+        self.snapshot = Snapshot(PathState.IDLE, None, None, 0, 0, None)
+
+    # ------------------------------------------------------------------ requests (any thread)
+    def init_hold(self, position: np.ndarray) -> None:
+        """Hold ``position`` (the first measured one) until the first goal; ignored later."""
+        self._slot.put(_InitHold(np.array(position, dtype=float)), only_if_empty=True)
+
+    def start(self, goal: Goal) -> None:
+        """Run ``goal`` now, or after the stop in progress (its plan starts at that stop's end)."""
+        self._slot.put(_Start(goal))
+
+    def request_stop(self, reason: str, goal_id: int | None = None) -> StopTicket:
+        """Ask for a controlled stop; ``ticket.wait(timeout)`` returns once the loop did it."""
+        ticket = StopTicket(reason=reason, goal_id=goal_id)
+        self._slot.put(ticket)
+        return ticket
+
+    # ------------------------------------------------------------------ loop thread
+    def tick(self, now_ns: int, pos_out: np.ndarray, vel_out: np.ndarray) -> bool:
+        """Handle a pending request, advance the schedule, sample the setpoint at ``now_ns``.
+
+        :returns: False while there is nothing to publish (no state yet), else True with
+            ``pos_out`` / ``vel_out`` filled in; :attr:`segment`, :attr:`goal_id` and
+            :attr:`moving` describe the sample.
+        """
+        req = self._slot.take()
+        if req is not None:
+            self._handle(req, now_ns)
+        plan = self._plan
+        if plan is None:
+            return False
+        if self._state != PathState.IDLE and now_ns - self._t0 >= plan.duration * _NS:
+            self._finish(now_ns)
+            plan = self._plan
+            assert plan is not None
+        k = plan.sample_into((now_ns - self._t0) / _NS, pos_out, vel_out)
+        if plan.kind == "stop" and plan.stopped_in_segment is not None:
+            k = plan.stopped_in_segment
+        self._segment = k
+        return True
+
+    @property
+    def segment(self) -> int:
+        """Segment of the goal the last sample belongs to."""
+        return self._segment
+
+    @property
+    def goal_id(self) -> int:
+        return self._last_goal_id
+
+    @property
+    def moving(self) -> bool:
+        return self._state != PathState.IDLE
+
+    # ------------------------------------------------------------------ internals
+    def _publish_snapshot(self) -> None:
+        self.snapshot = Snapshot(self._state, self._goal, self._plan, self._t0, self._last_goal_id, self._queued)
+
+    def _event(self, state: PathState, goal: Goal, message: str, now_ns: int) -> None:
+        self.events.append(Event(state, goal, message, now_ns))
+
+    def _begin(self, goal: Goal, t0: int, now_ns: int) -> None:
+        self._plan = goal.plan
+        self._t0 = t0
+        self._goal = goal
+        goal.started_ns = t0
+        self._state = PathState.MOVING
+        self._last_goal_id = goal.goal_id
+        self._event(PathState.MOVING, goal, f"goal {goal.goal_id}: moving, {goal.plan.segment_count} segments, "
+                    f"{goal.plan.duration:.3f} s", now_ns)
+
+    def _stop_now(self, now_ns: int, reason: str) -> None:
+        assert self._plan is not None and self._goal is not None
+        self._plan = self._plan.stop_at((now_ns - self._t0) / _NS)
+        self._t0 = now_ns
+        self._state = PathState.STOPPING
+        self._goal.stop_reason = reason
+        self._event(PathState.STOPPING, self._goal, f"goal {self._goal.goal_id}: stopping ({reason}), "
+                    f"standstill in {self._plan.duration:.3f} s", now_ns)
+
+    def _handle(self, req: object, now_ns: int) -> None:
+        if isinstance(req, _InitHold):
+            if self._plan is None:
+                self._plan = Plan.hold(req.position, self.cfg)
+                self._t0 = now_ns
+                self._publish_snapshot()
+        elif isinstance(req, _Start):
+            if self._state == PathState.STOPPING:
+                if self._queued is not None:
+                    self._event(PathState.ABORTED, self._queued, f"goal {self._queued.goal_id}: preempted by goal "
+                                f"{req.goal.goal_id} before it started", now_ns)
+                self._queued = req.goal
+            elif self._state == PathState.MOVING:
+                # Callers stop first; should a goal still arrive while moving, stop now and
+                # queue it (its plan then starts where it was planned from, after the stop).
+                self._stop_now(now_ns, f"preempted by goal {req.goal.goal_id}")
+                self._queued = req.goal
+            else:
+                self._begin(req.goal, now_ns, now_ns)
+            self._publish_snapshot()
+            self._notify()
+        elif isinstance(req, StopTicket):
+            self._handle_stop(req, now_ns)
+            self._publish_snapshot()
+            req.done.set()
+            self._notify()
+
+    def _handle_stop(self, req: StopTicket, now_ns: int) -> None:
+        req.state_before = self._state
+        queued = self._queued
+        cancel_only_queued = req.goal_id is not None and queued is not None and queued.goal_id == req.goal_id
+        if queued is not None and (req.goal_id is None or cancel_only_queued):
+            self._event(PathState.ABORTED, queued, f"goal {queued.goal_id}: {req.reason} before it started", now_ns)
+            self._queued = None
+            req.dropped_goal = queued.goal_id
+        goal = self._goal
+        targeted = req.goal_id is None or (goal is not None and goal.goal_id == req.goal_id)
+        if self._state == PathState.MOVING and targeted and not cancel_only_queued:
+            self._stop_now(now_ns, req.reason)
+        if self._state == PathState.STOPPING and goal is not None:
+            req.stopped_goal = goal.goal_id
+        plan = self._plan
+        if plan is not None:
+            req.end = plan.end.copy()
+            req.stop_duration = max(0.0, plan.duration - (now_ns - self._t0) / _NS) if self._state != PathState.IDLE else 0.0
+
+    def _finish(self, now_ns: int) -> None:
+        """The plan of the current state ran out: DONE, or end of a stop (then a queued goal)."""
+        plan = self._plan
+        goal = self._goal
+        assert plan is not None
+        end_ns = self._t0 + round(plan.duration * _NS)
+        if self._state == PathState.MOVING and goal is not None:
+            self._event(PathState.DONE, goal, f"goal {goal.goal_id}: done, reached waypoint "
+                        f"{goal.plan.segment_count - 1}", now_ns)
+        elif self._state == PathState.STOPPING and goal is not None:
+            self._event(PathState.ABORTED, goal, f"goal {goal.goal_id}: {goal.stop_reason}; stopped in segment "
+                        f"{plan.stopped_in_segment}", now_ns)
+        self._goal = None
+        self._state = PathState.IDLE
+        queued, self._queued = self._queued, None
+        if queued is not None:
+            # The queued plan starts at this stop's end point, at the instant the stop ended.
+            self._begin(queued, min(end_ns, now_ns), now_ns)
+        self._publish_snapshot()
+        self._notify()

@@ -1,0 +1,495 @@
+"""kbcrane_path_node: the paper's point-to-point path generator (Section 4.1) as a ROS 2 node.
+
+Thin shell: messages <-> arrays, the planning core (:mod:`kbcrane_path.planner`), the goal
+state machine (:mod:`kbcrane_path.executive`). All names are relative, so
+``--ros-args -r __ns:=/crane2`` runs a second crane.
+
+- ``actuator_state`` (sensor_msgs/JointState, by name): read on demand (``state_input:
+  poll``, a :class:`~kbcrane_path.ros_io.PolledSubscription` taken by the executor thread
+  when a goal arrives and by the 10 Hz status timer), so the 1 kHz state stream costs this
+  node no Python callback per message; ``callback`` is kept for the measurement (README).
+- ``move_waypoints`` (kbcrane_msgs/srv/MoveWaypoints) and ``follow_waypoints``
+  (kbcrane_msgs/action/FollowWaypoints, feedback at 10 Hz, cancel = controlled stop).
+- ``stop`` (std_srvs/srv/Trigger): controlled stop, then the reached setpoint is held.
+- A new goal while moving: controlled stop of the current goal, then the new goal is planned
+  from the stop's end point (see :mod:`kbcrane_path.executive`).
+- ``setpoint`` (kbcrane_msgs/ActuatorSetpoint) at ``publish_rate_hz`` from a dedicated loop
+  thread (:class:`~kbcrane_path.realtime.PeriodicLoop`), stamped with the time it refers to
+  (system clock; the plan is sampled at that instant); the hold setpoint when idle.
+- ``path_status`` on every change and at 10 Hz; ``/diagnostics`` at 1 Hz.
+
+Threads: the executor thread runs services, the action server, timers and the events guard
+condition; the loop thread only samples the current plan and publishes. Callbacks hand plans
+to the loop through the executive's one-slot hand-off.
+"""
+
+from __future__ import annotations
+
+import gc
+import itertools
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from kbcrane_msgs.action import FollowWaypoints
+from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
+from kbcrane_msgs.srv import MoveWaypoints
+from kbcrane_path.executive import Event, Goal, PathExecutive, PathState
+from kbcrane_path.path_settings import NODE_NAME, STATUS_RATE_HZ, NodeSettings
+from kbcrane_path.planner import PlanError, PlannerConfig, plan_waypoints
+from kbcrane_path.realtime import PeriodicLoop
+from kbcrane_path.ros_io import (
+    OK,
+    STATUS_QOS,
+    STREAM_QOS,
+    WARN,
+    DiagnosticsPublisher,
+    PolledSubscription,
+    declare_params,
+    diagnostic_status,
+    run_node,
+    stamp_from_ns,
+)
+from kbcrane_path.validation import check_speed_scale, check_waypoints
+
+_NS = 1_000_000_000
+#: Longest wait of a callback for the loop to carry out a stop (one period normally) [s].
+_STOP_REPLY_TIMEOUT = 0.25
+
+PARAMS: dict[str, str] = {
+    "actuator_names": "actuator names in configured order (JointState.name)",
+    "actuator_units": "unit per actuator",
+    "v_max_out": "Table 2 top speed extending per actuator [rad/s, m/s]",
+    "v_max_in": "Table 2 top speed retracting per actuator [rad/s, m/s]",
+    "u_threshold": "eq 9 derating of the top speeds, (0, 1]",
+    "omega_n": "Table 1 natural frequencies [rad/s]; a_max = omega_n v / 6 (eq 17)",
+    "position_min": "lower position limit per actuator [rad, m]; waypoints outside are rejected",
+    "position_max": "upper position limit per actuator [rad, m]; waypoints outside are rejected",
+    "max_waypoints": "goals with more waypoints are rejected (default 10000)",
+    "pump_flow_max": "pump flow budget [m^3/s]: segments are stretched so sum A|v| stays below; 0 = off",
+    "area_out": "effective area extending per actuator [m^2; slew m^3/rad] (flow budget, reports)",
+    "area_in": "effective area retracting per actuator [m^2; slew m^3/rad] (flow budget, reports)",
+    "publish_rate_hz": "setpoint stream rate [Hz]",
+    "state_timeout": "goals are rejected when no actuator_state arrived within this time [s]",
+    "rt_priority": "SCHED_FIFO priority of the setpoint loop thread, 0 = normal scheduling",
+    "cpu_affinity": "CPU to pin the setpoint loop thread to, -1 = none",
+    "state_input": "'poll' (take the newest actuator_state on demand; default) or 'callback'",
+}
+
+
+class StateInput:
+    """The newest actuator_state in configured actuator order, with its receive time.
+
+    ``poll``: a PolledSubscription drained on demand (executor thread only). ``callback``: an
+    executor callback per message that only stores the reference (converted on demand).
+    """
+
+    def __init__(self, node: Node, names: list[str], mode: str) -> None:
+        self._names = names
+        self._n = len(names)
+        self._mode = mode
+        self._index: np.ndarray | None = None
+        self._index_for: list[str] | None = None
+        self._raw: tuple[JointState, int] | None = None
+        self.position: np.ndarray | None = None  #: newest valid position (N,)
+        self.received_ns = 0  #: its receive time (system clock)
+        self.problem = "no actuator_state received"  #: why the newest message was unusable
+        self.messages = 0
+        if mode == "poll":
+            self._sub: PolledSubscription[JointState] | None = PolledSubscription(node, JointState, "actuator_state")
+        else:
+            self._sub = None
+            node.create_subscription(JointState, "actuator_state", self._on_msg, STREAM_QOS)
+
+    def _on_msg(self, msg: JointState) -> None:
+        self._raw = (msg, time.time_ns())
+        self.messages += 1
+
+    def update(self) -> None:
+        """Take the newest message, if any, and convert it."""
+        if self._sub is not None:
+            got = self._sub.take_latest()
+            if got is not None:
+                self.messages = self._sub.taken
+        else:
+            got, self._raw = self._raw, None
+        if got is None:
+            return
+        msg, received = got
+        names = list(msg.name)
+        pos = np.asarray(msg.position, dtype=float)
+        if names and names != self._names:
+            if names != self._index_for:
+                try:
+                    self._index = np.array([names.index(a) for a in self._names])
+                except ValueError:
+                    self._index = None
+                self._index_for = names
+            if self._index is None or pos.size != len(names):
+                missing = [a for a in self._names if a not in names]
+                self.problem = f"actuator_state lacks {missing}" if missing else "actuator_state is malformed"
+                return
+            pos = pos[self._index]
+        elif pos.size != self._n:
+            self.problem = f"actuator_state has {pos.size} positions, expected {self._n}"
+            return
+        if not np.all(np.isfinite(pos)):
+            self.problem = "actuator_state has NaN or inf positions"
+            return
+        self.position = pos
+        self.received_ns = received
+        self.problem = ""
+
+    def age(self, now_sys_ns: int) -> float:
+        """Seconds since the newest valid state arrived (inf when none)."""
+        if self.position is None:
+            return math.inf
+        return max(0.0, (now_sys_ns - self.received_ns) / _NS)
+
+
+@dataclass
+class _ActionGoal:
+    handle: ServerGoalHandle
+    done: Future
+    goal: Goal | None
+
+
+class PathNode(Node):
+    """The path generator node; see the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        params = declare_params(self, PARAMS)
+        self._cfg = PlannerConfig.from_params(params)
+        self._settings = NodeSettings.from_params(params)
+        self._names = list(self._cfg.limits.names)
+        self._n = len(self._names)
+        self._ids = itertools.count(1)
+        self._next_id = next(self._ids)
+        self.accepted = 0
+        self.rejected = 0
+        self.last_plan_ms = 0.0
+        self.max_plan_ms = 0.0
+        self._last_outcome: tuple[PathState, int, str, int, float] = (PathState.IDLE, 0, "waiting for a goal", 0, 0.0)
+        self._actions: dict[int, _ActionGoal] = {}
+        self._pending_action: dict[int, tuple[np.ndarray, float]] = {}
+
+        self._state = StateInput(self, self._names, self._settings.state_input)
+        self._events_gc = self.create_guard_condition(self._on_events)
+        self._exec = PathExecutive(self._cfg, notify=self._events_gc.trigger)
+        self._sp_pub = self.create_publisher(ActuatorSetpoint, "setpoint", STREAM_QOS)
+        self._status_pub = self.create_publisher(PathStatus, "path_status", STATUS_QOS)
+        self.create_service(MoveWaypoints, "move_waypoints", self._on_move)
+        self.create_service(Trigger, "stop", self._on_stop)
+        self._action = ActionServer(
+            self, FollowWaypoints, "follow_waypoints", execute_callback=self._execute_action,
+            goal_callback=self._on_action_goal, handle_accepted_callback=self._on_action_accepted,
+            cancel_callback=self._on_action_cancel,
+        )
+        self.create_timer(1.0 / STATUS_RATE_HZ, self._on_status_timer)
+        self._diag = DiagnosticsPublisher(self, self._diagnostics, 1.0)
+
+        self._pos = np.zeros(self._n)
+        self._vel = np.zeros(self._n)
+        self._sp_msg = ActuatorSetpoint()
+        self.published = 0
+        s = self._settings
+        self._loop = PeriodicLoop(
+            1.0 / s.publish_rate_hz, self._tick, name="kbcrane_path", rt_priority=s.rt_priority, cpu=s.cpu_affinity,
+            overrun_s=max(0.002, 2.0 / s.publish_rate_hz),
+        )
+        # Everything built so far lives as long as the node: keep it out of the collector's
+        # gen-2 passes, which otherwise stall the loop thread (docs ros-from-pypi).
+        gc.collect()
+        gc.freeze()
+        self._loop.start()
+        self.get_logger().info(
+            f"path generator for {self._names}: setpoints at {s.publish_rate_hz:g} Hz, "
+            f"max_waypoints {self._cfg.max_waypoints}, pump budget "
+            f"{self._cfg.pump_flow_max if self._cfg.budget_enabled else 'off'}, state input {s.state_input}"
+        )
+
+    # -- setpoint loop (its own thread) ---------------------------------------------------
+    def _tick(self, now_ns: int) -> None:
+        now_sys = time.time_ns()
+        ex = self._exec
+        if not ex.tick(now_ns, self._pos, self._vel):
+            return  # no actuator_state yet: nothing to hold
+        msg = self._sp_msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_from_ns(now_sys)
+        msg.position = self._pos.tolist()
+        msg.velocity = self._vel.tolist()
+        msg.goal_id = ex.goal_id
+        msg.segment = ex.segment
+        msg.moving = ex.moving
+        self._sp_pub.publish(msg)
+        self.published += 1
+
+    # -- goals -----------------------------------------------------------------------------
+    def _check_request(self, waypoints: Any, speed_scale: float) -> tuple[np.ndarray, float]:
+        """Validate a request (no planning yet). :raises PlanError: with the reason."""
+        scale = 1.0 if speed_scale == 0.0 else speed_scale  # the messages: 0 means 1
+        scale = check_speed_scale(scale)
+        rows = [w.position for w in waypoints]
+        wps = check_waypoints(rows, self._cfg.limits, self._cfg.max_waypoints)
+        self._state.update()
+        if self._state.age(time.time_ns()) > self._settings.state_timeout:
+            why = self._state.problem or "no fresh one"
+            raise PlanError(f"no actuator_state within {self._settings.state_timeout:g} s ({why})")
+        return wps, scale
+
+    def _start_goal(self, wps: np.ndarray, scale: float, source: str) -> tuple[Goal, str]:
+        """Stop what moves (if anything), plan from the right point, hand the goal to the loop.
+
+        :raises PlanError: when the loop does not answer or planning fails.
+        """
+        t0 = time.perf_counter()
+        gid = self._next_id
+        note = ""
+        snap = self._exec.snapshot
+        if snap.moving:
+            ticket = self._exec.request_stop(f"preempted by goal {gid}")
+            if not ticket.wait(_STOP_REPLY_TIMEOUT) or ticket.end is None:
+                raise PlanError("the setpoint loop did not answer the stop request; goal not started")
+            start = ticket.end
+            if ticket.stopped_goal:
+                note = f", after a controlled stop of goal {ticket.stopped_goal} ({ticket.stop_duration:.3f} s)"
+        else:
+            assert self._state.position is not None
+            start = self._state.position
+        plan = plan_waypoints(start, wps, self._cfg, speed_scale=scale)
+        goal = Goal(gid, plan, source)
+        self._exec.start(goal)
+        self._next_id = next(self._ids)
+        self.accepted += 1
+        self.last_plan_ms = (time.perf_counter() - t0) * 1e3
+        self.max_plan_ms = max(self.max_plan_ms, self.last_plan_ms)
+        message = f"goal {gid}: {plan.segment_count} waypoints, {plan.duration:.3f} s{note}"
+        return goal, message
+
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f"goal rejected: {reason}")
+        self._last_outcome = (PathState.REJECTED, 0, reason, 0, 0.0)
+        self._publish_status(PathState.REJECTED, 0, reason, 0, 0, 0.0, 0.0)
+
+    def _on_move(self, request: MoveWaypoints.Request, response: MoveWaypoints.Response) -> MoveWaypoints.Response:
+        try:
+            wps, scale = self._check_request(request.waypoints, request.speed_scale)
+            goal, message = self._start_goal(wps, scale, "service")
+        except PlanError as exc:
+            self._reject(str(exc))
+            response.accepted = False
+            response.message = str(exc)
+            return response
+        response.accepted = True
+        response.message = message
+        response.goal_id = goal.goal_id
+        response.duration = goal.plan.duration
+        return response
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._exec.snapshot.plan is None:
+            response.success = False
+            response.message = "no setpoint yet: no actuator_state received"
+            return response
+        ticket = self._exec.request_stop("stopped by the stop service")
+        if not ticket.wait(_STOP_REPLY_TIMEOUT) or ticket.end is None:
+            response.success = False
+            response.message = "the setpoint loop did not answer the stop request"
+            return response
+        where = "[" + ", ".join(f"{v:.5g}" for v in ticket.end) + "]"
+        if ticket.state_before == PathState.MOVING:
+            response.message = f"goal {ticket.stopped_goal}: stopping, standstill in {ticket.stop_duration:.3f} s at {where}"
+        elif ticket.state_before == PathState.STOPPING:
+            response.message = f"goal {ticket.stopped_goal}: already stopping, standstill in {ticket.stop_duration:.3f} s at {where}"
+        else:
+            response.message = f"idle: holding {where}"
+        if ticket.dropped_goal:
+            response.message += f"; goal {ticket.dropped_goal} dropped before it started"
+        response.success = True
+        return response
+
+    # -- action ----------------------------------------------------------------------------
+    def _on_action_goal(self, goal_request: FollowWaypoints.Goal) -> GoalResponse:
+        try:
+            self._pending_action[id(goal_request)] = self._check_request(goal_request.waypoints, goal_request.speed_scale)
+        except PlanError as exc:
+            self._reject(str(exc))
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_action_accepted(self, handle: ServerGoalHandle) -> None:
+        wps, scale = self._pending_action.pop(id(handle.request))
+        done = Future()
+        try:
+            goal, message = self._start_goal(wps, scale, "action")
+        except PlanError as exc:
+            done.set_result((PathState.ABORTED, str(exc)))
+            self._actions[-id(handle)] = _ActionGoal(handle, done, None)
+        else:
+            self.get_logger().info(f"action {message}")
+            self._actions[goal.goal_id] = _ActionGoal(handle, done, goal)
+        handle.execute()
+
+    def _find_action(self, handle: ServerGoalHandle) -> tuple[int, _ActionGoal] | None:
+        for gid, rec in self._actions.items():
+            if rec.handle is handle:
+                return gid, rec
+        return None
+
+    def _on_action_cancel(self, handle: ServerGoalHandle) -> CancelResponse:
+        found = self._find_action(handle)
+        if found is None or found[1].done.done():
+            return CancelResponse.REJECT
+        ticket = self._exec.request_stop("canceled", goal_id=found[0])
+        ticket.wait(_STOP_REPLY_TIMEOUT)
+        return CancelResponse.ACCEPT
+
+    async def _execute_action(self, handle: ServerGoalHandle) -> FollowWaypoints.Result:
+        found = self._find_action(handle)
+        result = FollowWaypoints.Result()
+        if found is None:
+            handle.abort()
+            result.message = "internal error: unknown goal"
+            return result
+        gid, rec = found
+        state, message = await rec.done
+        self._actions.pop(gid, None)
+        result.message = message
+        if rec.goal is not None:
+            self._state.update()
+            if self._state.position is not None:
+                result.final_error = (rec.goal.plan.end - self._state.position).tolist()
+        if state == PathState.DONE:
+            result.success = True
+            handle.succeed()
+        elif handle.is_cancel_requested:
+            handle.canceled()
+        else:
+            handle.abort()
+        return result
+
+    def _publish_feedback(self, snap_goal: Goal, segment: int, elapsed: float, setpoint: np.ndarray) -> None:
+        rec = self._actions.get(snap_goal.goal_id)
+        if rec is None or rec.done.done():
+            return
+        fb = FollowWaypoints.Feedback()
+        fb.segment = segment
+        fb.segment_count = snap_goal.plan.segment_count
+        planned = snap_goal.plan.duration
+        fb.progress = 1.0 if planned <= 0 else min(1.0, max(0.0, elapsed / planned))
+        if self._state.position is not None and self._state.age(time.time_ns()) <= self._settings.state_timeout:
+            fb.position_error = (setpoint - self._state.position).tolist()
+        rec.handle.publish_feedback(fb)
+
+    # -- events, status, feedback ----------------------------------------------------------
+    def _on_events(self) -> None:
+        while self._exec.events:
+            ev: Event = self._exec.events.popleft()
+            g = ev.goal
+            elapsed = (ev.t_ns - g.started_ns) / _NS if g.started_ns else 0.0
+            seg = g.plan.segment_count - 1 if ev.state == PathState.DONE else 0
+            if ev.state in (PathState.DONE, PathState.ABORTED):
+                self._last_outcome = (ev.state, g.goal_id, ev.message, g.plan.segment_count, g.plan.duration)
+                rec = self._actions.get(g.goal_id)
+                if rec is not None and not rec.done.done():
+                    rec.done.set_result((ev.state, ev.message))
+                self.get_logger().info(ev.message)
+            self._publish_status(ev.state, g.goal_id, ev.message, seg, g.plan.segment_count, elapsed, g.plan.duration)
+
+    def _publish_status(
+        self, state: PathState, goal_id: int, message: str, segment: int, count: int, elapsed: float, planned: float
+    ) -> None:
+        msg = PathStatus()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.state = int(state)
+        msg.goal_id = goal_id
+        msg.segment = max(0, segment)
+        msg.segment_count = count
+        msg.elapsed = max(0.0, elapsed)
+        msg.planned = planned
+        msg.message = message
+        self._status_pub.publish(msg)
+
+    def _on_status_timer(self) -> None:
+        self._state.update()
+        snap = self._exec.snapshot
+        if snap.plan is None:
+            if self._state.position is not None and self._state.age(time.time_ns()) <= self._settings.state_timeout:
+                self._exec.init_hold(self._state.position)
+            self._publish_status(PathState.IDLE, 0, self._state.problem or "waiting for the first setpoint", 0, 0, 0.0, 0.0)
+            return
+        now = time.monotonic_ns()
+        goal = snap.goal
+        if snap.moving and goal is not None:
+            t = (now - snap.t0_ns) / _NS
+            setpoint, _, seg = snap.plan.sample(t)
+            if snap.plan.kind == "stop" and snap.plan.stopped_in_segment is not None:
+                seg = snap.plan.stopped_in_segment
+            elapsed = (now - goal.started_ns) / _NS
+            what = "moving" if snap.state == PathState.MOVING else f"stopping ({goal.stop_reason})"
+            self._publish_status(snap.state, goal.goal_id, f"goal {goal.goal_id}: {what}", seg,
+                                 goal.plan.segment_count, elapsed, goal.plan.duration)
+            if goal.source == "action":
+                self._publish_feedback(goal, seg, elapsed, setpoint)
+        else:
+            state, gid, message, count, planned = self._last_outcome
+            seg = max(0, count - 1) if state == PathState.DONE else 0
+            self._publish_status(state, gid, message, seg, count, planned if state == PathState.DONE else 0.0, planned)
+
+    def _diagnostics(self) -> list[DiagnosticStatus]:
+        timing = self._loop.stats.snapshot()
+        snap = self._exec.snapshot
+        age = self._state.age(time.time_ns())
+        level, problems = OK, []
+        if age > self._settings.state_timeout:
+            level = WARN
+            problems.append(f"actuator_state stale ({self._state.problem or f'{age:.2f} s old'})")
+        if timing.ticks > 100 and timing.rate_hz < 0.9 * self._settings.publish_rate_hz:
+            level = WARN
+            problems.append(f"setpoint rate {timing.rate_hz:.0f} Hz < 90 % of {self._settings.publish_rate_hz:g} Hz")
+        if timing.errors:
+            level = WARN
+            problems.append(f"{timing.errors} loop errors")
+        state = snap.state.name if snap.plan is not None else "NO_SETPOINT"
+        values: dict[str, Any] = {
+            "state": state,
+            "goal_id": snap.last_goal_id,
+            **timing.as_dict(),
+            "setpoints_published": self.published,
+            "publish_rate_hz_set": self._settings.publish_rate_hz,
+            "state_age_s": age if math.isfinite(age) else -1.0,
+            "state_messages": self._state.messages,
+            "goals_accepted": self.accepted,
+            "goals_rejected": self.rejected,
+            "last_plan_ms": self.last_plan_ms,
+            "max_plan_ms": self.max_plan_ms,
+            "realtime": self._loop.rt_status,
+        }
+        message = "; ".join(problems) if problems else f"{state}, setpoints at {timing.rate_hz:.0f} Hz"
+        return [diagnostic_status(f"{self.get_fully_qualified_name()}: path generator", "kbcrane", level, message, values)]
+
+    def close(self) -> None:
+        """Stop the loop thread (the controller then holds its last setpoint until its timeout)."""
+        self._loop.stop()
+        self._action.destroy()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``kbcrane_path_node``."""
+    return run_node(PathNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
