@@ -136,9 +136,11 @@
     # --- counterbalance valves (eqs 10-13): slew and knuckle double, main on chamber a only.
     cb_side_a: [true, true, true]
     cb_side_b: [true, false, true]
-    # ASSUMPTION: crack pressures [Pa] (about 1.3 x the highest holding pressure) and pilot ratio.
-    cb_crack_pressure_a: [100.0e5, 160.0e5, 160.0e5]
-    cb_crack_pressure_b: [100.0e5, 160.0e5, 160.0e5]
+    # ASSUMPTION: crack pressures [Pa], 1.3 x the highest holding pressure in the position box
+    # with the rated payload (about 500 kg with these areas: knuckle 207 bar at worst), and
+    # pilot ratio. Above crack the CB valve relieves: an overloaded boom sinks.
+    cb_crack_pressure_a: [100.0e5, 280.0e5, 280.0e5]
+    cb_crack_pressure_b: [100.0e5, 280.0e5, 280.0e5]
     cb_pilot_ratio: [3.0, 3.0, 3.0]
     cb_delta_p: 10.0e5              # closed to fully open [Pa], 10 bar (paper)
     # ASSUMPTION: poppet first-order lag [s] and drop when fully open at full flow [Pa].
