@@ -18,7 +18,7 @@ controller runs in RUN, and measures over ``--duration`` seconds after a warm-up
 ``--graph fake``: one stand-in process plays both the sim (a first-order valve/cylinder model,
 taking valve_command in its own 1 kHz loop) and the path generator (slow sinusoids), for when
 those nodes are not available. ``--compare SECONDS``: the measurement behind the node's design
-choices: each of loop_mode {thread, timer} x input_mode {take, callback} for SECONDS.
+choices: each of loop_mode {thread, timer} x input_mode {take_raw, take, callback} for SECONDS.
 
 Targets (issue 4): rate >= 999 Hz, period p99 <= 1.2 ms, no gap over 5 ms. Prints figures;
 ``--json PATH`` writes them. It re-runs itself in the private network namespace when needed.
@@ -335,18 +335,18 @@ def main() -> int:
     results: dict[str, Any] = {"log_dir": str(log_dir)}
     try:
         print(f"bench_control: main run ({graph} graph, {args.duration:g} s)")
-        main_run = measure(graph, args.duration, "thread", "take", args.warmup, log_dir, listener)
+        main_run = measure(graph, args.duration, "thread", "take_raw", args.warmup, log_dir, listener)
         if "error" in main_run and graph == "sim":
             print(f"  sim graph failed ({main_run['error']}); falling back to the fake graph")
             graph = "fake"
-            main_run = measure(graph, args.duration, "thread", "take", args.warmup, log_dir, listener)
+            main_run = measure(graph, args.duration, "thread", "take_raw", args.warmup, log_dir, listener)
         print_result(main_run)
         results["main"] = main_run
         results["targets"] = {"rate_hz": ">= 999", "period_p99_ms": "<= 1.2", "command_max_gap_ms": "<= 5"}
         if args.compare > 0:
             results["compare"] = []
             for loop_mode in ("thread", "timer"):
-                for input_mode in ("take", "callback"):
+                for input_mode in ("take_raw", "take", "callback"):
                     print(f"bench_control: compare loop_mode={loop_mode} input_mode={input_mode} ({args.compare:g} s)")
                     r = measure(graph, args.compare, loop_mode, input_mode, args.warmup, log_dir, listener)
                     print_result(r)

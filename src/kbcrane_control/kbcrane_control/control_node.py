@@ -3,9 +3,11 @@
 Thin shell around :class:`kbcrane_control.controller.Controller`:
 
 - subscribes ``actuator_state`` (sensor_msgs/JointState) and ``setpoint``
-  (kbcrane_msgs/ActuatorSetpoint); the 1 kHz loop takes the newest of each itself on its tick
-  (:class:`kbcrane_path.ros_io.PolledSubscription`; ``input_mode: callback`` switches to
-  executor callbacks into a one-slot hand-off, kept for the measurement in the README);
+  (kbcrane_msgs/ActuatorSetpoint); the 1 kHz loop takes the newest of each itself on its tick,
+  as serialized bytes decoded by :mod:`kbcrane_control.cdr` (``input_mode: take_raw``, default;
+  ~18 us per take instead of ~90 us for a message object). ``take`` uses
+  :class:`kbcrane_path.ros_io.PolledSubscription` (message objects) and ``callback`` executor
+  callbacks into a one-slot hand-off; both kept for the measurement in the README;
 - publishes ``valve_command`` (kbcrane_msgs/ValveCommand: u, u_raw, state) every cycle;
 - runs the loop on a dedicated thread on absolute deadlines
   (:class:`kbcrane_path.realtime.PeriodicLoop`, optional SCHED_FIFO + affinity; ``loop_mode:
@@ -33,6 +35,7 @@ from typing import Any
 import numpy as np
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -51,6 +54,7 @@ from kbcrane_path.ros_io import (
     stamp_to_ns,
 )
 
+from .cdr import CdrError, decode_actuator_setpoint, decode_joint_state
 from .controller import (
     NODE_NAME,
     ControllerConfig,
@@ -88,7 +92,7 @@ PARAMS: dict[str, str] = {
     "rt_priority": "SCHED_FIFO priority of the loop thread, 0 = normal scheduling",
     "cpu_affinity": "CPU to pin the loop thread to, -1 = none",
     "loop_mode": "'thread' (dedicated thread, absolute deadlines; default) or 'timer' (rclpy timer)",
-    "input_mode": "'take' (loop takes the newest sample; default) or 'callback' (executor callbacks)",
+    "input_mode": "'take_raw' (loop takes the newest sample as bytes; default), 'take' (as objects) or 'callback'",
     "stats_window": "ticks in the timing / latency statistics window of /diagnostics (default 4096)",
 }
 
@@ -114,10 +118,56 @@ def _node_settings(params: dict[str, Any]) -> tuple[float, int, int, str, str, i
     loop_mode = str(params.get("loop_mode", "thread"))
     if loop_mode not in ("thread", "timer"):
         raise ConfigError(f"parameter 'loop_mode' must be 'thread' or 'timer', got {loop_mode!r}")
-    input_mode = str(params.get("input_mode", "take"))
-    if input_mode not in ("take", "callback"):
-        raise ConfigError(f"parameter 'input_mode' must be 'take' or 'callback', got {input_mode!r}")
+    input_mode = str(params.get("input_mode", "take_raw"))
+    if input_mode not in ("take_raw", "take", "callback"):
+        raise ConfigError(f"parameter 'input_mode' must be 'take_raw', 'take' or 'callback', got {input_mode!r}")
     return rate, prio, cpu, loop_mode, input_mode, window
+
+
+class _NeverExecuted(CallbackGroup):
+    """A callback group the executor never executes: the loop thread owns the subscription."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
+class RawPolledSubscription:
+    """Like :class:`kbcrane_path.ros_io.PolledSubscription`, but takes serialized bytes.
+
+    ``take_latest`` drains the reader and returns ``(bytes, received_ns)`` of the newest, or
+    None. Decoding is left to :mod:`kbcrane_control.cdr` (only the needed fields).
+    """
+
+    def __init__(self, node: Node, msg_type: type, topic: str) -> None:
+        self._group = _NeverExecuted()
+        self._sub = node.create_subscription(msg_type, topic, lambda _m: None, STREAM_QOS, callback_group=self._group)
+        self._type = msg_type
+        self.taken = 0
+
+    def take_latest(self, max_drain: int = 64) -> tuple[bytes, int] | None:
+        newest = None
+        handle = self._sub.handle
+        try:
+            with handle:
+                for _ in range(max_drain):
+                    got = handle.take_message(self._type, True)
+                    if got is None:
+                        break
+                    newest = got
+                    self.taken += 1
+        except Exception:  # noqa: BLE001 - handle destroyed at shutdown: nothing new
+            return None
+        if newest is None:
+            return None
+        data, info = newest
+        received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
+        return data, int(received) if received else time.time_ns()
 
 
 class _CallbackInput:
@@ -168,7 +218,11 @@ class ControlNode(Node):
         self._last_reason = Reason.NO_STATE
 
         self._pub = self.create_publisher(ValveCommand, "valve_command", STREAM_QOS)
-        if self._input_mode == "take":
+        self._raw = self._input_mode == "take_raw"
+        if self._raw:
+            self._state_in = RawPolledSubscription(self, JointState, "actuator_state")
+            self._sp_in = RawPolledSubscription(self, ActuatorSetpoint, "setpoint")
+        elif self._input_mode == "take":
             self._state_in: Any = PolledSubscription(self, JointState, "actuator_state")
             self._sp_in: Any = PolledSubscription(self, ActuatorSetpoint, "setpoint")
         else:
@@ -242,12 +296,19 @@ class ControlNode(Node):
         """now - then [s] on the system clock, clipped to [0, 1 s] (bounded effect of clock steps)."""
         return min(max((now_sys - then_sys) / _NS, 0.0), 1.0)
 
-    def _take_state(self, msg: JointState, rx_ns: int, now: float, now_sys: int) -> None:
-        names = msg.name
-        if len(msg.position) < self._n:
+    def _take_state(self, msg: Any, rx_ns: int, now: float, now_sys: int) -> None:
+        if self._raw:
+            try:
+                stamp, names, position = decode_joint_state(msg)
+            except CdrError:
+                self.bad_state_msgs += 1
+                return
+        else:
+            stamp, names, position = stamp_to_ns(msg.header.stamp), msg.name, msg.position
+        if len(position) < self._n:
             self.bad_state_msgs += 1
             return
-        pos = np.array(msg.position)
+        pos = np.array(position)
         if names != self._names:
             if names != self._index_for:
                 try:
@@ -255,7 +316,7 @@ class ControlNode(Node):
                 except ValueError:
                     self._index = None
                 self._index_for = list(names)
-            if self._index is None:
+            if self._index is None or len(pos) != len(names):
                 self.bad_state_msgs += 1  # an actuator is missing: the state counts as absent
                 return
             pos = pos[self._index]
@@ -263,15 +324,21 @@ class ControlNode(Node):
             self.bad_state_msgs += 1
             return
         self._state = StateSample(received=now - self._age(now_sys, rx_ns), position=pos)
-        stamp = stamp_to_ns(msg.header.stamp)
         self._state_stamp_ns = stamp if stamp > 0 else rx_ns
 
-    def _take_setpoint(self, msg: ActuatorSetpoint, rx_ns: int, now: float, now_sys: int) -> None:
-        if len(msg.position) != self._n or len(msg.velocity) != self._n:
+    def _take_setpoint(self, msg: Any, rx_ns: int, now: float, now_sys: int) -> None:
+        if self._raw:
+            try:
+                stamp_ns, position, velocity = decode_actuator_setpoint(msg)
+            except CdrError:
+                self.bad_setpoint_msgs += 1
+                return
+        else:
+            stamp_ns, position, velocity = stamp_to_ns(msg.header.stamp), msg.position, msg.velocity
+        if len(position) != self._n or len(velocity) != self._n:
             self.bad_setpoint_msgs += 1
             return
         received = now - self._age(now_sys, rx_ns)
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         lag = (rx_ns - stamp_ns) / _NS
         if -0.01 <= lag <= self._controller.config.setpoint_timeout:
             stamp = received - max(lag, 0.0)
@@ -279,7 +346,7 @@ class ControlNode(Node):
             stamp = received
             self.stamp_mismatch += 1
         self._setpoint = SetpointSample(
-            received=received, position=np.array(msg.position), velocity=np.array(msg.velocity), stamp=stamp
+            received=received, position=np.array(position), velocity=np.array(velocity), stamp=stamp
         )
 
     # -- parameters at runtime -------------------------------------------------------------
