@@ -1,0 +1,508 @@
+"""Gain tuning by the paper's GA (Section 5.1): the closed loop for a whole population at once.
+
+The objective of an individual (a gain set k_p = [k_p,1, k_p,2, k_p,3], eq 29) is eq 30 over
+the closed loop of :mod:`kbcrane_control.closed_loop` -- path core + controller core (eq 29,
+eq 34) + sim core at 1 kHz over a waypoint list (default the demo path of
+:mod:`kbcrane_control.demo_path`) plus a settle time -- with the same per-step semantics:
+
+1. x_ref(t_i), v_ref(t_i) from the planner, sampled exactly (precomputed once per problem:
+   the reference does not depend on the gains);
+2. the measurement from the sim's sensor model (quantized, noisy, delayed);
+3. u_raw = eq 29 with the copy's gains, clamped to [-1, 1]; u = eq 34;
+4. the sim advances one step with u held.
+
+eq 30 takes e = x_ref - (measured position) and u_raw (see :mod:`kbcrane_control.objective`).
+
+Numerics, chosen by measurement (``bench/bench_tune.py``, 2 cores): the demo path is 115 s,
+i.e. 115 000 steps per individual, and a generation of 50 is 5.7 M crane-steps. The numpy loop
+of :func:`~kbcrane_control.closed_loop.run_closed_loop` costs ~115 us per step for a batch of
+50 (Python overhead per step, not physics), ~13 s per generation. Here the whole loop --
+controller, objective sums and the sim's own compiled step kernel
+(:func:`kbcrane_sim.integrator.advance`, called per step on the sim's arrays) -- is one
+numba-compiled function that releases the GIL, and the population is split into one slice per
+CPU, each slice in its own thread: what is left is the physics itself (~0.7 us of CPU per
+crane-step). The results equal ``run_closed_loop``'s to rounding (``test_tuning.py``).
+
+Common random numbers: every copy of a batch gets the *same* sensor-noise stream (the stream
+of copy 0 of the sim's seed), so an individual's objective does not depend on where it sits
+in the batch and the tuned and Table 4 gains are compared on identical noise.
+
+Imports neither rclpy nor messages.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from kbcrane_sim.integrator import advance as _advance
+from kbcrane_sim.jit import HAVE_NUMBA, jit
+from kbcrane_sim.layout import S_X as _S_X
+from numpy.typing import ArrayLike, NDArray
+
+from .control_law import TABLE4_K_P
+from .controller import NODE_NAME, ControllerConfig
+from .demo_path import demo_start, demo_waypoints
+from .ga import GaConfig, GaResult, run_ga
+from .objective import C1, C2, ObjectiveTerms
+
+#: Time after the plan ends, holding the last waypoint [s] (as closed_loop).
+DEFAULT_SETTLE = 2.0
+
+
+# -- the problem: crane, path, reference -----------------------------------------------------
+@dataclass(frozen=True)
+class TuningProblem:
+    """Everything fixed while the GA runs: crane, controller constants, path, reference."""
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    controller: ControllerConfig  #: v_FF, deadbands, u~ (its k_p is the file's default)
+    sim_params: Any  #: kbcrane_sim.plant.SimParams
+    start: NDArray[np.float64]  #: (N,) [rad, m]
+    waypoints: NDArray[np.float64]  #: (M, N) [rad, m]
+    plan_duration: float  #: [s]
+    settle: float  #: [s]
+    dt: float  #: control and sim step [s]
+    x_ref: NDArray[np.float64]  #: (T, N) position reference at every step [rad, m]
+    v_ref: NDArray[np.float64]  #: (T, N) velocity reference [rad/s, m/s]
+    ff: NDArray[np.float64]  #: (T, N) eq 29 feed-forward term v_ref * v_FF(direction)
+    seed: int = 0  #: sensor-noise seed of the sim
+    path_label: str = "demo path"
+    params_file: str | None = None
+
+    @property
+    def steps(self) -> int:
+        """Closed-loop steps per individual."""
+        return int(self.x_ref.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Simulated time per individual [s]."""
+        return (self.steps - 1) * self.dt
+
+    @property
+    def n(self) -> int:
+        return len(self.names)
+
+
+def make_problem(
+    params_file: str | Path | None = None,
+    waypoints: ArrayLike | None = None,
+    start: ArrayLike | None = None,
+    segments: int | None = None,
+    settle: float = DEFAULT_SETTLE,
+    path_label: str | None = None,
+    speed_scale: float = 1.0,
+) -> TuningProblem:
+    """Build the problem from a crane parameters file (default config/hmf2020k4.yaml).
+
+    :param waypoints: (M, N) [rad, m]; default the demo path (and its start).
+    :param start: (N,); default the demo start for the demo path, else the sim's initial
+        position (the middle of each range by default).
+    :param segments: use only the first ``segments`` waypoints (a shortened path, quick runs).
+    :param speed_scale: the planner's speed scale in (0, 1].
+    """
+    from kbcrane_path.params_file import load_node_params
+    from kbcrane_path.planner import PlannerConfig, plan_waypoints
+    from kbcrane_sim.plant import SimParams
+
+    pf = None if params_file is None else str(params_file)
+    controller = ControllerConfig.from_params(load_node_params(NODE_NAME, pf))
+    sim_params = SimParams.from_params(load_node_params("kbcrane_sim_node", pf))
+    planner = PlannerConfig.from_params(load_node_params("kbcrane_path_node", pf))
+    demo = waypoints is None
+    wps = demo_waypoints() if demo else np.atleast_2d(np.asarray(waypoints, dtype=float))
+    if start is not None:
+        x0 = np.asarray(start, dtype=float)
+    else:
+        x0 = demo_start() if demo else np.asarray(sim_params.initial_position, dtype=float)
+    label = path_label or ("demo path" if demo else f"{len(wps)}-waypoint path")
+    if segments is not None:
+        if segments < 1:
+            raise ValueError(f"segments must be >= 1, got {segments}")
+        if segments < len(wps):
+            label += f", first {segments} of {len(wps)} segments"
+        wps = wps[:segments]
+    plan = plan_waypoints(x0, wps, planner, speed_scale=speed_scale)
+    dt = float(sim_params.dt)
+    steps = math.ceil((plan.duration + settle) / dt) + 1
+    pos, vel = plan.sample_many(np.arange(steps) * dt)
+    ff = vel * np.where(vel >= 0.0, np.asarray(controller.v_ff_out), np.asarray(controller.v_ff_in))
+    limits = planner.limits
+    return TuningProblem(
+        names=tuple(controller.names), units=tuple(limits.units), controller=controller,
+        sim_params=sim_params, start=x0, waypoints=wps, plan_duration=float(plan.duration),
+        settle=float(settle), dt=dt, x_ref=np.ascontiguousarray(pos), v_ref=np.ascontiguousarray(vel),
+        ff=np.ascontiguousarray(ff), seed=int(getattr(sim_params, "seed", 0)), path_label=label,
+        params_file=pf,
+    )
+
+
+def _compensation(cfg: ControllerConfig) -> tuple[NDArray[np.float64], ...]:
+    """Eq 34 as u = a_p + b_p u_raw (u_raw > u~), a_m + b_m u_raw (u_raw < -u~), else 0; with
+    the compensation off for an actuator a = 0, b = 1 and u~ = 0 (u passes through)."""
+    comp = np.asarray(cfg.deadband_compensation, dtype=bool)
+    up = np.asarray(cfg.deadband_out)
+    um = np.asarray(cfg.deadband_in)
+    return (
+        np.where(comp, up, 0.0), np.where(comp, 1.0 - up, 1.0),
+        np.where(comp, um, 0.0), np.where(comp, 1.0 + um, 1.0),
+        np.where(comp, cfg.u_tilde, 0.0),
+    )
+
+
+# -- the batch closed loop ---------------------------------------------------------------------
+@dataclass
+class PopulationResult:
+    """Eq 30 and running figures of a batch, per copy (K,) or per copy and actuator (K, N)."""
+
+    k_p: NDArray[np.float64]  #: (K, N)
+    terms: ObjectiveTerms  #: rms_e (measured error), rms_du (of u_raw), (K, N)
+    max_abs_e: NDArray[np.float64]  #: max |x_ref - true x| (K, N) [rad, m]
+    max_abs_u_raw: NDArray[np.float64]  #: (K, N)
+    wall_time: float  #: [s]
+    t: NDArray[np.float64] | None = None  #: recorded times (S,) when ``stride`` > 0
+    x: NDArray[np.float64] | None = None  #: recorded true positions (S, K, N)
+    u_raw: NDArray[np.float64] | None = None  #: recorded u_raw (S, K, N)
+    backend: str = "numba" if HAVE_NUMBA else "python"
+
+    @property
+    def objective(self) -> NDArray[np.float64]:
+        """f of eq 30 per copy (K,)."""
+        return self.terms.total
+
+
+def _kernel_impl(
+    x_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray,
+    a_p: np.ndarray, b_p: np.ndarray, a_m: np.ndarray, b_m: np.ndarray, u_t: np.ndarray,
+    state: np.ndarray, act: np.ndarray, crane: np.ndarray, substeps: int, h: float, dt: float,
+    ring: np.ndarray, head: int, delay: int, meas: np.ndarray, prev: np.ndarray, rng: np.ndarray,
+    se: np.ndarray, sdu: np.ndarray, max_e: np.ndarray, max_u: np.ndarray,
+    stride: int, rec_x: np.ndarray, rec_u: np.ndarray,
+) -> int:
+    """The closed loop over every step for the copies given (compiled by numba in _kernel)."""
+    n_t = x_ref.shape[0]
+    n_k = gains.shape[0]
+    n = gains.shape[1]
+    u = np.zeros((n_k, n))
+    last = np.zeros((n_k, n))
+    depth = delay + 1
+    for t in range(n_t):
+        rec = stride > 0 and t % stride == 0
+        for k in range(n_k):
+            for i in range(n):
+                em = x_ref[t, i] - meas[k, i, 0]  # the error the controller is fed (eq 29)
+                ur = ff[t, i] + gains[k, i] * em
+                if ur > 1.0:
+                    ur = 1.0
+                elif ur < -1.0:
+                    ur = -1.0
+                se[k, i] += em * em
+                if t > 0:
+                    d = ur - last[k, i]
+                    sdu[k, i] += d * d
+                last[k, i] = ur
+                max_u[k, i] = max(max_u[k, i], abs(ur))
+                x_true = state[k, i, 0]  # layout.S_X
+                et = abs(x_ref[t, i] - x_true)
+                max_e[k, i] = max(max_e[k, i], et)
+                if ur > u_t[i]:
+                    u[k, i] = a_p[i] + b_p[i] * ur
+                elif ur < -u_t[i]:
+                    u[k, i] = a_m[i] + b_m[i] * ur
+                else:
+                    u[k, i] = 0.0
+                if rec:
+                    rec_x[t // stride, k, i] = x_true
+                    rec_u[t // stride, k, i] = ur
+        _advance(u, 1, state, act, crane, substeps, h, dt, ring, head, delay, meas, prev, rng)
+        head = (head + 1) % depth
+    return head
+
+
+
+# The kernel reads the true position at index 0 of the sim's state layout.
+assert _S_X == 0, "kbcrane_sim.layout.S_X moved: update _kernel_impl"
+#: Compiled (numba, cached, GIL released) when numba is installed; else plain Python, ~100x
+#: slower but the same results (KBCRANE_SIM_NO_JIT=1, for debugging).
+_kernel = jit(_kernel_impl)
+
+
+def default_threads(k: int) -> int:
+    """One thread per CPU this process may use, at most one per copy."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, k))
+
+
+def evaluate_population(
+    problem: TuningProblem,
+    k_p: ArrayLike,
+    threads: int | None = None,
+    stride: int = 0,
+) -> PopulationResult:
+    """Run the closed loop for every gain set of ``k_p`` (K, N) at once; eq 30 per copy.
+
+    :param threads: slices of the batch run in parallel (default one per CPU).
+    :param stride: record the true position and u_raw every ``stride`` steps (0: none).
+    """
+    gains = np.ascontiguousarray(np.atleast_2d(np.asarray(k_p, dtype=float)))
+    k, n = gains.shape
+    if n != problem.n:
+        raise ValueError(f"gains have {n} values per copy, the crane has {problem.n} actuators")
+    from kbcrane_sim.plant import CraneSim
+
+    t0 = time.perf_counter()
+    sim = CraneSim(problem.sim_params, k=k, seed=problem.seed)
+    sim.reset(x0=problem.start)
+    sim._rng[:] = sim._rng[0]  # common random numbers (module docstring)
+    a_p, b_p, a_m, b_m, u_t = _compensation(problem.controller)
+    se = np.zeros((k, n))
+    sdu = np.zeros((k, n))
+    max_e = np.zeros((k, n))
+    max_u = np.zeros((k, n))
+    n_rec = (problem.steps + stride - 1) // stride if stride > 0 else 0
+    rec_x = np.zeros((n_rec, k, n))
+    rec_u = np.zeros((n_rec, k, n))
+    n_threads = default_threads(k) if threads is None else max(1, min(int(threads), k))
+    edges = np.linspace(0, k, n_threads + 1).round().astype(int)
+
+    # Each slice records into its own arrays (rec[:, lo:hi] would not be contiguous).
+    parts: list[tuple[slice, np.ndarray, np.ndarray]] = []
+
+    def run_part(lo: int, hi: int) -> None:
+        s = slice(lo, hi)
+        rx = np.zeros((n_rec, hi - lo, n))
+        ru = np.zeros((n_rec, hi - lo, n))
+        _kernel(
+            problem.x_ref, problem.ff, gains[s], a_p, b_p, a_m, b_m, u_t,
+            sim._state[s], sim._act[s], sim._crane[s], sim._substeps, sim._h, sim.dt,
+            sim._ring[s], sim._head, sim._delay, sim._meas[s], sim._prev[s], sim._rng[s],
+            se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
+        )
+        parts.append((s, rx, ru))
+
+    slices = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(edges) if hi > lo]
+    if len(slices) == 1:
+        run_part(*slices[0])
+    else:
+        with ThreadPoolExecutor(max_workers=len(slices)) as pool:
+            for fut in [pool.submit(run_part, lo, hi) for lo, hi in slices]:
+                fut.result()
+    for s, rx, ru in parts:
+        rec_x[:, s] = rx
+        rec_u[:, s] = ru
+    wall = time.perf_counter() - t0
+    steps = problem.steps
+    terms = ObjectiveTerms(
+        rms_e=np.sqrt(se / steps), rms_du=np.sqrt(sdu / (steps - 1)) / problem.dt,
+        c1=np.asarray(C1[:n]), c2=np.asarray(C2[:n]),
+    )
+    t_rec = np.arange(n_rec) * stride * problem.dt if stride > 0 else None
+    return PopulationResult(
+        k_p=gains, terms=terms, max_abs_e=max_e, max_abs_u_raw=max_u, wall_time=wall,
+        t=t_rec, x=rec_x if stride > 0 else None, u_raw=rec_u if stride > 0 else None,
+    )
+
+
+# -- the GA over the closed loop -----------------------------------------------------------------
+#: The paper's simulated tracking-error limits (Section 5.2, Fig 15): 0.04 rad slew, 0.01 m
+#: cylinders. Used for the default lower bounds.
+ERROR_LIMIT = {"rad": 0.04, "m": 0.01}
+
+
+def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Default search bounds per gain, from the crane file [1/rad, 1/m].
+
+    - lower = u~ / e_limit: at standstill the valve stays closed while |u_raw| < u~ (eq 34),
+      i.e. |e| < u~ / k_p; a smaller gain could leave an error beyond the paper's error limits
+      (0.04 rad, 0.01 m) with the valve closed. HMF 2020K4: 0.25 1/rad, 1 1/m, 1 1/m.
+    - upper = omega_n / max(v_max_out, v_max_in) (Tables 1, 2): the P loop's crossover
+      k_p v_max then stays below the lowest natural frequency the path generator assumes; above
+      it the measured sweep saturates the valves (slew: u_raw at 1 from k_p ~ 11.6 1/rad).
+      HMF 2020K4: 10 1/rad, 87 1/m, 106 1/m.
+
+    Table 4 (4.68, 4.72, 19.71) lies inside with room on both sides.
+    """
+    from kbcrane_path.limits import ActuatorLimits
+    from kbcrane_path.params_file import load_node_params
+
+    limits = ActuatorLimits.from_params(load_node_params(NODE_NAME, problem.params_file))
+    u_t = problem.controller.u_tilde
+    lower = tuple(round(u_t / ERROR_LIMIT.get(unit, 0.01), 6) for unit in limits.units)
+    upper = tuple(round(w / max(vo, vi), 3) for w, vo, vi in zip(limits.omega_n, limits.v_max_out, limits.v_max_in))
+    return lower, upper
+
+
+@dataclass
+class GenerationLog:
+    """One line of the per-generation log."""
+
+    generation: int
+    best: float
+    mean: float
+    best_gains: NDArray[np.float64]
+    elapsed: float  #: since the start of the GA [s]
+
+
+@dataclass
+class TuneResult:
+    """A finished tuning: the GA result and what it cost."""
+
+    ga: GaResult
+    config: GaConfig
+    generations: int
+    seed: int
+    wall_time: float  #: [s]
+    log: list[GenerationLog] = field(default_factory=list)
+
+    @property
+    def best(self) -> NDArray[np.float64]:
+        return self.ga.best
+
+
+def tune(
+    problem: TuningProblem,
+    cfg: GaConfig,
+    generations: int,
+    seed: int = 0,
+    threads: int | None = None,
+    on_generation: Callable[[GenerationLog, int], None] | None = None,
+    initial: ArrayLike | None = None,
+) -> TuneResult:
+    """Run the GA of Section 5.1 on the closed loop of ``problem``.
+
+    :param seed: seeds the GA's ``numpy.random.Generator`` (the sim's noise seed is the crane
+        file's); the same seed gives the same gains.
+    :param on_generation: called with each generation's log line and the total count.
+    """
+    cfg.checked()
+    if len(cfg.lower) != problem.n:
+        raise ValueError(f"{len(cfg.lower)} bounds for {problem.n} actuators")
+    rng = np.random.default_rng(seed)
+    log: list[GenerationLog] = []
+    t0 = time.perf_counter()
+
+    def evaluate(pop: NDArray[np.float64]) -> NDArray[np.float64]:
+        return evaluate_population(problem, pop, threads=threads).objective
+
+    def record(g: int, pop: NDArray[np.float64], f: NDArray[np.float64]) -> None:
+        finite = f[np.isfinite(f)]
+        line = GenerationLog(g, float(f[0]), float(finite.mean()) if finite.size else math.nan,
+                             pop[0].copy(), time.perf_counter() - t0)
+        log.append(line)
+        if on_generation is not None:
+            on_generation(line, generations)
+
+    res = run_ga(evaluate, cfg, generations, rng, on_generation=record, initial=initial)
+    return TuneResult(ga=res, config=cfg, generations=generations, seed=seed,
+                      wall_time=time.perf_counter() - t0, log=log)
+
+
+def compare_gains(
+    problem: TuningProblem, gains: Sequence[ArrayLike], stride: int = 10, threads: int | None = None
+) -> PopulationResult:
+    """Run the given gain sets side by side on identical noise, recording every ``stride`` steps."""
+    return evaluate_population(problem, np.asarray(gains, dtype=float), threads=threads, stride=stride)
+
+
+def table4_gains() -> NDArray[np.float64]:
+    """The paper's Table 4 gains [1/rad, 1/m, 1/m]."""
+    return np.asarray(TABLE4_K_P, dtype=float)
+
+
+def _trace(label: str, res: PopulationResult, copy: int, problem: TuningProblem) -> Any:
+    from .tuning_report import Trace
+
+    assert res.t is not None and res.x is not None and res.u_raw is not None
+    stride_idx = np.rint(res.t / problem.dt).astype(int)
+    return Trace(
+        label=label, k_p=res.k_p[copy].copy(), t=res.t, x_ref=problem.x_ref[stride_idx],
+        x=res.x[:, copy].copy(), u_raw=res.u_raw[:, copy].copy(), objective=float(res.objective[copy]),
+        rms_e=res.terms.rms_e[copy].copy(), rms_du=res.terms.rms_du[copy].copy(),
+        max_abs_e=res.max_abs_e[copy].copy(), max_abs_u=res.max_abs_u_raw[copy].copy(),
+    )
+
+
+def write_run(
+    run_dir: str | Path,
+    problem: TuningProblem,
+    result: TuneResult,
+    settings: dict[str, Any] | None = None,
+    stride: int = 10,
+    threads: int | None = None,
+) -> dict[str, Any]:
+    """Write the gains fragment and the report into ``run_dir``; return the headline figures.
+
+    The tuned gains and Table 4's are simulated again side by side on identical noise (the
+    same run the GA scored), recorded every ``stride`` steps for the figures.
+    """
+    from .tuning_report import GAINS_FILE, ReportData, write_gains_fragment, write_report
+
+    d = Path(run_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    base = table4_gains()
+    both = compare_gains(problem, [result.best, base], stride=stride, threads=threads)
+    tuned_tr = _trace("tuned", both, 0, problem)
+    base_tr = _trace("Table 4", both, 1, problem)
+    cfg = result.config
+    header = [
+        "kbcrane tune: controller gains from the GA of Jensen et al. 2020, Section 5.1 (eq 30).",
+        f"path: {problem.path_label}; params: {problem.params_file or 'config/hmf2020k4.yaml'}",
+        (f"population {cfg.population}, generations {result.generations}, seed {result.seed}, "
+        f"k_m {cfg.mutation_factor}, bounds {list(zip(cfg.lower, cfg.upper))}"),
+        (f"eq 30 objective: tuned {tuned_tr.objective:.6g}, Table 4 {base_tr.objective:.6g} "
+        f"({100 * (1 - tuned_tr.objective / base_tr.objective):.1f} % lower)"),
+        "Load after the crane file: --params-file config/hmf2020k4.yaml --params-file THIS_FILE",
+    ]
+    gains_path = write_gains_fragment(d / GAINS_FILE, result.best.tolist(), header)
+    info = {
+        "path": problem.path_label,
+        "params file": problem.params_file or "config/hmf2020k4.yaml (default)",
+        "simulated time per individual": f"{problem.duration:.1f} s ({problem.steps} steps of {problem.dt * 1e3:g} ms)",
+        "population": cfg.population,
+        "generations": result.generations,
+        "seed (GA)": result.seed,
+        "seed (sensor noise, common to all copies)": problem.seed,
+        "mutation factor k_m": cfg.mutation_factor,
+        "elites / mutated per generation": f"{cfg.n_elite} / {cfg.n_mutate}",
+        "eq 31 R": "per gene" if cfg.crossover_per_gene else "per pair",
+        "eq 33": ("symmetric, y + r_m R - r_m/2" if cfg.symmetric_mutation else "as printed, y + r_m R + r_m/2")
+        + (", R per gene" if cfg.mutation_per_gene else ", R per individual"),
+    }
+    info.update(settings or {})
+    data = ReportData(
+        names=problem.names, units=problem.units, tuned=tuned_tr, baseline=base_tr,
+        history_best=list(result.ga.history_best), history_mean=list(result.ga.history_mean),
+        history_best_genes=[g.tolist() for g in result.ga.history_best_genes], settings=info,
+        lower=tuple(cfg.lower), upper=tuple(cfg.upper), wall_time=result.wall_time,
+        evaluations=result.ga.evaluations,
+    )
+    if problem.path_label != "demo path":
+        demo = make_problem(problem.params_file, settle=problem.settle)
+        check = evaluate_population(demo, [result.best, base], threads=threads).objective
+        data.demo_check = {"tuned": float(check[0]), "table4": float(check[1])}
+    report = write_report(d, data)
+    return {
+        "gains_file": str(gains_path),
+        "report": str(report),
+        "tuned_k_p": result.best.tolist(),
+        "table4_k_p": base.tolist(),
+        "objective_tuned": tuned_tr.objective,
+        "objective_table4": base_tr.objective,
+        "reduction": data.reduction,
+        "demo_check": data.demo_check,
+        "wall_time": result.wall_time,
+        "evaluations": result.ga.evaluations,
+    }

@@ -1,0 +1,299 @@
+"""What a tuning run leaves in its run folder: the gains as a ROS parameters file, a report.
+
+- ``kbcrane_control_gains.yaml``: a ROS 2 parameters fragment, keyed ``/**/kbcrane_control_node``
+  (a bare ``kbcrane_control_node:`` key does not match a node in a namespace), that the
+  controller node loads as it is, after the crane file so its ``k_p`` wins::
+
+      kbcrane_control_node --ros-args --params-file config/hmf2020k4.yaml \\
+          --params-file RUN_DIR/kbcrane_control_gains.yaml
+
+- ``report.md`` with ``convergence.png`` (best and mean eq 30 objective per generation) and
+  the analogs of the paper's Figs 13-15 (``fig13_position_reference.png``,
+  ``fig14_valve_input.png``, ``fig15_position_error.png``) for the tuned and the Table 4 gains;
+  ``result.json`` with the same numbers for scripts.
+
+matplotlib with the Agg backend (no display needed). Imports neither rclpy nor messages.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .controller import NODE_NAME
+
+#: File names inside the run folder.
+GAINS_FILE = "kbcrane_control_gains.yaml"
+REPORT_FILE = "report.md"
+RESULT_FILE = "result.json"
+CONVERGENCE_PNG = "convergence.png"
+FIG13_PNG = "fig13_position_reference.png"
+FIG14_PNG = "fig14_valve_input.png"
+FIG15_PNG = "fig15_position_error.png"
+
+
+def gains_fragment(k_p: Sequence[float], header: Sequence[str] = ()) -> str:
+    """The ROS 2 parameters YAML fragment setting ``k_p`` of the controller node.
+
+    Keyed ``/**/kbcrane_control_node`` so it matches the node in any namespace. Gains are
+    written with 6 significant digits (far finer than the objective can tell apart).
+    """
+    lines = [f"# {h}" if h else "#" for h in header]
+    values = ", ".join(f"{float(k):.6g}" for k in k_p)
+    lines += [
+        f"/**/{NODE_NAME}:",
+        "  ros__parameters:",
+        "    # eq 29 proportional gains [1/rad, 1/m, 1/m], tuned by the GA of Section 5.1 (eq 30).",
+        f"    k_p: [{values}]",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write_gains_fragment(path: str | Path, k_p: Sequence[float], header: Sequence[str] = ()) -> Path:
+    """Write :func:`gains_fragment` to ``path`` (parents created); returns the path."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(gains_fragment(k_p, header))
+    return p
+
+
+@dataclass
+class Trace:
+    """One closed-loop run recorded for the figures, decimated (every ``stride``-th step)."""
+
+    label: str  #: e.g. "tuned" or "Table 4"
+    k_p: NDArray[np.float64]  #: (N,)
+    t: NDArray[np.float64]  #: (S,) [s]
+    x_ref: NDArray[np.float64]  #: (S, N) position reference [rad, m]
+    x: NDArray[np.float64]  #: (S, N) measured position [rad, m]
+    u_raw: NDArray[np.float64]  #: (S, N) eq 29 output (valve input before eq 34)
+    objective: float  #: eq 30 over the whole run (every step, not the decimated samples)
+    rms_e: NDArray[np.float64]  #: (N,)
+    rms_du: NDArray[np.float64]  #: (N,)
+    max_abs_e: NDArray[np.float64]  #: (N,) over every step
+    max_abs_u: NDArray[np.float64]  #: (N,) over every step
+
+    @property
+    def e(self) -> NDArray[np.float64]:
+        """Position error x_ref - x (S, N)."""
+        return self.x_ref - self.x
+
+
+@dataclass
+class ReportData:
+    """Everything the report shows."""
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    tuned: Trace
+    baseline: Trace  #: the Table 4 gains
+    history_best: list[float]
+    history_mean: list[float]
+    history_best_genes: list[list[float]]
+    settings: dict[str, Any] = field(default_factory=dict)
+    lower: tuple[float, ...] = ()
+    upper: tuple[float, ...] = ()
+    wall_time: float = 0.0  #: [s] of the GA
+    evaluations: int = 0
+    #: eq 30 on the full demo path when the GA ran on another or a shortened path:
+    #: {"tuned": f, "table4": f}; None when the GA's path is the demo path.
+    demo_check: dict[str, float] | None = None
+
+    @property
+    def reduction(self) -> float:
+        """How much lower the tuned objective is than the baseline's, as a fraction."""
+        return 1.0 - self.tuned.objective / self.baseline.objective
+
+
+# -- figures ------------------------------------------------------------------------------------
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_convergence(path: Path, best: Sequence[float], mean: Sequence[float]) -> None:
+    """Best and mean eq 30 objective per generation (log scale when positive)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    g = np.arange(len(best))
+    ax.plot(g, best, "o-", label="best", ms=3)
+    ax.plot(g, mean, "s--", label="mean", ms=3)
+    if min(min(best), min(mean)) > 0:
+        ax.set_yscale("log")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("eq 30 objective f [-]")
+    ax.set_title("GA convergence (Section 5.1)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _per_actuator_figure(
+    path: Path, data: ReportData, title: str, ylabel: str, series: str
+) -> None:
+    plt = _pyplot()
+    n = len(data.names)
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.3 * n), sharex=True)
+    axes = np.atleast_1d(axes)
+    for i, ax in enumerate(axes):
+        unit = data.units[i] if i < len(data.units) else ""
+        if series == "ref":
+            ax.plot(data.tuned.t, data.tuned.x_ref[:, i], "k-", lw=1.2, label="x_ref")
+            ax.plot(data.tuned.t, data.tuned.x[:, i], "C0--", lw=0.8, label=f"x ({data.tuned.label})")
+            ax.plot(data.baseline.t, data.baseline.x[:, i], "C1:", lw=0.8, label=f"x ({data.baseline.label})")
+        else:
+            for tr, style in ((data.baseline, "C1-"), (data.tuned, "C0-")):
+                y = tr.u_raw[:, i] if series == "u" else tr.e[:, i]
+                ax.plot(tr.t, y, style, lw=0.8, label=f"{tr.label} k_p={tr.k_p[i]:.3g}")
+        ax.set_ylabel(f"{data.names[i]}\n{ylabel.format(unit=unit)}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# -- the report ---------------------------------------------------------------------------------
+def _row(cells: Sequence[Any]) -> str:
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def report_markdown(data: ReportData) -> str:
+    """The Markdown report (figures referenced by file name, beside it)."""
+    tu, bl = data.tuned, data.baseline
+    s = data.settings
+    out = [
+        "# Controller gain tuning (GA of Section 5.1, eq 30)",
+        "",
+        "Jensen, Ebbesen, Hansen (2020): the genetic algorithm of Section 5.1 minimizing the eq 30",
+        "objective f = sum_i (C1_i RMS(e_i) + C2_i RMS(du_i/dt)) of the closed loop (path generator",
+        "+ eq 29 / eq 34 controller + crane simulation at 1 kHz), u = u_raw of eq 29.",
+        "",
+        "## Settings",
+        "",
+        _row(["setting", "value"]),
+        _row(["---", "---"]),
+    ]
+    for key, value in s.items():
+        out.append(_row([key, value]))
+    out.append(_row(["GA wall time", f"{data.wall_time:.1f} s ({data.evaluations} closed-loop runs)"]))
+    out += [
+        "",
+        "## Gains",
+        "",
+        _row(["gain", "unit", "lower bound", "upper bound", "Table 4", "tuned"]),
+        _row(["---", "---", "---", "---", "---", "---"]),
+    ]
+    for i, name in enumerate(data.names):
+        unit = f"1/{data.units[i]}" if i < len(data.units) else ""
+        lo = _fmt(data.lower[i]) if data.lower else ""
+        hi = _fmt(data.upper[i]) if data.upper else ""
+        out.append(_row([f"k_p,{i + 1} ({name})", unit, lo, hi, _fmt(bl.k_p[i]), _fmt(tu.k_p[i])]))
+    pct = 100.0 * data.reduction
+    word = "lower" if pct >= 0 else "higher"
+    out += [
+        "",
+        f"## Objective (eq 30) on the {s.get('path', 'path')}, measured",
+        "",
+        (f"Tuned f = **{tu.objective:.6g}**, Table 4 f = **{bl.objective:.6g}**: the tuned gains are "
+        f"**{abs(pct):.1f} % {word}** ({bl.objective - tu.objective:+.4g}), both simulated over the same run "
+        "with the same sensor-noise seed."),
+        "",
+        _row(["actuator", "gains", "RMS e (measured)", "RMS du_raw/dt [1/s]", "C1 RMS e + C2 RMS du/dt",
+              "max \\|e\\| (true position)", "max \\|u_raw\\|"]),
+        _row(["---"] * 7),
+    ]
+    for i, name in enumerate(data.names):
+        unit = data.units[i] if i < len(data.units) else ""
+        for tr in (bl, tu):
+            out.append(_row([
+                name, tr.label, f"{tr.rms_e[i]:.4g} {unit}", _fmt(tr.rms_du[i]),
+                _fmt(tr.rms_e[i] + tr.rms_du[i]), f"{tr.max_abs_e[i]:.4g} {unit}", f"{tr.max_abs_u[i]:.3f}",
+            ]))
+    out += ["", "(C1 = [1/rad, 1/m, 1/m], C2 = [1 s, 1 s, 1 s]: the per-actuator sum is unitless.)", ""]
+    if data.demo_check is not None:
+        ft, fb = data.demo_check["tuned"], data.demo_check["table4"]
+        p2 = 100.0 * (1.0 - ft / fb)
+        out += [
+            (f"On the full demo path (the GA ran on the {s.get('path', 'path')}): tuned f = **{ft:.6g}**, "
+            f"Table 4 f = **{fb:.6g}**, the tuned gains **{abs(p2):.1f} % {'lower' if p2 >= 0 else 'higher'}**."),
+            "",
+        ]
+    out += [
+        "## Convergence",
+        "",
+        f"![convergence]({CONVERGENCE_PNG})",
+        "",
+        _row(["generation", "best f", "mean f", "best gains"]),
+        _row(["---", "---", "---", "---"]),
+    ]
+    for g, (b, m, genes) in enumerate(zip(data.history_best, data.history_mean, data.history_best_genes)):
+        out.append(_row([g, f"{b:.6g}", f"{m:.6g}", ", ".join(f"{v:.4g}" for v in genes)]))
+    out += [
+        "",
+        "## Figures 13-15 analogs (tuned and Table 4 gains)",
+        "",
+        f"Fig 13, position reference: ![fig13]({FIG13_PNG})",
+        "",
+        f"Fig 14, valve input u_raw (eq 29, before the eq 34 deadband compensation): ![fig14]({FIG14_PNG})",
+        "",
+        f"Fig 15, position error x_ref - x: ![fig15]({FIG15_PNG})",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def _trace_json(tr: Trace) -> dict[str, Any]:
+    return {
+        "label": tr.label, "k_p": tr.k_p.tolist(), "objective": tr.objective,
+        "rms_e": tr.rms_e.tolist(), "rms_du": tr.rms_du.tolist(),
+        "max_abs_e": tr.max_abs_e.tolist(), "max_abs_u_raw": tr.max_abs_u.tolist(),
+    }
+
+
+def write_report(run_dir: str | Path, data: ReportData) -> Path:
+    """Write report.md, result.json and the PNGs into ``run_dir``; returns the report path."""
+    d = Path(run_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    plot_convergence(d / CONVERGENCE_PNG, data.history_best, data.history_mean)
+    _per_actuator_figure(d / FIG13_PNG, data, "Position reference (Fig 13 analog)", "x [{unit}]", "ref")
+    _per_actuator_figure(d / FIG14_PNG, data, "Valve input u_raw, eq 29 (Fig 14 analog)", "u [-]", "u")
+    _per_actuator_figure(d / FIG15_PNG, data, "Position error (Fig 15 analog)", "e [{unit}]", "e")
+    result = {
+        "settings": data.settings,
+        "names": list(data.names),
+        "lower": list(data.lower),
+        "upper": list(data.upper),
+        "tuned": _trace_json(data.tuned),
+        "table4": _trace_json(data.baseline),
+        "reduction": data.reduction,
+        "demo_check": data.demo_check,
+        "history_best": data.history_best,
+        "history_mean": data.history_mean,
+        "history_best_genes": data.history_best_genes,
+        "wall_time": data.wall_time,
+        "evaluations": data.evaluations,
+    }
+    (d / RESULT_FILE).write_text(json.dumps(result, indent=2) + "\n")
+    path = d / REPORT_FILE
+    path.write_text(report_markdown(data))
+    return path
