@@ -1,0 +1,261 @@
+"""kbcrane_sim_node: the crane simulation in real time, with the hardware node's topics.
+
+Thin shell around :class:`kbcrane_sim.plant.CraneSim` and :class:`kbcrane_sim.command_gate.CommandGate`:
+
+- a dedicated loop thread (:class:`kbcrane_path.realtime.PeriodicLoop`, ``publish_rate_hz``)
+  takes the newest ``valve_command`` (kbcrane_msgs/ValveCommand, field ``u``) itself
+  (:class:`kbcrane_path.ros_io.PolledSubscription`), advances the simulation to the wall
+  clock (one 1 ms step per tick; after a late tick it catches up, at most 50 steps), and
+  publishes ``actuator_state`` (sensor_msgs/JointState: names in configured order, the
+  sensors' position, filtered-difference velocity and effort = cylinder force);
+- watchdog: no valve_command for ``command_timeout`` (50 ms) means neutral and ERROR;
+- exactly one publisher on valve_command (an executor timer counts them, off the loop):
+  more than one means neutral and ERROR;
+- ``estop`` / ``reset_estop`` (std_srvs/Trigger): neutral at once, latched until reset;
+- ``reset_state`` (std_srvs/Trigger): back to rest at ``initial_position`` (a parameter that
+  may be changed at run time, so a test can put the crane anywhere);
+- ``/diagnostics`` at 1 Hz: valve state, achieved rate, real-time factor, loop timing.
+
+Start: ``kbcrane_sim_node --ros-args --params-file config/hmf2020k4.yaml``.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+from kbcrane_path.limits import ConfigError
+from kbcrane_path.realtime import PeriodicLoop
+from kbcrane_path.ros_io import (
+    ERROR,
+    OK,
+    STREAM_QOS,
+    WARN,
+    DiagnosticsPublisher,
+    PolledSubscription,
+    declare_params,
+    diagnostic_status,
+    run_node,
+)
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from kbcrane_msgs.msg import ValveCommand
+from kbcrane_sim.command_gate import ERRORS, CommandGate, Fault, describe
+from kbcrane_sim.plant import CraneSim, SimParams
+
+NODE_NAME = "kbcrane_sim_node"
+
+#: Most steps one tick advances to catch up with the wall clock after a stall.
+MAX_CATCH_UP = 50
+
+#: Parameters of the node (shared /** ones and its own section); defaults and validation
+#: live in SimParams.from_params, so the node and the ROS-free code read them alike.
+_OWN = {
+    "dt": "fixed simulation step [s]",
+    "substeps": "integrator substeps per step",
+    "publish_rate_hz": "loop and actuator_state rate [Hz]",
+    "command_timeout": "no valve_command this long: neutral and ERROR [s]",
+    "seed": "sensor-noise seed",
+    "initial_position": "reset position [rad, m, m]; default the middle of each range; may change at run time",
+    "rt_priority": "SCHED_FIFO priority of the loop thread, 0 = normal scheduling",
+    "cpu_affinity": "CPU to pin the loop thread to, -1 = none",
+}
+_SHARED = ("actuator_names", "actuator_units", "v_max_out", "v_max_in", "u_threshold", "omega_n", "position_min", "position_max")
+_MODEL = (
+    "area_out", "area_in", "valve_deadband_out", "valve_deadband_in", "spool_time_constant", "compensator_pressure",
+    "supply_pressure", "meter_out_pressure_drop", "neutral_vent_ratio", "orifice_transition_pressure", "bulk_modulus",
+    "dead_volume_a", "dead_volume_b", "stop_min", "stop_max", "internal_leakage", "rest_pressure", "cb_side_a",
+    "cb_side_b", "cb_crack_pressure_a", "cb_crack_pressure_b", "cb_pilot_ratio", "cb_delta_p", "cb_time_constant",
+    "cb_open_pressure_drop", "friction_static", "friction_coulomb", "friction_viscous", "gravity", "column_inertia",
+    "main_hinge_offset", "main_hinge_height", "main_boom_mass", "main_boom_length", "main_boom_cog",
+    "main_boom_inertia", "knuckle_boom_mass", "knuckle_boom_length", "knuckle_boom_cog", "knuckle_boom_inertia",
+    "main_linkage", "knuckle_linkage", "payload_mass", "position_resolution", "position_noise",
+    "pressure_resolution", "pressure_noise", "sample_delay", "velocity_filter_hz",
+)
+PARAMS: dict[str, str] = {
+    **_OWN,
+    **{k: "shared crane limit (/** section)" for k in _SHARED},
+    **{k: "simulation model parameter (see config/hmf2020k4.yaml)" for k in _MODEL},
+}
+
+
+def _int_param(params: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
+    v = params.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi) or v != int(v):
+        raise ConfigError(f"parameter '{key}' must be an integer in [{lo}, {hi}], got {v!r}")
+    return int(v)
+
+
+class SimNode(Node):
+    """The simulation node; see the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        raw = declare_params(self, PARAMS)
+        self.params = SimParams.from_params(raw)
+        prio = _int_param(raw, "rt_priority", 0, 0, 99)
+        cpu = _int_param(raw, "cpu_affinity", -1, -1, 1023)
+        p = self.params
+        self._names = list(p.names)
+        self._sim = CraneSim(p, k=1, seed=p.seed)
+        self._sim.step(np.zeros(p.n), 1)  # compile (or load the cached kernel) before the loop starts
+        self._sim.reset()
+        self._reset_to = np.array(p.initial_position)
+        self._sim_lock = threading.Lock()
+        self.gate = CommandGate(p.n, p.command_timeout)
+        self._cmd_in = PolledSubscription(self, ValveCommand, "valve_command", STREAM_QOS)
+        self._pub = self.create_publisher(JointState, "actuator_state", STREAM_QOS)
+        self.create_service(Trigger, "estop", self._on_estop)
+        self.create_service(Trigger, "reset_estop", self._on_reset_estop)
+        self.create_service(Trigger, "reset_state", self._on_reset_state)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._check_timer = self.create_timer(0.05, self._check_graph)
+        self._diag = DiagnosticsPublisher(self, self._diagnostics, 1.0)
+        # Loop-owned buffers: the tick allocates only the message's lists.
+        self._pos = np.zeros((1, p.n))
+        self._vel = np.zeros((1, p.n))
+        self._eff = np.zeros((1, p.n))
+        self._msg = JointState()
+        self._msg.name = self._names
+        self._t0_ns: int | None = None
+        self._steps_done = 0
+        self.published = 0
+        self.caught_up = 0  #: extra steps run to catch up with the wall clock
+        self._last_faults: Fault | None = None
+        self._loop_error = ""
+        self._loop = PeriodicLoop(
+            1.0 / p.publish_rate_hz, self._tick, name=NODE_NAME, rt_priority=prio, cpu=cpu, on_error=self._on_loop_error
+        )
+        gc.collect()
+        gc.freeze()  # long-lived objects out of the collector's walk (docs ros-from-pypi)
+        self._loop.start()
+        self.get_logger().info(
+            f"simulating {', '.join(self._names)} at {p.publish_rate_hz:g} Hz, dt {p.dt * 1e3:g} ms; "
+            f"command_timeout {p.command_timeout * 1e3:g} ms; initial position {list(p.initial_position)}"
+        )
+
+    # --- loop thread --------------------------------------------------------------------------
+    def _tick(self, now_ns: int) -> None:
+        got = self._cmd_in.take_latest()
+        u = self.gate.update(now_ns * 1e-9, got[0].u if got is not None else None)
+        if self._t0_ns is None:
+            self._t0_ns = now_ns
+        # Real time: the simulation follows the wall clock, one step per tick normally.
+        due = int((now_ns - self._t0_ns) * 1e-9 / self.params.dt) + 1 - self._steps_done
+        steps = 1 if due < 1 else min(due, MAX_CATCH_UP)
+        with self._sim_lock:
+            self._sim.step(u, steps)
+            self._sim.measure_into(self._pos, self._vel, self._eff)
+        self._steps_done += steps
+        self.caught_up += steps - 1
+        msg = self._msg
+        stamp = time.time_ns()
+        msg.header.stamp.sec = stamp // 1_000_000_000
+        msg.header.stamp.nanosec = stamp % 1_000_000_000
+        msg.position = self._pos[0].tolist()
+        msg.velocity = self._vel[0].tolist()
+        msg.effort = self._eff[0].tolist()
+        self._pub.publish(msg)
+        self.published += 1
+
+    def _on_loop_error(self, exc: BaseException) -> None:
+        self._loop_error = f"{type(exc).__name__}: {exc}"
+
+    # --- executor -----------------------------------------------------------------------------
+    def _check_graph(self) -> None:
+        self.gate.set_publisher_count(self.count_publishers(self._cmd_in.topic_name))
+        faults = self.gate.faults
+        if faults != self._last_faults:
+            new = faults & ~(self._last_faults or Fault.NONE)
+            if new & ERRORS:
+                self.get_logger().error(f"valves neutral: {describe(faults)}")
+            elif faults == Fault.NONE:
+                self.get_logger().info("running: valve_command drives the valves")
+            else:
+                self.get_logger().warn(f"valves neutral: {describe(faults)}")
+            self._last_faults = faults
+
+    def _on_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        resp.message = self.gate.estop()
+        resp.success = True
+        self.get_logger().error(f"ESTOP: {resp.message}")
+        return resp
+
+    def _on_reset_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        resp.message = self.gate.reset_estop()
+        resp.success = True
+        self.get_logger().warn(f"reset_estop: {resp.message}")
+        return resp
+
+    def _on_reset_state(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        with self._sim_lock:
+            self._sim.reset(self._reset_to)
+            x = self._sim.position[0]
+        resp.success = True
+        resp.message = f"at rest at {[round(float(v), 6) for v in x]}"
+        self.get_logger().info(f"reset_state: {resp.message}")
+        return resp
+
+    def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
+        for change in changes:
+            if change.name == "initial_position":
+                value = change.value
+                try:
+                    x = np.array([float(v) for v in value], dtype=float)
+                except (TypeError, ValueError):
+                    return SetParametersResult(successful=False, reason=f"initial_position must be numbers, got {value!r}")
+                lo, hi = np.array(self.params.stop_min), np.array(self.params.stop_max)
+                if x.shape != (self.params.n,) or not np.all(np.isfinite(x)) or np.any(x < lo) or np.any(x > hi):
+                    return SetParametersResult(
+                        successful=False, reason=f"initial_position must be {self.params.n} values within the end stops"
+                    )
+                self._reset_to = x
+            elif change.name in PARAMS:
+                return SetParametersResult(
+                    successful=False, reason=f"'{change.name}' is read at start only (initial_position may change)"
+                )
+        return SetParametersResult(successful=True)
+
+    def _diagnostics(self) -> list[Any]:
+        faults = self.gate.faults
+        level = ERROR if faults & ERRORS else (WARN if faults else OK)
+        t = self._loop.stats.snapshot()
+        wall = (time.monotonic_ns() - self._t0_ns) * 1e-9 if self._t0_ns is not None else 0.0
+        values = {
+            "valves": describe(faults),
+            "valve_command_publishers": self.gate.publishers,
+            "commands": self.gate.commands,
+            "watchdog_trips": self.gate.timeouts,
+            "rejected_commands": self.gate.rejected,
+            "actuator_state_published": self.published,
+            "sim_time": self._sim.time,
+            "real_time_factor": (self._steps_done * self.params.dt / wall) if wall > 0 else 0.0,
+            "catch_up_steps": self.caught_up,
+        }
+        sim_status = diagnostic_status(f"{NODE_NAME}: valves", "simulation", level, describe(faults), values)
+        loop_level = ERROR if self._loop_error else (WARN if t.errors else OK)
+        loop_values = {**t.as_dict(), "rt": self._loop.rt_status, "last_error": self._loop_error}
+        loop_status = diagnostic_status(f"{NODE_NAME}: loop", "simulation", loop_level, f"{t.rate_hz:.0f} Hz", loop_values)
+        return [sim_status, loop_status]
+
+    def close(self) -> None:
+        """Stop the loop thread."""
+        self._loop.stop()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``kbcrane_sim_node``."""
+    return run_node(SimNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
