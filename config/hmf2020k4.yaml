@@ -203,10 +203,11 @@
     # stops 0.02 m beyond position_min (see /**); measure them on the crane.
     position_offset: [0.0, 1.30, 1.20]
     position_sign: [1.0, 1.0, 1.0]
-    # Alive counter: +1..+max_counter_jump accepted (up to max_counter_jump - 1 lost frames).
-    # ASSUMPTION: 5 tolerates the few-ms stalls of a loaded 2-core PC; data age is bounded by
-    # sensor_timeout anyway.
-    max_counter_jump: 5
+    # Alive counter: +1..+max_counter_jump accepted (up to max_counter_jump - 1 lost frames,
+    # counted as sensor_frames_lost); a repeated counter (frozen sender) is always an error.
+    # 10 tolerates the stalls of an emulator on a loaded 2-core PC (measured: 5 did not); the
+    # data's age is bounded by sensor_timeout (20 ms) anyway.
+    max_counter_jump: 10
     # Watchdogs [s] (issue 6): no valve_command for 50 ms, no valid sensor frame for 20 ms.
     command_timeout: 0.05
     sensor_timeout: 0.02

@@ -65,10 +65,17 @@ def ensure_multicast_route() -> bool:
         links = subprocess.run(["ip", "-o", "link"], capture_output=True, text=True, timeout=2).stdout
         if [ln.split(": ")[1] for ln in links.splitlines() if ": " in ln] != ["lo"]:
             return False
-        routes = subprocess.run(["ip", "route", "show", "224.0.0.0/4"], capture_output=True, text=True, timeout=2).stdout
+        routes = subprocess.run(
+            ["ip", "route", "show", "224.0.0.0/4"], capture_output=True, text=True, timeout=2
+        ).stdout
         if "224.0.0.0/4" in routes:
             return True
-        return subprocess.run(["ip", "route", "add", "224.0.0.0/4", "dev", "lo"], capture_output=True, timeout=2).returncode == 0
+        return (
+            subprocess.run(
+                ["ip", "route", "add", "224.0.0.0/4", "dev", "lo"], capture_output=True, timeout=2
+            ).returncode
+            == 0
+        )
     except (OSError, subprocess.SubprocessError):
         return False
 

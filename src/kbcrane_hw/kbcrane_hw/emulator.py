@@ -70,7 +70,14 @@ class IdealPlant:
     :param dt: integration step [s].
     """
 
-    def __init__(self, limits: ActuatorLimits, dt: float = 0.001, tau: float = 0.02, x0: Sequence[float] | None = None, stop_margin: float = 0.02) -> None:
+    def __init__(
+        self,
+        limits: ActuatorLimits,
+        dt: float = 0.001,
+        tau: float = 0.02,
+        x0: Sequence[float] | None = None,
+        stop_margin: float = 0.02,
+    ) -> None:
         self.dt = dt
         self.tau = tau
         self.v_out = np.asarray(limits.v_max_out)
@@ -290,7 +297,9 @@ class IoEmulator:
         mod = self.codec.counter_modulus
         counter = self._frozen_counter if FaultKind.BAD_COUNTER in faults else self._sample % mod
         valid = None if FaultKind.SENSOR_INVALID not in faults else (False,) * self.codec.n
-        msg = self.codec.encode_sensor(self.plant.position(), counter, valid=valid, outputs_neutral=self.outputs_neutral)
+        msg = self.codec.encode_sensor(
+            self.plant.position(), counter, valid=valid, outputs_neutral=self.outputs_neutral
+        )
         if FaultKind.BAD_CHECKSUM in faults:
             msg.data[self.codec.sensor.crc_byte] ^= 0x5A
         self._send(msg)
@@ -306,8 +315,12 @@ class IoEmulator:
         state = IoState.NEUTRAL if self.outputs_neutral else IoState.OPERATIONAL
         self._send(
             self.codec.encode_status(
-                int(state), bits, self._cmd_errors, self._status_counter,
-                supply_voltage=self.cfg.supply_voltage, cmd_timeout_ms=int(round(self.cfg.cmd_timeout * 1000)),
+                int(state),
+                bits,
+                self._cmd_errors,
+                self._status_counter,
+                supply_voltage=self.cfg.supply_voltage,
+                cmd_timeout_ms=int(round(self.cfg.cmd_timeout * 1000)),
             )
         )
         self._status_counter += 1
@@ -322,7 +335,9 @@ def parse_fault(text: str) -> tuple[FaultKind, float, float]:
         kind = FaultKind[parts[0].upper()]
         nums = [float(p) for p in parts[1:]]
     except (KeyError, ValueError) as exc:
-        raise argparse.ArgumentTypeError(f"bad fault '{text}': KIND:START:DURATION, KIND one of {[k.name.lower() for k in FaultKind]}") from exc
+        raise argparse.ArgumentTypeError(
+            f"bad fault '{text}': KIND:START:DURATION, KIND one of {[k.name.lower() for k in FaultKind]}"
+        ) from exc
     if len(nums) == 1:
         return kind, 0.0, nums[0]
     if len(nums) == 2:
@@ -361,15 +376,41 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], str | None, dict[str
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="kbcrane_can_emulator", description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="kbcrane_can_emulator",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--interface", default=None, help="python-can interface (default from params: udp_multicast)")
     p.add_argument("--channel", default=None, help="channel (udp_multicast: IPv4 multicast group)")
     p.add_argument("--bitrate", type=int, default=None)
-    p.add_argument("--params", "--params-file", dest="params", default=None, help="parameters file (default config/hmf2020k4.yaml)")
-    p.add_argument("--plant", choices=("sim", "ideal"), default=None, help="crane model: kbcrane_sim (default) or the ideal eq-8 plant")
-    p.add_argument("--fault", type=parse_fault, action="append", default=[], metavar="KIND:START:DURATION", help="scheduled fault (seconds); repeatable")
-    p.add_argument("--duration", type=float, default=0.0, help="exit after this many seconds (0 = run until SIGINT/SIGTERM)")
-    p.add_argument("--send-fault", type=parse_fault, default=None, metavar="KIND:DURATION", help="do not emulate: send one EMU_FAULT request to a running emulator and exit")
+    p.add_argument(
+        "--params", "--params-file", dest="params", default=None, help="parameters file (default config/hmf2020k4.yaml)"
+    )
+    p.add_argument(
+        "--plant",
+        choices=("sim", "ideal"),
+        default=None,
+        help="crane model: kbcrane_sim (default) or the ideal eq-8 plant",
+    )
+    p.add_argument(
+        "--fault",
+        type=parse_fault,
+        action="append",
+        default=[],
+        metavar="KIND:START:DURATION",
+        help="scheduled fault (seconds); repeatable",
+    )
+    p.add_argument(
+        "--duration", type=float, default=0.0, help="exit after this many seconds (0 = run until SIGINT/SIGTERM)"
+    )
+    p.add_argument(
+        "--send-fault",
+        type=parse_fault,
+        default=None,
+        metavar="KIND:DURATION",
+        help="do not emulate: send one EMU_FAULT request to a running emulator and exit",
+    )
     return p
 
 
@@ -383,7 +424,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = load_node_params("kbcrane_can_emulator", args.params or ros_params_file)
         params.update(overrides)
         hw_params = load_node_params("kbcrane_hw_node", args.params or ros_params_file)
-        codec = Codec(CodecConfig.from_params({**hw_params, **{k: v for k, v in params.items() if k in CodecConfig.__dataclass_fields__}}))
+        codec = Codec(
+            CodecConfig.from_params(
+                {**hw_params, **{k: v for k, v in params.items() if k in CodecConfig.__dataclass_fields__}}
+            )
+        )
         cfg = EmulatorConfig.from_params(params)
         bus_params = BusParams(
             interface=args.interface or str(params.get("interface", "udp_multicast")),
@@ -407,7 +452,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         bus = bus_params.open()
     except (can.CanError, OSError, ValueError) as exc:
-        print(f"[FATAL] kbcrane_can_emulator: cannot open {bus_params.interface}/{bus_params.channel}: {exc}", file=sys.stderr, flush=True)
+        print(
+            f"[FATAL] kbcrane_can_emulator: cannot open {bus_params.interface}/{bus_params.channel}: {exc}",
+            file=sys.stderr,
+            flush=True,
+        )
         return 1
     if args.send_fault is not None:
         kind, _, dur = args.send_fault
@@ -450,7 +499,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             if now - last_report >= 5.0:
                 last_report = now
                 s = emu.stats
-                print(f"[emulator] t={now - t0:.0f} s sensor={s.sensor_frames} cmd={s.cmd_frames} applied={s.cmd_applied} rejected={s.cmd_rejected} watchdog_trips={s.watchdog_trips} u={np.round(emu.u, 4).tolist()} x={np.round(plant.position(), 5).tolist()}", flush=True)
+                print(
+                    f"[emulator] t={now - t0:.0f} s sensor={s.sensor_frames} cmd={s.cmd_frames} applied={s.cmd_applied} "
+                    f"rejected={s.cmd_rejected} watchdog_trips={s.watchdog_trips} "
+                    f"u={np.round(emu.u, 4).tolist()} x={np.round(plant.position(), 5).tolist()}",
+                    flush=True,
+                )
     finally:
         loop.stop()
         bus.shutdown()

@@ -89,7 +89,6 @@ class HwConfig:
     velocity_cutoff_hz: float = 20.0  #: first-order low-pass on the position difference
     send_timeout: float = 0.0  #: python-can send timeout; 0 never blocks the loop
     max_rx_per_tick: int = 64  #: frames drained per tick at most
-    stats_period: float = 0.5  #: rate statistics window
 
     def validate(self) -> str | None:
         """Why this configuration is unusable, or None."""
@@ -101,7 +100,6 @@ class HwConfig:
             "reopen_period",
             "foreign_timeout",
             "velocity_cutoff_hz",
-            "stats_period",
         ):
             v = getattr(self, key)
             if not (math.isfinite(v) and v > 0):
@@ -184,6 +182,7 @@ class Counters:
     bad_counter: int = 0
     bad_length: int = 0
     sensor_invalid: int = 0
+    sensor_frames_lost: int = 0  #: alive-counter jumps minus one (tolerated losses)
     error_frames: int = 0
     bus_off_events: int = 0
     bus_opens: int = 0
@@ -340,8 +339,6 @@ class HwCore:
             new_cmd = self._take_command(command, t)
             self._update_watchdogs(t)
             sent = self._send_tick_locked(new_cmd)
-            if t - self._stats_time >= self.cfg.stats_period:
-                self._update_stats(t)
             return StepResult(state=newest, sent=sent, faults=self.faults)
 
     def _take_command(self, command: CommandInput | None, t: float) -> tuple[float, ...] | None:
@@ -577,10 +574,11 @@ class HwCore:
             self._x_prev = None
             return None
         self._sensor_good_streak += 1
+        jump = 1 if last is None else (sample.counter - last) % self.codec.counter_modulus
+        self.counters.sensor_frames_lost += jump - 1
         fresh_gap = self._sensor_time is None or t - self._sensor_time > self.cfg.sensor_timeout
         self._sensor_time = t
         x = sample.position
-        jump = 1 if last is None else (sample.counter - last) % self.codec.counter_modulus
         if self._x_prev is None or fresh_gap:
             self._v = [0.0] * self.n  # no trustworthy difference across a gap
         else:
@@ -694,7 +692,8 @@ class HwCore:
         return HwSnapshot(level=level, message=f"{head}: {describe(f, w)}", faults=f, warnings=w, values=values)
 
     def refresh_snapshot(self) -> HwSnapshot:
-        """Rebuild the diagnostics snapshot now (tests; the loop does it every stats_period)."""
+        """Rebuild the diagnostics snapshot now, rates over the time since the last call (any
+        thread: the diagnostics timer calls it; it holds the loop's lock for tens of us)."""
         with self._lock:
             self._update_stats(self._clock())
             return self.snapshot

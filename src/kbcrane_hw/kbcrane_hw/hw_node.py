@@ -26,7 +26,6 @@ import math
 import sys
 from typing import Any
 
-from kbcrane_msgs.msg import ValveCommand
 from kbcrane_path.limits import ConfigError
 from kbcrane_path.realtime import PeriodicLoop
 from kbcrane_path.ros_io import (
@@ -47,6 +46,7 @@ from std_srvs.srv import Trigger
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import Codec, CodecConfig
 from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore, describe
+from kbcrane_msgs.msg import ValveCommand
 
 NODE_NAME = "kbcrane_hw_node"
 
@@ -137,7 +137,9 @@ class HwNode(Node):
         self._last_faults: Fault | None = None
         self._last_error = ""
         self.published = 0
-        self._loop = PeriodicLoop(1.0 / rate, self._tick, name=NODE_NAME, rt_priority=prio, cpu=cpu, on_error=self._on_loop_error)
+        self._loop = PeriodicLoop(
+            1.0 / rate, self._tick, name=NODE_NAME, rt_priority=prio, cpu=cpu, on_error=self._on_loop_error
+        )
         self._loop_error = ""
         gc.collect()
         gc.freeze()  # long-lived objects out of the collector's walk (docs ros-from-pypi)
@@ -201,14 +203,16 @@ class HwNode(Node):
         return resp
 
     def _diagnostics(self) -> list[Any]:
-        snap = self.core.snapshot
+        snap = self.core.refresh_snapshot()
         values = dict(snap.values)
         values["actuator_state_published"] = self.published
         can_status = diagnostic_status(f"{NODE_NAME}: CAN", self._hardware_id, snap.level, snap.message, values)
         t = self._loop.stats.snapshot()
         loop_level = ERROR if self._loop_error else (WARN if t.errors else OK)
         loop_values = {**t.as_dict(), "rt": self._loop.rt_status, "last_error": self._loop_error}
-        loop_status = diagnostic_status(f"{NODE_NAME}: loop", self._hardware_id, loop_level, f"{t.rate_hz:.0f} Hz", loop_values)
+        loop_status = diagnostic_status(
+            f"{NODE_NAME}: loop", self._hardware_id, loop_level, f"{t.rate_hz:.0f} Hz", loop_values
+        )
         return [can_status, loop_status]
 
     def close(self) -> None:

@@ -111,8 +111,15 @@ def _positions(codec: Codec):  # type: ignore[no-untyped-def]
 
 
 @settings(max_examples=200, deadline=None)
-@given(data=st.data(), counter=st.integers(0, 15), valid=st.tuples(st.booleans(), st.booleans(), st.booleans()), neutral=st.booleans())
-def test_sensor_round_trip_full_range(codec: Codec, data: st.DataObject, counter: int, valid: tuple[bool, bool, bool], neutral: bool) -> None:
+@given(
+    data=st.data(),
+    counter=st.integers(0, 15),
+    valid=st.tuples(st.booleans(), st.booleans(), st.booleans()),
+    neutral=st.booleans(),
+)
+def test_sensor_round_trip_full_range(
+    codec: Codec, data: st.DataObject, counter: int, valid: tuple[bool, bool, bool], neutral: bool
+) -> None:
     x = data.draw(_positions(codec))
     out = codec.decode_sensor(codec.encode_sensor(x, counter, valid=valid, outputs_neutral=neutral))
     assert isinstance(out, SensorSample)
@@ -146,19 +153,31 @@ def test_bad_checksum_length_id_and_counter(codec: Codec) -> None:
     assert codec.decode_sensor(moved) is Status.UNKNOWN_ID
     assert codec.decode(moved) is Status.UNKNOWN_ID
     # The data ID in the CRC: the same payload under the command ID does not pass.
-    assert codec.decode_command(can.Message(arbitration_id=0x100, data=msg.data, is_extended_id=False)) is Status.BAD_CHECKSUM
+    assert (
+        codec.decode_command(can.Message(arbitration_id=0x100, data=msg.data, is_extended_id=False))
+        is Status.BAD_CHECKSUM
+    )
     short = can.Message(arbitration_id=0x180, data=msg.data[:7], is_extended_id=False)
     assert codec.decode_sensor(short) is Status.BAD_LENGTH
     err = can.Message(arbitration_id=0x180, data=msg.data, is_error_frame=True)
     assert codec.decode_sensor(err) is Status.NOT_DATA
     assert isinstance(codec.decode_sensor(msg, last_counter=2), SensorSample)
     assert codec.decode_sensor(msg, last_counter=3) is Status.WRONG_COUNTER  # repeated
-    assert codec.decode_sensor(msg, last_counter=3 - 6) is Status.WRONG_COUNTER  # jump 6 > 5
+    assert codec.decode_sensor(msg, last_counter=3 - 11) is Status.WRONG_COUNTER  # jump 11 > 10
 
 
 @pytest.mark.parametrize(
     ("last", "now", "ok"),
-    [(None, 7, True), (0, 1, True), (15, 0, True), (14, 3, True), (3, 3, False), (0, 6, False), (0, 5, True), (5, 4, False)],
+    [
+        (None, 7, True),
+        (0, 1, True),
+        (15, 0, True),
+        (14, 3, True),
+        (3, 3, False),
+        (0, 6, False),
+        (0, 5, True),
+        (5, 4, False),
+    ],
 )
 def test_counter_rule(last: int | None, now: int, ok: bool) -> None:
     assert counter_ok(last, now, 16, 5) is ok
@@ -183,7 +202,10 @@ def test_status_and_fault_frames(codec: Codec) -> None:
         ({"sensor_frame": "NOPE"}, "no message 'NOPE'"),
         ({"sensor_id": 0x100}, "distinct IDs"),
         ({"max_counter_jump": 0}, "max_counter_jump"),
-        ({"position_offset": (0.0, 1.0, 1.2), "position_min": (-1.5, 1.32, 1.22), "position_max": (1.5, 1.68, 1.58)}, "main: position range"),
+        (
+            {"position_offset": (0.0, 1.0, 1.2), "position_min": (-1.5, 1.32, 1.22), "position_max": (1.5, 1.68, 1.58)},
+            "main: position range",
+        ),
     ],
 )
 def test_bad_configuration_names_the_problem(change: dict, needle: str) -> None:

@@ -9,7 +9,15 @@ import itertools
 import can
 import numpy as np
 import pytest
-from kbcrane_hw.codec import IO_FAULT_CMD_TIMEOUT, CmdMode, Codec, CodecConfig, FaultKind, IoState, IoStatusSample, SensorSample
+from kbcrane_hw.codec import (
+    IO_FAULT_CMD_TIMEOUT,
+    Codec,
+    CodecConfig,
+    FaultKind,
+    IoState,
+    IoStatusSample,
+    SensorSample,
+)
 from kbcrane_hw.emulator import EmulatorConfig, IdealPlant, IoEmulator, parse_fault, split_ros_args
 from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore
 from kbcrane_path.limits import ActuatorLimits
@@ -34,7 +42,9 @@ class Loop:
         params = load_node_params("kbcrane_hw_node")
         self.codec = Codec(CodecConfig.from_params(params))
         self.clock = Clock()
-        self.core = HwCore(self.codec, HwConfig.from_params(params), lambda: can.Bus(interface="virtual", channel=ch), clock=self.clock)
+        self.core = HwCore(
+            self.codec, HwConfig.from_params(params), lambda: can.Bus(interface="virtual", channel=ch), clock=self.clock
+        )
         self.emu_bus = can.Bus(interface="virtual", channel=ch)
         self.plant = IdealPlant(ActuatorLimits.from_params(params))
         self.emu = IoEmulator(self.codec, EmulatorConfig(), self.emu_bus, self.plant)
@@ -155,5 +165,19 @@ def test_emulator_stall_is_seen_as_lost_frames(loop) -> None:
 def test_cli_parsing() -> None:
     assert parse_fault("drop_sensor:1.5:0.2") == (FaultKind.DROP_SENSOR, 1.5, 0.2)
     assert parse_fault("silent:0.3") == (FaultKind.SILENT, 0.0, 0.3)
-    rest, pf, ov = split_ros_args(["--plant", "ideal", "--ros-args", "-r", "__ns:=/x", "--params-file", "f.yaml", "-p", "interface:=virtual", "-p", "cmd_timeout:=0.2"])
+    rest, pf, ov = split_ros_args(
+        [
+            "--plant",
+            "ideal",
+            "--ros-args",
+            "-r",
+            "__ns:=/x",
+            "--params-file",
+            "f.yaml",
+            "-p",
+            "interface:=virtual",
+            "-p",
+            "cmd_timeout:=0.2",
+        ]
+    )
     assert rest == ["--plant", "ideal"] and pf == "f.yaml" and ov == {"interface": "virtual", "cmd_timeout": 0.2}

@@ -109,7 +109,7 @@ def test_corrupt_or_invalid_sensor_frames(rig, kind) -> None:
         elif kind == "frozen_counter":
             rig.sensor(counter=rig.sensor_counter - 1)
         elif kind == "counter_jump":
-            rig.sensor_counter += 7
+            rig.sensor_counter += 12
             rig.sensor()
         else:
             rig.sensor(valid=(True, False, True))
@@ -119,7 +119,12 @@ def test_corrupt_or_invalid_sensor_frames(rig, kind) -> None:
     want = Fault.SENSOR_INVALID if kind == "invalid" else Fault.SENSOR_CORRUPT
     assert want in res.faults
     snap = rig.core.refresh_snapshot()
-    key = {"checksum": "bad_checksum", "frozen_counter": "bad_counter", "counter_jump": "bad_counter", "invalid": "sensor_invalid"}[kind]
+    key = {
+        "checksum": "bad_checksum",
+        "frozen_counter": "bad_counter",
+        "counter_jump": "bad_counter",
+        "invalid": "sensor_invalid",
+    }[kind]
     assert snap.level == 2 and snap.values[key] == 5
     assert only_neutral(rig.frames())
     res = rig.run(25, U)
@@ -161,9 +166,14 @@ def test_send_errors_never_crash_and_recover(rig, fault, counter) -> None:
     assert all(r.sent is None for r in res)  # nothing could be sent, nothing raised
     assert Fault.BUS_ERROR in res[-1].faults
     snap = rig.core.refresh_snapshot()
-    assert snap.level == 2 and snap.values[counter] == 10 and snap.values["bus_state"] == classify_error(
-        OSError(105, "No buffer space available") if fault is BusFault.ENOBUFS else can.CanOperationError("bus-off")
-    ).value
+    assert (
+        snap.level == 2
+        and snap.values[counter] == 10
+        and snap.values["bus_state"]
+        == classify_error(
+            OSError(105, "No buffer space available") if fault is BusFault.ENOBUFS else can.CanOperationError("bus-off")
+        ).value
+    )
     rig.run(15, U)  # past reopen_after_errors: the bus is closed and reopened
     assert rig.core.refresh_snapshot().values["bus_opens"] == 1
     assert Fault.BUS_DOWN in rig.core.faults
@@ -252,7 +262,16 @@ def test_diagnostics_values(rig) -> None:
     rig.clock.t += 0.5
     rig.run(100, U)
     v = rig.core.refresh_snapshot().values
-    for key in ("tx_command_per_s", "rx_sensor_per_s", "bad_checksum", "bus_state", "faults", "command_age_s", "sensor_age_s", "valve_command_publishers"):
+    for key in (
+        "tx_command_per_s",
+        "rx_sensor_per_s",
+        "bad_checksum",
+        "bus_state",
+        "faults",
+        "command_age_s",
+        "sensor_age_s",
+        "valve_command_publishers",
+    ):
         assert key in v
     assert v["tx_command"] >= 100 and v["bus_state"] == "active"
 
@@ -287,7 +306,10 @@ def test_open_failure_at_start_is_retried() -> None:
 
 def test_classify_error() -> None:
     assert classify_error(OSError(105, "No buffer space available")) is ErrorKind.TX_BUFFER_FULL
-    assert classify_error(can.CanOperationError("Failed to transmit: No buffer space available", 105)) is ErrorKind.TX_BUFFER_FULL
+    assert (
+        classify_error(can.CanOperationError("Failed to transmit: No buffer space available", 105))
+        is ErrorKind.TX_BUFFER_FULL
+    )
     assert classify_error(can.CanOperationError("Failed to transmit: No such device", 19)) is ErrorKind.INTERFACE_GONE
     assert classify_error(can.CanOperationError("Error receiving: Network is down", 100)) is ErrorKind.INTERFACE_GONE
     assert classify_error(can.CanOperationError("Transmit buffer full")) is ErrorKind.TX_BUFFER_FULL
