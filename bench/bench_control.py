@@ -111,7 +111,9 @@ def fake_source() -> int:
     v_out, v_in = np.array([0.1, 0.032, 0.036]), np.array([0.1, 0.046, 0.047])
     up, um = np.array([0.23, 0.24, 0.21]), np.array([-0.26, -0.22, -0.31])
     amp = np.array([0.2, 0.05, 0.05])
-    w = np.array([0.3, 0.4, 0.5])
+    # One frequency for all: after a watchdog stop the reference comes back to where the crane
+    # stopped on all actuators at once, so the controller can resume (near the measured position).
+    w = np.array([0.5, 0.5, 0.5])
     js = JointState()
     js.name = ["slew", "main", "knuckle"]
     sp = ActuatorSetpoint()
@@ -221,17 +223,29 @@ class Listener:
         self.rclpy.try_shutdown()
 
 
-def measure(graph: str, duration: float, loop_mode: str, input_mode: str, warmup: float, log_dir: Path,
-            listener: Listener) -> dict[str, Any]:
+#: The controller configurations compared by --compare (loop, input path, input QoS).
+COMPARE = [
+    {"loop_mode": "thread", "input_mode": "take_raw", "input_reliability": "reliable"},
+    {"loop_mode": "timer", "input_mode": "take_raw", "input_reliability": "reliable"},
+    {"loop_mode": "thread", "input_mode": "take", "input_reliability": "reliable"},
+    {"loop_mode": "thread", "input_mode": "callback", "input_reliability": "reliable"},
+    {"loop_mode": "thread", "input_mode": "take_raw", "input_reliability": "best_effort"},
+]
+
+
+def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, log_dir: Path,
+            listener: Listener, tag: str = "") -> dict[str, Any]:
     """Run one configuration; returns its figures."""
     import numpy as np
 
     window = int(duration * 1000)
     procs: dict[str, Proc] = {}
     note = ""
+    load0 = os.getloadavg()[0]
+    loop_mode, input_mode = mode["loop_mode"], mode["input_mode"]
     try:
-        procs["control"] = Proc(f"control_{loop_mode}_{input_mode}", node_cmd(
-            "kbcrane_control_node", {"loop_mode": loop_mode, "input_mode": input_mode, "stats_window": window}), log_dir)
+        procs["control"] = Proc(f"control_{tag}{loop_mode}_{input_mode}_{mode['input_reliability']}", node_cmd(
+            "kbcrane_control_node", {**mode, "stats_window": window}), log_dir)
         if graph == "sim":
             procs["sim"] = Proc("sim", node_cmd("kbcrane_sim_node"), log_dir)
             procs["path"] = Proc("path", node_cmd("kbcrane_path_node"), log_dir)
@@ -272,10 +286,12 @@ def measure(graph: str, duration: float, loop_mode: str, input_mode: str, warmup
         except (KeyError, ValueError):
             return math.nan
 
+    ticks = f("ticks")
     return {
-        "loop_mode": loop_mode,
-        "input_mode": input_mode,
+        **mode,
         "graph": graph,
+        "load_avg_1min": round((load0 + os.getloadavg()[0]) / 2, 2),
+        "state_taken_per_tick": f("states_taken") / ticks if ticks else math.nan,
         "note": note,
         "duration_s": round(elapsed, 1),
         "rate_hz": f("rate_hz"),
@@ -301,7 +317,8 @@ def print_result(r: dict[str, Any]) -> None:
     if "error" in r:
         print(f"  ERROR: {r['error']}")
         return
-    print(f"  [{r['graph']} graph, loop {r['loop_mode']}, inputs by {r['input_mode']}, {r['duration_s']} s] {r['note']}")
+    print(f"  [{r['graph']} graph, loop {r['loop_mode']}, inputs by {r['input_mode']} ({r['input_reliability']}), "
+          f"{r['duration_s']} s, load avg {r['load_avg_1min']}] {r['note']}")
     print(f"  loop: rate {r['rate_hz']:.1f} Hz, period p50 {r['period_p50_ms']:.3f} / p99 {r['period_p99_ms']:.3f} / "
           f"max {r['period_max_ms']:.2f} ms, overruns {r['overruns_over_2ms']:.0f}, compute p50 {r['compute_p50_ms']:.3f} "
           f"/ max {r['compute_max_ms']:.2f} ms")
@@ -310,7 +327,27 @@ def print_result(r: dict[str, Any]) -> None:
           f"state at end {r['controller_state_at_end']}")
     print(f"  valve_command received {r['commands_received_per_s']:.1f}/s, inter-arrival p99 "
           f"{r['command_interarrival_p99_ms']:.2f} ms, max gap {r['command_max_gap_ms']:.1f} ms, RUN {r['commands_in_run_pct']:.1f} %")
-    print(f"  CPU % per process: {r['cpu_pct']}")
+    print(f"  new state on {r['state_taken_per_tick'] * 100:.1f} % of ticks; CPU % per process: {r['cpu_pct']}")
+
+
+def summarize(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Median figures per configuration over the rounds."""
+    import numpy as np
+
+    keys = ["rate_hz", "period_p99_ms", "period_max_ms", "overruns_over_2ms", "compute_p50_ms",
+            "latency_state_to_command_p50_ms", "latency_state_to_command_p99_ms", "commands_received_per_s",
+            "command_interarrival_p99_ms", "command_max_gap_ms", "state_taken_per_tick", "load_avg_1min"]
+    rows = []
+    for mode in COMPARE:
+        mine = [r for r in runs if "error" not in r and all(r.get(k) == v for k, v in mode.items())]
+        row: dict[str, Any] = {**mode, "runs": len(mine)}
+        for k in keys:
+            vals = [r[k] for r in mine if isinstance(r.get(k), (int, float)) and not math.isnan(r[k])]
+            row[k] = round(float(np.median(vals)), 3) if vals else math.nan
+        cpu = [r["cpu_pct"].get("control", math.nan) for r in mine]
+        row["control_cpu_pct"] = round(float(np.median(cpu)), 1) if cpu else math.nan
+        rows.append(row)
+    return rows
 
 
 def main() -> int:
@@ -320,6 +357,7 @@ def main() -> int:
     ap.add_argument("--graph", choices=("sim", "fake"), default="sim")
     ap.add_argument("--compare", type=float, default=0.0, metavar="SECONDS",
                     help="also measure loop_mode x input_mode, SECONDS each")
+    ap.add_argument("--rounds", type=int, default=2, help="rounds of --compare (default 2)")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
     ap.add_argument("--_fake-source", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -335,22 +373,30 @@ def main() -> int:
     results: dict[str, Any] = {"log_dir": str(log_dir)}
     try:
         print(f"bench_control: main run ({graph} graph, {args.duration:g} s)")
-        main_run = measure(graph, args.duration, "thread", "take_raw", args.warmup, log_dir, listener)
+        default = COMPARE[0]
+        main_run = measure(graph, args.duration, default, args.warmup, log_dir, listener)
         if "error" in main_run and graph == "sim":
             print(f"  sim graph failed ({main_run['error']}); falling back to the fake graph")
             graph = "fake"
-            main_run = measure(graph, args.duration, "thread", "take_raw", args.warmup, log_dir, listener)
+            main_run = measure(graph, args.duration, default, args.warmup, log_dir, listener)
         print_result(main_run)
         results["main"] = main_run
         results["targets"] = {"rate_hz": ">= 999", "period_p99_ms": "<= 1.2", "command_max_gap_ms": "<= 5"}
         if args.compare > 0:
-            results["compare"] = []
-            for loop_mode in ("thread", "timer"):
-                for input_mode in ("take_raw", "take", "callback"):
-                    print(f"bench_control: compare loop_mode={loop_mode} input_mode={input_mode} ({args.compare:g} s)")
-                    r = measure(graph, args.compare, loop_mode, input_mode, args.warmup, log_dir, listener)
+            # Rounds of every configuration in turn, so a background load on this shared machine
+            # hits all of them alike; medians per configuration.
+            runs: list[dict[str, Any]] = []
+            for rnd in range(args.rounds):
+                for mode in COMPARE:
+                    print(f"bench_control: compare round {rnd + 1}/{args.rounds} {mode} ({args.compare:g} s)")
+                    r = measure(graph, args.compare, mode, args.warmup, log_dir, listener, tag=f"r{rnd}_")
                     print_result(r)
-                    results["compare"].append(r)
+                    runs.append(r)
+            results["compare_runs"] = runs
+            results["compare"] = summarize(runs)
+            print("bench_control: medians per configuration")
+            for row in results["compare"]:
+                print("  " + ", ".join(f"{k} {v}" for k, v in row.items()))
     finally:
         listener.close()
     if args.json:

@@ -38,6 +38,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from kbcrane_path.limits import ActuatorLimits, ConfigError
@@ -94,10 +95,28 @@ PARAMS: dict[str, str] = {
     "loop_mode": "'thread' (dedicated thread, absolute deadlines; default) or 'timer' (rclpy timer)",
     "input_mode": "'take_raw' (loop takes the newest sample as bytes; default), 'take' (as objects) or 'callback'",
     "stats_window": "ticks in the timing / latency statistics window of /diagnostics (default 4096)",
+    "input_reliability": "QoS reliability of the actuator_state / setpoint subscriptions: 'best_effort' or 'reliable'",
 }
+
+#: Reliability of the input subscriptions unless the parameter says otherwise (see README).
+DEFAULT_INPUT_RELIABILITY = "reliable"
 
 #: Parameters that may change while running (all of them feed eq 29 / eq 34 only).
 RUNTIME_PARAMS = frozenset({"k_p", "deadband_out", "deadband_in", "u_tilde", "deadband_compensation"})
+
+
+def input_qos(reliability: str) -> QoSProfile:
+    """QoS of the 1 kHz input subscriptions: keep-last 1, volatile, the given reliability.
+
+    Both match the reliable keep-last-1 writers of the sim / hw / path nodes (STREAM_QOS); a
+    best-effort reader asks for no retransmission of samples the loop would drop anyway.
+    """
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.BEST_EFFORT if reliability == "best_effort" else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def _node_settings(params: dict[str, Any]) -> tuple[float, int, int, str, str, int]:
@@ -121,6 +140,9 @@ def _node_settings(params: dict[str, Any]) -> tuple[float, int, int, str, str, i
     input_mode = str(params.get("input_mode", "take_raw"))
     if input_mode not in ("take_raw", "take", "callback"):
         raise ConfigError(f"parameter 'input_mode' must be 'take_raw', 'take' or 'callback', got {input_mode!r}")
+    reliability = str(params.get("input_reliability", DEFAULT_INPUT_RELIABILITY))
+    if reliability not in ("best_effort", "reliable"):
+        raise ConfigError(f"parameter 'input_reliability' must be 'best_effort' or 'reliable', got {reliability!r}")
     return rate, prio, cpu, loop_mode, input_mode, window
 
 
@@ -144,9 +166,9 @@ class RawPolledSubscription:
     None. Decoding is left to :mod:`kbcrane_control.cdr` (only the needed fields).
     """
 
-    def __init__(self, node: Node, msg_type: type, topic: str) -> None:
+    def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile = STREAM_QOS) -> None:
         self._group = _NeverExecuted()
-        self._sub = node.create_subscription(msg_type, topic, lambda _m: None, STREAM_QOS, callback_group=self._group)
+        self._sub = node.create_subscription(msg_type, topic, lambda _m: None, qos, callback_group=self._group)
         self._type = msg_type
         self.taken = 0
 
@@ -173,10 +195,10 @@ class RawPolledSubscription:
 class _CallbackInput:
     """Executor-callback input: each message goes into a one-slot hand-off with its receive time."""
 
-    def __init__(self, node: Node, msg_type: type, topic: str) -> None:
+    def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile = STREAM_QOS) -> None:
         self._slot: LatestSlot[tuple[Any, int]] = LatestSlot()
         self.taken = 0
-        node.create_subscription(msg_type, topic, self._on_msg, STREAM_QOS)
+        node.create_subscription(msg_type, topic, self._on_msg, qos)
 
     def _on_msg(self, msg: Any) -> None:
         self.taken += 1
@@ -219,15 +241,19 @@ class ControlNode(Node):
 
         self._pub = self.create_publisher(ValveCommand, "valve_command", STREAM_QOS)
         self._raw = self._input_mode == "take_raw"
+        self._reliability = str(params.get("input_reliability", DEFAULT_INPUT_RELIABILITY))
+        qos = input_qos(self._reliability)
+        self._state_in: Any
+        self._sp_in: Any
         if self._raw:
-            self._state_in = RawPolledSubscription(self, JointState, "actuator_state")
-            self._sp_in = RawPolledSubscription(self, ActuatorSetpoint, "setpoint")
+            self._state_in = RawPolledSubscription(self, JointState, "actuator_state", qos)
+            self._sp_in = RawPolledSubscription(self, ActuatorSetpoint, "setpoint", qos)
         elif self._input_mode == "take":
-            self._state_in: Any = PolledSubscription(self, JointState, "actuator_state")
-            self._sp_in: Any = PolledSubscription(self, ActuatorSetpoint, "setpoint")
+            self._state_in = PolledSubscription(self, JointState, "actuator_state", qos)
+            self._sp_in = PolledSubscription(self, ActuatorSetpoint, "setpoint", qos)
         else:
-            self._state_in = _CallbackInput(self, JointState, "actuator_state")
-            self._sp_in = _CallbackInput(self, ActuatorSetpoint, "setpoint")
+            self._state_in = _CallbackInput(self, JointState, "actuator_state", qos)
+            self._sp_in = _CallbackInput(self, ActuatorSetpoint, "setpoint", qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, 1.0)
 
@@ -406,8 +432,11 @@ class ControlNode(Node):
             "config_changes": c.config_changes,
             "k_p": list(self._controller.config.k_p),
             "commands": self.commands,
+            "states_taken": self._state_in.taken,
+            "setpoints_taken": self._sp_in.taken,
             "loop_mode": self._loop_mode,
             "input_mode": self._input_mode,
+            "input_reliability": self._reliability,
             "realtime": rt,
         }
         return [diagnostic_status(f"{self.get_fully_qualified_name()}: controller", "kbcrane", level, message, values)]
