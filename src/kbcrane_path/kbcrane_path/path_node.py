@@ -157,6 +157,30 @@ class StateInput:
         return max(0.0, (now_sys_ns - self.received_ns) / _NS)
 
 
+class StampClock:
+    """System-clock time of a monotonic instant, for stamping setpoints with the time they refer to.
+
+    The plan is sampled at the loop's monotonic tick time; reading ``time.time_ns()`` after the
+    sampling would stamp it late whenever the thread loses the GIL in between (seen: several
+    ms). The offset system - monotonic is re-measured every tick from back-to-back reads and
+    kept only when the pair was tight, so it follows clock slews and steps.
+    """
+
+    def __init__(self) -> None:
+        self.offset = time.time_ns() - time.monotonic_ns()
+        self.update()
+
+    def update(self) -> None:
+        m1 = time.monotonic_ns()
+        wall = time.time_ns()
+        m2 = time.monotonic_ns()
+        if m2 - m1 < 50_000:
+            self.offset = wall - (m1 + m2) // 2
+
+    def system_ns(self, mono_ns: int) -> int:
+        return mono_ns + self.offset
+
+
 @dataclass
 class _ActionGoal:
     handle: ServerGoalHandle
@@ -202,6 +226,7 @@ class PathNode(Node):
         self._pos = np.zeros(self._n)
         self._vel = np.zeros(self._n)
         self._sp_msg = ActuatorSetpoint()
+        self._stamps = StampClock()
         self.published = 0
         s = self._settings
         self._loop = PeriodicLoop(
@@ -221,12 +246,14 @@ class PathNode(Node):
 
     # -- setpoint loop (its own thread) ---------------------------------------------------
     def _tick(self, now_ns: int) -> None:
-        now_sys = time.time_ns()
         ex = self._exec
         if not ex.tick(now_ns, self._pos, self._vel):
             return  # no actuator_state yet: nothing to hold
+        clock = self._stamps
+        clock.update()
         msg = self._sp_msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_from_ns(now_sys)
+        # Stamp = the instant the plan was sampled at, on the system clock.
+        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_from_ns(clock.system_ns(now_ns))
         msg.position = self._pos.tolist()
         msg.velocity = self._vel.tolist()
         msg.goal_id = ex.goal_id

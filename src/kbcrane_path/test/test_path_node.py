@@ -1,0 +1,265 @@
+"""kbcrane_path_node as its own process, driven from this process over real DDS (rclpy).
+
+A fake crane here publishes actuator_state that follows the published setpoints (perfect
+tracking) at 100 Hz, and records setpoints and path_status. Covers: a goal with no state,
+accept / reject with their messages, the setpoint stream (hold, moving, stamps, exact
+arrival), stop, preemption by controlled stop, the action with feedback, success and cancel,
+and a bad configuration ending the process with a clear error and exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from kbcrane_path.params_file import DEFAULT_PARAMS_FILE, load_node_params
+from kbcrane_path.planner import PlannerConfig, plan_waypoints
+
+CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
+NAMES = list(CFG.limits.names)
+START = [0.0, 1.50, 1.40]
+SECTION = "/**/kbcrane_path_node"
+
+
+class FakeCrane:
+    """actuator_state that follows the setpoints; records setpoints and path_status."""
+
+    def __init__(self, tn, start: list[float]) -> None:
+        from kbcrane_path.ros_io import STATUS_QOS, STREAM_QOS
+        from rclpy.action import ActionClient
+        from sensor_msgs.msg import JointState
+        from std_srvs.srv import Trigger
+
+        from kbcrane_msgs.action import FollowWaypoints
+        from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
+        from kbcrane_msgs.srv import MoveWaypoints
+
+        self.tn = tn
+        node = tn.node
+        self.position = list(start)
+        self.publishing = False
+        self.follow = True
+        self.setpoints: list[tuple[int, list[float], list[float], int, int, bool]] = []
+        self.statuses: list[tuple[int, int, str, int, int]] = []
+        self._js = JointState(name=NAMES, position=list(start))
+        self._state_pub = node.create_publisher(JointState, "actuator_state", STREAM_QOS)
+        node.create_subscription(ActuatorSetpoint, "setpoint", self._on_setpoint, STREAM_QOS)
+        node.create_subscription(PathStatus, "path_status", self._on_status, STATUS_QOS)
+        node.create_timer(0.01, self._publish)
+        self.move = node.create_client(MoveWaypoints, "move_waypoints")
+        self.stop = node.create_client(Trigger, "stop")
+        self.action = ActionClient(node, FollowWaypoints, "follow_waypoints")
+        self.MoveWaypoints, self.Trigger, self.FollowWaypoints = MoveWaypoints, Trigger, FollowWaypoints
+
+    def _publish(self) -> None:
+        if self.publishing:
+            self._js.position = self.position
+            self._js.header.stamp = self.tn.node.get_clock().now().to_msg()
+            self._state_pub.publish(self._js)
+
+    def _on_setpoint(self, msg) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        pos = list(msg.position)
+        self.setpoints.append((stamp, pos, list(msg.velocity), msg.goal_id, msg.segment, msg.moving))
+        if self.follow:
+            self.position = pos
+
+    def _on_status(self, msg) -> None:
+        self.statuses.append((msg.state, msg.goal_id, msg.message, msg.segment, msg.segment_count))
+
+    def request(self, waypoints: list[list[float]], speed_scale: float = 0.0):
+        from kbcrane_msgs.msg import Waypoint
+
+        req = self.MoveWaypoints.Request()
+        req.waypoints = [Waypoint(position=[float(v) for v in w]) for w in waypoints]
+        req.speed_scale = speed_scale
+        return self.tn.call(self.move, req)
+
+    def action_goal(self, waypoints: list[list[float]], feedback: list):
+        from kbcrane_msgs.msg import Waypoint
+
+        goal = self.FollowWaypoints.Goal()
+        goal.waypoints = [Waypoint(position=[float(v) for v in w]) for w in waypoints]
+        assert self.action.wait_for_server(timeout_sec=10.0)
+        fut = self.action.send_goal_async(goal, feedback_callback=lambda fb: feedback.append(fb.feedback))
+        assert self.tn.spin_until(fut.done, 10.0)
+        return fut.result()
+
+    def wait_status(self, state: int, goal_id: int, timeout: float) -> tuple[int, int, str, int, int]:
+        found: list = []
+
+        def seen() -> bool:
+            found[:] = [s for s in self.statuses if s[0] == state and s[1] == goal_id]
+            return bool(found)
+
+        assert self.tn.spin_until(seen, timeout), f"no status {state} for goal {goal_id}; got {self.statuses[-5:]}"
+        return found[0]
+
+    def wait_setpoints(self, timeout: float = 10.0) -> None:
+        assert self.tn.spin_until(lambda: len(self.setpoints) > 20, timeout), "no setpoints"
+
+
+def params_with(tmp_path: Path, **changes: object) -> Path:
+    doc = yaml.safe_load(DEFAULT_PARAMS_FILE.read_text())
+    doc[SECTION]["ros__parameters"].update(changes)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.fixture
+def crane_node(launch, test_node, tmp_path):
+    """Start the node (optionally with changed parameters) and a fake crane in this process."""
+
+    def _start(**params: object) -> tuple[object, FakeCrane]:
+        proc = launch("kbcrane_path_node", ns="/kbcrane", params=params_with(tmp_path, **params))
+        crane = FakeCrane(test_node, START)
+        assert crane.move.wait_for_service(timeout_sec=15.0), proc.log_text()
+        return proc, crane
+
+    return _start
+
+
+def test_goals_over_the_service(crane_node) -> None:
+    proc, crane = crane_node()
+    # 1. no actuator_state yet: rejected with the reason, no setpoint published
+    resp = crane.request([[0.1, 1.5, 1.4]])
+    assert not resp.accepted and "no actuator_state within 0.5 s" in resp.message
+    crane.wait_status(5, 0, 5.0)  # REJECTED
+    feedback: list = []
+    handle = crane.action_goal([[0.1, 1.5, 1.4]], feedback)
+    assert not handle.accepted
+    assert crane.setpoints == []
+    # 2. with state: the hold setpoint at the measured position
+    crane.publishing = True
+    crane.wait_setpoints()
+    _t, pos, vel, gid, _seg, moving = crane.setpoints[-1]
+    assert pos == START and vel == [0.0] * 3 and gid == 0 and not moving
+    # 3. rejects name the waypoint and the problem
+    cases = [
+        ([[0.1, 1.5, 1.4], [0.0, 1.9, 1.4]], "waypoint 1: main = 1.9 m is above position_max 1.68 m"),
+        ([[0.1, 1.5]], "waypoint 0 has 2 values, expected 3"),
+        ([], "waypoint list is empty"),
+        ([[0.1, math.nan, 1.4]], "waypoint 0: main is NaN"),
+    ]
+    for wps, message in cases:
+        resp = crane.request(wps)
+        assert not resp.accepted and message in resp.message, resp.message
+    resp = crane.request([[0.1, 1.5, 1.4]], speed_scale=1.5)
+    assert not resp.accepted and "speed_scale must be in (0, 1], got 1.5" in resp.message
+    # 4. accepted: planned from the measured position, exactly the core's plan
+    wps = [[0.05, 1.52, 1.39], [0.02, 1.51, 1.41]]
+    expected = plan_waypoints(START, wps, CFG)
+    resp = crane.request(wps)
+    assert resp.accepted and resp.goal_id == 1, resp.message
+    assert resp.duration == pytest.approx(expected.duration, rel=1e-12)
+    assert "goal 1: 2 waypoints" in resp.message
+    crane.wait_status(1, 1, 5.0)  # MOVING
+    done = crane.wait_status(3, 1, expected.duration + 5.0)  # DONE
+    assert done[3] == 1 and done[4] == 2
+    crane.tn.spin_for(0.3)
+    sps = [s for s in crane.setpoints if s[3] == 1]
+    moving = [s for s in sps if s[5]]
+    assert moving and {s[4] for s in moving} == {0, 1}
+    stamps = np.array([s[0] for s in crane.setpoints], dtype=np.int64)
+    assert np.all(np.diff(stamps) > 0)
+    span = (stamps[-1] - stamps[0]) / 1e9
+    assert len(stamps) / span > 100.0  # a stream, not a trickle (the rate itself is benched)
+    # exact arrival, then the hold of the last waypoint, not moving
+    assert sps[-1][1] == wps[-1] and sps[-1][2] == [0.0] * 3 and not sps[-1][5]
+    # the speed scale of the message (0 = 1) reaches the planner
+    resp = crane.request([[0.10, 1.52, 1.41]], speed_scale=0.5)
+    assert resp.accepted
+    assert resp.duration == pytest.approx(plan_waypoints(wps[-1], [[0.10, 1.52, 1.41]], CFG, 0.5).duration, rel=1e-9)
+    assert proc.alive
+
+
+def test_stop_and_preemption(crane_node) -> None:
+    proc, crane = crane_node()
+    crane.publishing = True
+    crane.wait_setpoints()
+    resp = crane.request([[1.2, 1.6, 1.5]])  # about 21 s
+    assert resp.accepted and resp.goal_id == 1
+    crane.tn.spin_for(2.0)
+    resp = crane.request([[-0.5, 1.45, 1.35]])
+    assert resp.accepted and resp.goal_id == 2, resp.message
+    assert "after a controlled stop of goal 1" in resp.message
+    crane.wait_status(2, 1, 3.0)  # STOPPING
+    aborted = crane.wait_status(4, 1, 10.0)
+    assert "preempted by goal 2" in aborted[2]
+    crane.wait_status(1, 2, 3.0)
+    crane.tn.spin_for(1.0)
+    stop = crane.tn.call(crane.stop, crane.Trigger.Request())
+    assert stop.success and "goal 2: stopping" in stop.message, stop.message
+    aborted = crane.wait_status(4, 2, 10.0)
+    assert "stopped by the stop service" in aborted[2]
+    crane.tn.spin_for(0.5)
+    sps = crane.setpoints
+    stamps = np.array([s[0] for s in sps], dtype=np.int64) / 1e9
+    pos = np.array([s[1] for s in sps])
+    vel = np.array([s[2] for s in sps])
+    # one continuous stream through the preemption and the stop (gaps from lost samples are
+    # covered by the time between stamps)
+    v_top = np.maximum(CFG.v_limit(np.ones(3, dtype=bool)), CFG.v_limit(np.zeros(3, dtype=bool)))
+    dt = np.diff(stamps)[:, None]
+    assert np.all(np.abs(np.diff(pos, axis=0)) <= v_top * dt * 1.01 + 1e-9)
+    a_top = np.maximum(CFG.a_limit(np.ones(3, dtype=bool)), CFG.a_limit(np.zeros(3, dtype=bool)))
+    dv = np.abs(np.diff(vel, axis=0))
+    bad = np.nonzero(np.any(dv > a_top * dt * 1.01 + 1e-9, axis=1))[0]
+    assert bad.size == 0, [(int(i), sps[i][2:], sps[i + 1][2:], float(dt[i, 0])) for i in bad[:5]]
+    # holding the stop's end point, no longer moving
+    tail = sps[-20:]
+    assert all(not s[5] and s[1] == tail[-1][1] and s[2] == [0.0] * 3 for s in tail)
+    idle = crane.tn.call(crane.stop, crane.Trigger.Request())
+    assert idle.success and idle.message.startswith("idle: holding")
+    assert proc.alive
+
+
+def test_action_feedback_success_and_cancel(crane_node) -> None:
+    proc, crane = crane_node()
+    crane.publishing = True
+    crane.wait_setpoints()
+    feedback: list = []
+    handle = crane.action_goal([[0.04, 1.51, 1.41]], feedback)
+    assert handle.accepted
+    res_fut = handle.get_result_async()
+    assert crane.tn.spin_until(res_fut.done, 15.0)
+    res = res_fut.result()
+    assert res.status == 4 and res.result.success, res.result.message  # STATUS_SUCCEEDED
+    assert len(res.result.final_error) == 3 and max(abs(e) for e in res.result.final_error) < 1e-3
+    assert feedback and feedback[-1].segment_count == 1 and 0.0 <= feedback[-1].progress <= 1.0
+    assert len(feedback[-1].position_error) == 3
+    # a long goal, canceled: a controlled stop, the result says canceled
+    feedback.clear()
+    handle = crane.action_goal([[1.2, 1.6, 1.5]], feedback)
+    assert handle.accepted
+    assert crane.tn.spin_until(lambda: len(feedback) >= 3, 5.0)
+    cancel = handle.cancel_goal_async()
+    assert crane.tn.spin_until(cancel.done, 5.0)
+    assert len(cancel.result().goals_canceling) == 1
+    res_fut = handle.get_result_async()
+    assert crane.tn.spin_until(res_fut.done, 15.0)
+    res = res_fut.result()
+    assert res.status == 5 and not res.result.success  # STATUS_CANCELED
+    assert "canceled" in res.result.message
+    crane.tn.spin_for(0.3)
+    assert not crane.setpoints[-1][5]
+    assert proc.alive
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [({"publish_rate_hz": -5.0}, "publish_rate_hz"), ({"area_in": [1.0, 2.0]}, "area_in has 2 values, expected 3")],
+)
+def test_bad_configuration_exits_with_code_2(launch, tmp_path, change: dict, message: str) -> None:
+    proc = launch("kbcrane_path_node", ns="/kbcrane", params=params_with(tmp_path, **change))
+    end = time.monotonic() + 15.0
+    while proc.alive and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not proc.alive
+    assert proc.proc.returncode == 2
+    assert "configuration error" in proc.log_text() and message in proc.log_text()
