@@ -148,12 +148,13 @@ def _quantize(v: float, res: float) -> float:
 
 
 @jit
-def _normal(rng: np.ndarray, k: int) -> float:
-    """Approximately standard-normal sample from crane k's xorshift64* stream.
+def _noise3(rng: np.ndarray, k: int) -> tuple[float, float, float]:
+    """Three zero-mean, unit-variance noise samples from one draw of crane k's xorshift64* stream.
 
-    Irwin-Hall sum of the four 16-bit parts of one draw, scaled to unit variance (bounded at
-    3.46 sigma): about 3 ns, where a NumPy draw per sample would cost more than the physics.
-    Each crane has its own stream, so a crane's noise does not depend on the batch around it.
+    The draw's four 16-bit parts give one triangular sample (sum of two uniforms, for the
+    position) and two uniform ones (for the two pressure transducers). One draw per actuator
+    and step costs ~3 ns, where NumPy draws per sample would cost more than the physics; each
+    crane has its own stream, so its noise does not depend on the batch around it.
     """
     x = rng[k]
     x ^= x >> np.uint64(12)
@@ -162,8 +163,11 @@ def _normal(rng: np.ndarray, k: int) -> float:
     rng[k] = x
     y = x * np.uint64(0x2545F4914F6CDD1D)
     m = np.uint64(0xFFFF)
-    total = (y & m) + ((y >> np.uint64(16)) & m) + ((y >> np.uint64(32)) & m) + (y >> np.uint64(48))
-    return (float(total) / 65536.0 - 2.0) * 1.7320508075688772
+    u1 = float(y & m) * (1.0 / 65536.0)
+    u2 = float((y >> np.uint64(16)) & m) * (1.0 / 65536.0)
+    u3 = float((y >> np.uint64(32)) & m) * (1.0 / 65536.0)
+    u4 = float(y >> np.uint64(48)) * (1.0 / 65536.0)
+    return (u1 + u2 - 1.0) * 2.449489742783178, (u3 - 0.5) * 3.4641016151377544, (u4 - 0.5) * 3.4641016151377544
 
 
 @jit
@@ -212,14 +216,14 @@ def advance(
             old = (slot - delay) % depth
             for i in range(n):
                 x = st[i, S_X]
-                sx = pa[i, A_POS_NOISE]
-                if sx > 0.0:
-                    x += sx * _normal(rng, k)
                 pma = st[i, S_PA]
                 pmb = st[i, S_PB]
-                if p_noise > 0.0:
-                    pma += p_noise * _normal(rng, k)
-                    pmb += p_noise * _normal(rng, k)
+                sx = pa[i, A_POS_NOISE]
+                if sx > 0.0 or p_noise > 0.0:
+                    n_x, n_a, n_b = _noise3(rng, k)
+                    x += sx * n_x
+                    pma += p_noise * n_a
+                    pmb += p_noise * n_b
                 ring[k, slot, i, 0] = _quantize(x, pa[i, A_POS_RES])
                 ring[k, slot, i, 1] = _quantize(pma, p_res) * pa[i, A_AREA_A] - _quantize(pmb, p_res) * pa[i, A_AREA_B]
                 pd = ring[k, old, i, 0]

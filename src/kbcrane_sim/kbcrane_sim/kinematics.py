@@ -40,6 +40,25 @@ def linkage_angle(x: float, a: float, b: float, phi0: float) -> tuple[float, flo
 
 
 @jit
+def linkage_trig(x: float, a: float, b: float) -> tuple[float, float, float]:
+    """cos(phi), sin(phi) and dq/dx [rad/m] of the pin triangle, without trigonometric calls.
+
+    phi is in [0, pi], so sin(phi) = sqrt(1 - cos^2(phi)); the joint angle's cosine and sine
+    follow from those of ``phi0`` (mechanics.actuator_dynamics), which keeps the per-step
+    kernel free of acos/sin/cos.
+    """
+    c = (a * a + b * b - x * x) / (2.0 * a * b)
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    s = math.sqrt(1.0 - c * c)
+    if s < 1e-6:
+        s = 1e-6  # the triangle is never flat inside the stops (validated); guard only
+    return c, s, x / (a * b * s)
+
+
+@jit
 def linkage_length(q: float, a: float, b: float, phi0: float) -> float:
     """Cylinder length [m] for joint angle ``q`` [rad] (inverse of :func:`linkage_angle`)."""
     phi = q + phi0

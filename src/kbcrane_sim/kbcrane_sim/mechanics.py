@@ -18,10 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from kbcrane_sim.jit import jit
-from kbcrane_sim.kinematics import linkage_angle
+from kbcrane_sim.kinematics import linkage_trig
 from kbcrane_sim.layout import (
-    C_C1, C_C2, C_G, C_H0, C_I1, C_I2, C_I_COLUMN, C_KNUCKLE_A, C_KNUCKLE_B, C_KNUCKLE_PHI0, C_L1,
-    C_L2, C_M1, C_M2, C_MAIN_A, C_MAIN_B, C_MAIN_PHI0, C_PAYLOAD, C_R0,
+    C_C1, C_C2, C_G, C_I1, C_I2, C_I_COLUMN, C_KNUCKLE_A, C_KNUCKLE_B, C_KNUCKLE_COS0, C_KNUCKLE_SIN0, C_L1,
+    C_L2, C_M1, C_M2, C_MAIN_A, C_MAIN_B, C_MAIN_COS0, C_MAIN_SIN0, C_PAYLOAD, C_R0,
 )
 
 if TYPE_CHECKING:
@@ -38,10 +38,14 @@ def actuator_dynamics(xm: float, xk: float, pc: np.ndarray) -> tuple[float, floa
     :returns: ``(m11, m12, m22, g1, g2, i_slew)``: [kg], [N] (force the cylinder must push
         to hold the load), [kg m^2].
     """
-    q1, j1 = linkage_angle(xm, pc[C_MAIN_A], pc[C_MAIN_B], pc[C_MAIN_PHI0])
-    q2, j2 = linkage_angle(xk, pc[C_KNUCKLE_A], pc[C_KNUCKLE_B], pc[C_KNUCKLE_PHI0])
-    a1 = q1
-    a2 = q1 + q2
+    c1p, s1p, j1 = linkage_trig(xm, pc[C_MAIN_A], pc[C_MAIN_B])
+    c2p, s2p, j2 = linkage_trig(xk, pc[C_KNUCKLE_A], pc[C_KNUCKLE_B])
+    # alpha1 = phi1 - phi0_main, q2 = phi2 - phi0_knuckle, alpha2 = alpha1 + q2.
+    ca1 = c1p * pc[C_MAIN_COS0] + s1p * pc[C_MAIN_SIN0]
+    sa1 = s1p * pc[C_MAIN_COS0] - c1p * pc[C_MAIN_SIN0]
+    cq2 = c2p * pc[C_KNUCKLE_COS0] + s2p * pc[C_KNUCKLE_SIN0]
+    sq2 = s2p * pc[C_KNUCKLE_COS0] - c2p * pc[C_KNUCKLE_SIN0]
+    ca2 = ca1 * cq2 - sa1 * sq2
     m1 = pc[C_M1]
     l1 = pc[C_L1]
     c1 = pc[C_C1]
@@ -51,14 +55,11 @@ def actuator_dynamics(xm: float, xk: float, pc: np.ndarray) -> tuple[float, floa
     mp = pc[C_PAYLOAD]
     i1h = pc[C_I1]
     i2h = pc[C_I2]
-    cq2 = math.cos(q2)
     # Two-link arm, inertias about the hinges (I_h = I_cog + m c^2), payload a point mass.
     m11q = i1h + i2h + m2 * l1 * l1 + 2.0 * m2 * l1 * c2 * cq2 + mp * (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * cq2)
     m12q = i2h + m2 * l1 * c2 * cq2 + mp * (l2 * l2 + l1 * l2 * cq2)
     m22q = i2h + mp * l2 * l2
     g = pc[C_G]
-    ca1 = math.cos(a1)
-    ca2 = math.cos(a2)
     g2q = g * (m2 * c2 + mp * l2) * ca2
     g1q = g * (m1 * c1 + (m2 + mp) * l1) * ca1 + g2q
     # Slew: column + each boom's mass at its centre's radius + its own inertia about a

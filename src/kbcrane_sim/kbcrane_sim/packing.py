@@ -88,4 +88,8 @@ def pack_crane(params: "SimParams") -> np.ndarray:
     c[L.C_P_RES] = params.pressure_resolution
     c[L.C_P_NOISE] = params.pressure_noise
     c[L.C_VF_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * params.velocity_filter_hz * params.dt)
+    c[L.C_MAIN_COS0] = math.cos(params.main_linkage[2])
+    c[L.C_MAIN_SIN0] = math.sin(params.main_linkage[2])
+    c[L.C_KNUCKLE_COS0] = math.cos(params.knuckle_linkage[2])
+    c[L.C_KNUCKLE_SIN0] = math.sin(params.knuckle_linkage[2])
     return c

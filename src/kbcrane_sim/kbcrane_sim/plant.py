@@ -16,6 +16,8 @@ kinematics.py and integrator.py for each part. Imports neither rclpy nor message
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -94,8 +96,14 @@ class CraneSim:
     :param seed: seeds each copy's sensor-noise stream (copy i of seed s is the same in any batch).
     :param variations: per-copy values of SimParams fields, e.g. ``{"payload_mass": (K,),
         "valve_deadband_out": (K, 3)}``; each copy is validated.
+    :param threads: worker threads for large blocks (the kernel releases the GIL); None = one
+        per CPU. Used only when a call covers at least ``THREADED_MIN_WORK`` crane-steps, so
+        per-step calls never pay the hand-off.
     :raises ConfigError: when a variation names an unknown field or gives an invalid value.
     """
+
+    #: crane-steps per call from which step() splits the batch across threads.
+    THREADED_MIN_WORK = 4000
 
     def __init__(
         self,
@@ -103,6 +111,7 @@ class CraneSim:
         k: int = 1,
         seed: int = 0,
         variations: Mapping[str, ArrayLike] | None = None,
+        threads: int | None = None,
     ) -> None:
         reason = params.validate()
         if reason is not None:
@@ -127,6 +136,10 @@ class CraneSim:
         self._head = 0
         self._steps = 0
         self._u = np.zeros((self.k, self.n))
+        n_threads = threads if threads is not None else (os.cpu_count() or 1)
+        self._threads = max(1, min(int(n_threads), self.k))
+        self._pool: ThreadPoolExecutor | None = None
+        self._slices = [slice(i * self.k // self._threads, (i + 1) * self.k // self._threads) for i in range(self._threads)]
         self.reset()
 
     def _copies(self, params: SimParams, variations: Mapping[str, ArrayLike]) -> list[SimParams]:
@@ -205,12 +218,22 @@ class CraneSim:
             ua = ua.reshape(1, self.n)
         elif ua.shape != (self.k, self.n):
             raise ValueError(f"u must have shape ({self.n},) or ({self.k}, {self.n}), got {ua.shape}")
-        advance(
-            ua, int(steps), self._state, self._act, self._crane, self._substeps, self._h, self.dt,
-            self._ring, self._head, self._delay, self._meas, self._prev, self._rng,
-        )
+        if self._threads > 1 and self.k * steps >= self.THREADED_MIN_WORK:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self._threads, thread_name_prefix="kbcrane_sim")
+            futures = [self._pool.submit(self._advance, ua if ua.shape[0] == 1 else ua[s], steps, s) for s in self._slices]
+            for f in futures:
+                f.result()
+        else:
+            self._advance(ua, steps, slice(None))
         self._head = (self._head + steps) % (self._delay + 1)
         self._steps += steps
+
+    def _advance(self, u: np.ndarray, steps: int, s: slice) -> None:
+        advance(
+            u, int(steps), self._state[s], self._act[s], self._crane[s], self._substeps, self._h, self.dt,
+            self._ring[s], self._head, self._delay, self._meas[s], self._prev[s], self._rng[s],
+        )
 
     @property
     def time(self) -> float:
