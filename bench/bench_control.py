@@ -79,12 +79,21 @@ class Proc:
         self.log.close()
 
 
-def node_cmd(exe: str, overrides: dict[str, Any] | None = None) -> list[str]:
+def node_cmd(exe: str, params: Path = CONFIG) -> list[str]:
     path = VENV_BIN / exe
-    cmd = [str(path) if path.exists() else exe, "--ros-args", "-r", f"__ns:={NS}", "--params-file", str(CONFIG)]
-    for k, v in (overrides or {}).items():
-        cmd += ["-p", f"{k}:={v}"]
-    return cmd
+    return [str(path) if path.exists() else exe, "--ros-args", "-r", f"__ns:={NS}", "--params-file", str(params)]
+
+
+def params_with(log_dir: Path, name: str, section: str, values: dict[str, Any]) -> Path:
+    """A copy of the crane file with ``values`` in ``section``'s parameters (a ``-p`` override
+    does not beat a key of the node's own ``/**/<node>`` section, so the file is rewritten)."""
+    import yaml
+
+    doc = yaml.safe_load(CONFIG.read_text())
+    doc.setdefault(f"/**/{section}", {}).setdefault("ros__parameters", {}).update(values)
+    path = log_dir / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
 
 
 # -- the stand-in for sim + path (--graph fake) -------------------------------------------------
@@ -244,8 +253,9 @@ def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, lo
     load0 = os.getloadavg()[0]
     loop_mode, input_mode = mode["loop_mode"], mode["input_mode"]
     try:
-        procs["control"] = Proc(f"control_{tag}{loop_mode}_{input_mode}_{mode['input_reliability']}", node_cmd(
-            "kbcrane_control_node", {**mode, "stats_window": window}), log_dir)
+        name = f"control_{tag}{loop_mode}_{input_mode}_{mode['input_reliability']}"
+        params = params_with(log_dir, name, "kbcrane_control_node", {**mode, "stats_window": window})
+        procs["control"] = Proc(name, node_cmd("kbcrane_control_node", params), log_dir)
         if graph == "sim":
             procs["sim"] = Proc("sim", node_cmd("kbcrane_sim_node"), log_dir)
             procs["path"] = Proc("path", node_cmd("kbcrane_path_node"), log_dir)

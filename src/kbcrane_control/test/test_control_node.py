@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("rclpy")
 
@@ -27,6 +29,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns, stamp_to_ns  # noqa: E402
 
 NS = "/ctltest"
+CONFIG = Path(__file__).resolve().parents[3] / "config" / "hmf2020k4.yaml"
 NAMES = ["slew", "main", "knuckle"]
 X0 = [0.0, 1.5, 1.4]
 K_P = np.array([4.68, 4.72, 19.71])
@@ -186,3 +189,36 @@ def test_runtime_gain_change_takes_effect(graph: Any) -> None:
     g.commands.clear()
     g.poll(0.1)
     np.testing.assert_allclose(g.commands[-1][2], target, atol=1e-9)
+
+
+def params_file_with(tmp_path: Path, **values: Any) -> Path:
+    """The crane file with ``values`` put into the controller's own section.
+
+    (A ``-p`` override does not beat a key of the node's ``/**/kbcrane_control_node`` section.)
+    """
+    doc = yaml.safe_load(CONFIG.read_text())
+    doc["/**/kbcrane_control_node"]["ros__parameters"].update(values)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_diagnostics_report_timing_watchdogs_and_realtime(launch: Any, test_node: Any, tmp_path: Path) -> None:
+    """/diagnostics at 1 Hz with the loop figures; SCHED_FIFO and affinity applied or reported refused."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    proc = launch("kbcrane_control_node", ns=NS, params=params_file_with(tmp_path, rt_priority=10, cpu_affinity=0))
+    got: list[Any] = []
+    test_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: got.extend(s for s in m.status if f"{NS}/kbcrane_control_node" in s.name), 10,
+    )
+    assert test_node.spin_until(lambda: len(got) >= 2, 20.0), proc.log_text()[-2000:]
+    values = {kv.key: kv.value for kv in got[-1].values}
+    for key in ("rate_hz", "period_p50_ms", "period_p99_ms", "period_max_ms", "overruns", "compute_p50_ms",
+                "compute_max_ms", "state_watchdog_trips", "setpoint_watchdog_trips", "realtime", "state"):
+        assert key in values, key
+    assert float(values["rate_hz"]) > 0
+    assert "SCHED_FIFO" in values["realtime"] and "CPU 0" in values["realtime"]
+    # No inputs at all: valves neutral and ERROR.
+    assert values["state"] == "NEUTRAL" and got[-1].level == b"\x02"
