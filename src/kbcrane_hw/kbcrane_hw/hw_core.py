@@ -211,6 +211,27 @@ def describe(faults: Fault, warnings: Warning_ = Warning_.NONE) -> str:
     return ", ".join(names) if names else "ok"
 
 
+
+# Plain-int copies of the flags for the 1 kHz path.
+_NO_COMMAND_YET = int(Fault.NO_COMMAND_YET)
+_COMMAND_STALE = int(Fault.COMMAND_STALE)
+_COMMAND_INVALID = int(Fault.COMMAND_INVALID)
+_MULTIPLE_PUBLISHERS = int(Fault.MULTIPLE_PUBLISHERS)
+_SENSOR_STALE = int(Fault.SENSOR_STALE)
+_SENSOR_CORRUPT = int(Fault.SENSOR_CORRUPT)
+_SENSOR_INVALID = int(Fault.SENSOR_INVALID)
+_IO_FAULT = int(Fault.IO_FAULT)
+_BUS_ERROR = int(Fault.BUS_ERROR)
+_BUS_DOWN = int(Fault.BUS_DOWN)
+_FOREIGN_COMMANDER = int(Fault.FOREIGN_COMMANDER)
+_ESTOP = int(Fault.ESTOP)
+_W_STATUS_STALE = int(Warning_.STATUS_STALE)
+_W_IO_OUTPUTS_NEUTRAL = int(Warning_.IO_OUTPUTS_NEUTRAL)
+_W_IO_TIMEOUT_SHORT = int(Warning_.IO_TIMEOUT_SHORT)
+_NEUTRAL = int(NEUTRAL_FAULTS)
+_SENSOR = int(SENSOR_FAULTS)
+
+
 class HwCore:
     """CAN side of ``kbcrane_hw_node``: call :meth:`step` every tick from one thread.
 
@@ -238,8 +259,8 @@ class HwCore:
         self.bus: can.BusABC | None = None
         self.n = codec.n
         self.counters = Counters()
-        self.faults = Fault.NO_COMMAND_YET | Fault.SENSOR_STALE | Fault.BUS_DOWN
-        self.warnings = Warning_.STATUS_STALE
+        self._f = _NO_COMMAND_YET | _SENSOR_STALE | _BUS_DOWN
+        self._w = _W_STATUS_STALE
         self.last_error = ""
         self._estop = False
         self._tx_counter = 0
@@ -270,7 +291,18 @@ class HwCore:
         self._stats_time = now
         self._stats_prev = Counters()
         self.rates: dict[str, float] = {}
-        self.snapshot = HwSnapshot(2, "starting", self.faults, self.warnings)
+        self.snapshot = HwSnapshot(2, "starting", Fault(self._f), Warning_(self._w))
+
+    @property
+    def faults(self) -> Fault:
+        """Active conditions (kept as a plain int inside the loop: IntFlag operators cost
+        microseconds each, measured in bench_hw)."""
+        return Fault(self._f)
+
+    @property
+    def warnings(self) -> Warning_:
+        """Active WARN-only conditions."""
+        return Warning_(self._w)
 
     # --- life cycle ---------------------------------------------------------------------------
     def open(self) -> bool:
@@ -297,7 +329,7 @@ class HwCore:
         """Latch the emergency stop and send a neutral frame at once (any thread)."""
         with self._lock:
             self._estop = True
-            self.faults |= Fault.ESTOP
+            self._f |= _ESTOP
             self.counters.estops += 1
             sent = self.bus is not None and self._send_locked(
                 self.codec.neutral_command(self._tx_counter, CmdMode.ESTOP), CmdMode.ESTOP
@@ -313,7 +345,7 @@ class HwCore:
         with self._lock:
             was = self._estop
             self._estop = False
-            self.faults &= ~Fault.ESTOP
+            self._f &= ~_ESTOP
         return "estop released" if was else "estop was not latched"
 
     @property
@@ -339,74 +371,74 @@ class HwCore:
             new_cmd = self._take_command(command, t)
             self._update_watchdogs(t)
             sent = self._send_tick_locked(new_cmd)
-            return StepResult(state=newest, sent=sent, faults=self.faults)
+            return StepResult(state=newest, sent=sent, faults=Fault(self._f))
 
     def _take_command(self, command: CommandInput | None, t: float) -> tuple[float, ...] | None:
         if command is None:
             return None
         u = command.u
         if len(u) != self.n or not all(math.isfinite(float(v)) for v in u):
-            self.faults |= Fault.COMMAND_INVALID
+            self._f |= _COMMAND_INVALID
             self.counters.command_invalid += 1
             self.last_error = f"invalid valve_command: {len(u)} values, expected {self.n} finite"
             return None
-        self.faults &= ~(Fault.COMMAND_INVALID | Fault.NO_COMMAND_YET)
+        self._f &= ~(_COMMAND_INVALID | _NO_COMMAND_YET)
         self._cmd_time = t
         clipped, _ = self.codec.clip_command(u)
         return clipped
 
     def _update_watchdogs(self, t: float) -> None:
         cfg = self.cfg
-        f = self.faults
+        f = self._f
         if self._cmd_time is not None:
             stale = t - self._cmd_time > cfg.command_timeout
-            if stale and not f & Fault.COMMAND_STALE:
+            if stale and not f & _COMMAND_STALE:
                 self.counters.command_timeouts += 1
-            f = f | Fault.COMMAND_STALE if stale else f & ~Fault.COMMAND_STALE
+            f = f | _COMMAND_STALE if stale else f & ~_COMMAND_STALE
         if self._sensor_time is None or t - self._sensor_time > cfg.sensor_timeout:
-            if not f & Fault.SENSOR_STALE:
+            if not f & _SENSOR_STALE:
                 self.counters.sensor_timeouts += 1
                 self._sensor_good_streak = 0
-            f |= Fault.SENSOR_STALE
-        elif f & SENSOR_FAULTS and self._sensor_good_streak >= cfg.recover_frames:
-            f &= ~SENSOR_FAULTS
+            f |= _SENSOR_STALE
+        elif f & _SENSOR and self._sensor_good_streak >= cfg.recover_frames:
+            f &= ~_SENSOR
         if self.publisher_count > 1:
-            f |= Fault.MULTIPLE_PUBLISHERS
+            f |= _MULTIPLE_PUBLISHERS
         else:
-            f &= ~Fault.MULTIPLE_PUBLISHERS
+            f &= ~_MULTIPLE_PUBLISHERS
         if self._foreign_time is not None and t - self._foreign_time > cfg.foreign_timeout:
-            f &= ~Fault.FOREIGN_COMMANDER
+            f &= ~_FOREIGN_COMMANDER
             self._foreign_time = None
         if self.io_state == IoState.FAULT:
-            f |= Fault.IO_FAULT
+            f |= _IO_FAULT
         else:
-            f &= ~Fault.IO_FAULT
-        w = self.warnings
+            f &= ~_IO_FAULT
+        w = self._w
         if self._status_time is None or t - self._status_time > cfg.status_timeout:
-            w |= Warning_.STATUS_STALE
+            w |= _W_STATUS_STALE
             self.io_state = None
-            f &= ~Fault.IO_FAULT
+            f &= ~_IO_FAULT
         else:
-            w &= ~Warning_.STATUS_STALE
+            w &= ~_W_STATUS_STALE
         if self.io_cmd_timeout_ms is not None and self.io_cmd_timeout_ms * 1e-3 <= cfg.command_timeout:
-            w |= Warning_.IO_TIMEOUT_SHORT
+            w |= _W_IO_TIMEOUT_SHORT
         else:
-            w &= ~Warning_.IO_TIMEOUT_SHORT
+            w &= ~_W_IO_TIMEOUT_SHORT
         # The module holding valves neutral while we run for a while: a module-side watchdog.
-        if self._io_neutral_since is not None and not (f & NEUTRAL_FAULTS) and t - self._io_neutral_since > 0.1:
-            w |= Warning_.IO_OUTPUTS_NEUTRAL
+        if self._io_neutral_since is not None and not (f & _NEUTRAL) and t - self._io_neutral_since > 0.1:
+            w |= _W_IO_OUTPUTS_NEUTRAL
         else:
-            w &= ~Warning_.IO_OUTPUTS_NEUTRAL
-        self.faults = f
-        self.warnings = w
+            w &= ~_W_IO_OUTPUTS_NEUTRAL
+        self._f = f
+        self._w = w
 
     def _send_tick_locked(self, new_cmd: tuple[float, ...] | None) -> CmdMode | None:
         if self.bus is None:
             return None
-        if self.faults & Fault.ESTOP:
+        if self._f & _ESTOP:
             mode = CmdMode.ESTOP
             msg = self.codec.neutral_command(self._tx_counter, CmdMode.ESTOP)
-        elif self.faults & NEUTRAL_FAULTS:
+        elif self._f & _NEUTRAL:
             mode = CmdMode.NEUTRAL
             msg = self.codec.neutral_command(self._tx_counter, CmdMode.NEUTRAL)
         elif new_cmd is not None:
@@ -445,8 +477,8 @@ class HwCore:
             c.tx_neutral += 1
         self._tx_fail_streak = 0
         self._tx_streak += 1
-        if self.faults & Fault.BUS_ERROR and self._tx_streak >= self.cfg.recover_frames:
-            self.faults &= ~Fault.BUS_ERROR
+        if self._f & _BUS_ERROR and self._tx_streak >= self.cfg.recover_frames:
+            self._f &= ~_BUS_ERROR
             self.bus_state = "active"
         return True
 
@@ -465,7 +497,7 @@ class HwCore:
         else:
             c.rx_errors += 1
         self._tx_streak = 0
-        self.faults |= Fault.BUS_ERROR
+        self._f |= _BUS_ERROR
         self.bus_state = kind.value
         self.last_error = f"{'send' if tx else 'receive'}: {type(exc).__name__}: {exc}"
         if kind is ErrorKind.INTERFACE_GONE or self._tx_fail_streak >= self.cfg.reopen_after_errors:
@@ -480,11 +512,11 @@ class HwCore:
             self.counters.bus_open_failures += 1
             self.last_error = f"open: {type(exc).__name__}: {exc}"
             self._next_reopen = t + self.cfg.reopen_period
-            self.faults |= Fault.BUS_DOWN
+            self._f |= _BUS_DOWN
             return False
         self.counters.bus_opens += 1
-        self.faults &= ~Fault.BUS_DOWN
-        self.bus_state = "active" if not self.faults & Fault.BUS_ERROR else self.bus_state
+        self._f &= ~_BUS_DOWN
+        self.bus_state = "active" if not self._f & _BUS_ERROR else self.bus_state
         self._sensor_last_counter = None  # frames were lost while down: resync counters
         self._status_last_counter = None
         self._tx_fail_streak = 0
@@ -497,7 +529,7 @@ class HwCore:
                 bus.shutdown()
             except Exception:  # noqa: BLE001 - a dead interface may fail to close; it is gone anyway
                 pass
-        self.faults |= Fault.BUS_DOWN
+        self._f |= _BUS_DOWN
         self.bus_state = "down" if reason == "closed" else reason
         self._next_reopen = t + self.cfg.reopen_period
 
@@ -534,7 +566,7 @@ class HwCore:
                 else:
                     self.counters.rx_foreign_command += 1
                     self._foreign_time = t
-                    self.faults |= Fault.FOREIGN_COMMANDER
+                    self._f |= _FOREIGN_COMMANDER
             else:
                 self.counters.rx_other += 1
         if newest is not None:
@@ -569,7 +601,7 @@ class HwCore:
         self._io_neutral_since = (self._io_neutral_since or t) if sample.outputs_neutral else None
         if not sample.all_valid:
             self.counters.sensor_invalid += 1
-            self.faults |= Fault.SENSOR_INVALID
+            self._f |= _SENSOR_INVALID
             self._sensor_good_streak = 0
             self._x_prev = None
             return None
@@ -594,7 +626,7 @@ class HwCore:
         return ActuatorState(position=x, velocity=tuple(self._v), stamp=stamp, counter=sample.counter)
 
     def _sensor_bad(self) -> None:
-        self.faults |= Fault.SENSOR_CORRUPT
+        self._f |= _SENSOR_CORRUPT
         self._sensor_good_streak = 0
         self._x_prev = None
 
@@ -619,7 +651,7 @@ class HwCore:
         cls = msg.arbitration_id
         if cls & CAN_ERR_BUSOFF:
             self.counters.bus_off_events += 1
-            self.faults |= Fault.BUS_ERROR
+            self._f |= _BUS_ERROR
             self._tx_streak = 0
             self.bus_state = "bus_off"
             self.last_error = "error frame: controller bus-off"
@@ -656,16 +688,16 @@ class HwCore:
         self.snapshot = self._build_snapshot(t)
 
     def _build_snapshot(self, t: float) -> HwSnapshot:
-        f, w = self.faults, self.warnings
-        if f & ~Fault.NO_COMMAND_YET:
+        f, w = Fault(self._f), Warning_(self._w)
+        if f & ~_NO_COMMAND_YET:
             level = 2
         elif f or w:
             level = 1
         else:
             level = 0
-        if f & Fault.ESTOP:
+        if f & _ESTOP:
             head = "ESTOP latched: valves neutral"
-        elif f & NEUTRAL_FAULTS:
+        elif f & _NEUTRAL:
             head = "valves neutral"
         else:
             head = "running"
