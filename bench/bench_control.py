@@ -54,7 +54,7 @@ class Proc:
 
     def __init__(self, name: str, cmd: list[str], log_dir: Path) -> None:
         self.name = name
-        self.log = open(log_dir / f"{name}.log", "wb")
+        self.log = open(log_dir / f"{name}.log", "wb")  # noqa: SIM115 - lives as long as the process
         self.p = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
 
     def cpu_s(self) -> float:
@@ -102,11 +102,11 @@ def fake_source() -> int:
     actuator_state; publish a slowly varying setpoint."""
     import numpy as np
     import rclpy
-    from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-    from sensor_msgs.msg import JointState
-
     from kbcrane_path.realtime import PeriodicLoop
     from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns
+    from sensor_msgs.msg import JointState
+
+    from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
     rclpy.init()
     node = rclpy.create_node("bench_fake_source", namespace=NS)
@@ -169,11 +169,11 @@ class Listener:
         import numpy as np
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from kbcrane_msgs.msg import ValveCommand
-        from rclpy.executors import SingleThreadedExecutor
-
         from kbcrane_path.realtime import PeriodicLoop
         from kbcrane_path.ros_io import PolledSubscription
+        from rclpy.executors import SingleThreadedExecutor
+
+        from kbcrane_msgs.msg import ValveCommand
 
         self.np = np
         rclpy.init()

@@ -15,9 +15,9 @@ import pytest
 
 pytest.importorskip("kbcrane_sim.plant")
 
-from kbcrane_control.closed_loop import run_closed_loop  # noqa: E402
-from kbcrane_control.control_law import TABLE4_K_P  # noqa: E402
-from kbcrane_control.demo_path import demo_waypoints  # noqa: E402
+from kbcrane_control.closed_loop import run_closed_loop
+from kbcrane_control.control_law import TABLE4_K_P
+from kbcrane_control.demo_path import demo_waypoints
 
 
 @pytest.fixture(scope="module")

@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -311,7 +312,7 @@ def run_closed_loop(
     b_m = np.where(comp, 1.0 + um, 1.0)
     u_t = np.where(comp, cfg.u_tilde, 0.0)
 
-    steps = int(math.ceil((plan.duration + settle) / dt)) + 1
+    steps = math.ceil((plan.duration + settle) / dt) + 1
     acc = ObjectiveAccumulator((k, n), dt, C1[:n] if len(C1) >= n else np.ones(n), C2[:n] if len(C2) >= n else np.ones(n))
     run = _Running(k, n, dt)
     rec: dict[str, list[NDArray[np.float64]]] = {name: [] for name in ("t", "x_ref", "v_ref", "x", "e", "u_raw", "u")}

@@ -33,14 +33,6 @@ import time
 from typing import Any
 
 import numpy as np
-from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import CallbackGroup
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-
 from kbcrane_path.limits import ActuatorLimits, ConfigError
 from kbcrane_path.realtime import LoopStats, PeriodicLoop
 from kbcrane_path.ros_io import (
@@ -54,13 +46,21 @@ from kbcrane_path.ros_io import (
     stamp_from_ns,
     stamp_to_ns,
 )
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
 from .cdr import CdrError, decode_actuator_setpoint, decode_joint_state
 from .controller import (
     NODE_NAME,
+    Controller,
     ControllerConfig,
     ControlOutput,
-    Controller,
     Reason,
     SetpointSample,
     StateSample,
@@ -455,8 +455,8 @@ class ControlNode(Node):
             msg.u_raw = [0.0] * self._n
             msg.state = int(Status.NEUTRAL)
             self._pub.publish(msg)
-        except Exception:  # noqa: BLE001 - shutting down: the context may already be gone
-            pass
+        except Exception as exc:  # noqa: BLE001 - shutting down: the context may already be gone
+            print(f"[kbcrane_control_node] final neutral command not sent: {exc}", flush=True)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -41,14 +41,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-
 from kbcrane_path.limits import ActuatorLimits, ConfigError
+from numpy.typing import NDArray
 
 from .control_law import control_law, hold_law
 from .deadband import U_TILDE, compensate, validate_deadband
@@ -145,7 +145,7 @@ class ControllerConfig:
             return f"extrapolation_horizon must be in [0, setpoint_timeout={self.setpoint_timeout}], got {h}"
         return None
 
-    def replace(self, **changes: Any) -> "ControllerConfig":
+    def replace(self, **changes: Any) -> ControllerConfig:
         """A copy with ``changes`` (sequences become tuples); not validated: call validate()."""
         for key, value in changes.items():
             if isinstance(value, (list, np.ndarray)):
@@ -153,7 +153,7 @@ class ControllerConfig:
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def from_params(cls, params: Mapping[str, Any], limits: ActuatorLimits | None = None) -> "ControllerConfig":
+    def from_params(cls, params: Mapping[str, Any], limits: ActuatorLimits | None = None) -> ControllerConfig:
         """Build from a parameters mapping (``load_node_params(NODE_NAME)`` or the node's).
 
         v_FF comes from the crane's Table 2 top speeds (``v_max_out`` / ``v_max_in``) through
@@ -255,7 +255,7 @@ class ControlOutput:
     reason: Reason = Reason.NO_STATE
 
     @classmethod
-    def zeros(cls, n: int) -> "ControlOutput":
+    def zeros(cls, n: int) -> ControlOutput:
         """An output for ``n`` actuators, for :meth:`Controller.step`'s ``out``."""
         return cls(np.zeros(n), np.zeros(n), np.full(n, np.nan), np.zeros(n))
 
@@ -275,7 +275,7 @@ class WatchdogCounters:
 class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
-    __slots__ = ("cfg", "n", "k_p", "v_ff_out", "v_ff_in", "u_plus", "u_minus", "comp", "tol", "zeros")
+    __slots__ = ("cfg", "comp", "k_p", "n", "tol", "u_minus", "u_plus", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg

@@ -10,11 +10,11 @@ from hypothesis import strategies as st
 
 pytest.importorskip("rclpy")
 
-from kbcrane_msgs.msg import ActuatorSetpoint  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from kbcrane_control.cdr import CdrError, decode_actuator_setpoint, decode_joint_state
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
 
-from kbcrane_control.cdr import CdrError, decode_actuator_setpoint, decode_joint_state  # noqa: E402
+from kbcrane_msgs.msg import ActuatorSetpoint
 
 floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
 name = st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=0, max_size=12)

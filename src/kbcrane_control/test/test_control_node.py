@@ -20,13 +20,18 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
-from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from kbcrane_path.ros_io import (
+    STREAM_QOS,
+    PolledSubscription,
+    stamp_from_ns,
+    stamp_to_ns,
+)
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
 
-from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns, stamp_to_ns  # noqa: E402
+from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
 NS = "/ctltest"
 CONFIG = Path(__file__).resolve().parents[3] / "config" / "hmf2020k4.yaml"

@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from kbcrane_control.deadband import TABLE5_U_MINUS, TABLE5_U_PLUS, U_TILDE, compensate, validate_deadband
+from kbcrane_control.deadband import (
+    TABLE5_U_MINUS,
+    TABLE5_U_PLUS,
+    U_TILDE,
+    compensate,
+    validate_deadband,
+)
 
 UP = np.array(TABLE5_U_PLUS)
 UM = np.array(TABLE5_U_MINUS)
