@@ -26,14 +26,10 @@ except ImportError:  # pragma: no cover - exercised only without numba
     HAVE_NUMBA = False
 
 
-#: LLVM fast-math flags: contraction, reciprocal and approximate functions, reassociation;
-#: not "nnan"/"ninf" (the kernel tests NaN commands) and not "nsz".
-FASTMATH = {"contract", "arcp", "afn", "reassoc"}
-
-
 def jit(fn: F) -> F:
     """Compile ``fn`` with numba (nopython, cached, no GIL) when available."""
     if _njit is None:
         return fn
-    # error_model="numpy": no zero-division check (branch) on every float division.
-    return _njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")(fn)  # type: ignore[no-any-return]
+    # No fastmath, error_model "python": measured no faster here (bench_sim), and strict IEEE
+    # rounding keeps results reproducible across machines.
+    return _njit(cache=True, nogil=True)(fn)  # type: ignore[no-any-return]
