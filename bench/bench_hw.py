@@ -127,27 +127,64 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
     from diagnostic_msgs.msg import DiagnosticArray
     from kbcrane_hw.bus import ensure_multicast_route
     from kbcrane_hw.codec import CmdMode, Codec, CodecConfig
-    from kbcrane_msgs.msg import ValveCommand
     from kbcrane_path.params_file import load_node_params
     from kbcrane_path.realtime import PeriodicLoop
     from kbcrane_path.ros_io import STREAM_QOS
     from rclpy.executors import SingleThreadedExecutor
+
+    from kbcrane_msgs.msg import ValveCommand
 
     ensure_multicast_route()
     channel = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
     port = random.randint(20000, 60000)
     codec = Codec(CodecConfig.from_params(load_node_params("kbcrane_hw_node")))
     log_dir = Path(tempfile.mkdtemp(prefix="bench_hw_"))
-    emu = Proc("emulator", [str(VENV_BIN / "kbcrane_can_emulator"), "--interface", "udp_multicast", "--channel", channel,
-                            "--plant", "ideal", "--ros-args", "-p", f"udp_port:={port}"], log_dir)
-    hw = Proc("hw", [str(VENV_BIN / "kbcrane_hw_node"), "--ros-args", "-r", f"__ns:={NS}", "--params-file", str(CONFIG),
-                     "-p", "interface:=udp_multicast", "-p", f"channel:={channel}", "-p", f"udp_port:={port}",
-                     "-p", "diagnostics_period:=1.0"], log_dir)
+    emu = Proc(
+        "emulator",
+        [
+            str(VENV_BIN / "kbcrane_can_emulator"),
+            "--interface",
+            "udp_multicast",
+            "--channel",
+            channel,
+            "--plant",
+            "ideal",
+            "--ros-args",
+            "-p",
+            f"udp_port:={port}",
+        ],
+        log_dir,
+    )
+    hw = Proc(
+        "hw",
+        [
+            str(VENV_BIN / "kbcrane_hw_node"),
+            "--ros-args",
+            "-r",
+            f"__ns:={NS}",
+            "--params-file",
+            str(CONFIG),
+            "-p",
+            "interface:=udp_multicast",
+            "-p",
+            f"channel:={channel}",
+            "-p",
+            f"udp_port:={port}",
+            "-p",
+            "diagnostics_period:=1.0",
+        ],
+        log_dir,
+    )
     rclpy.init()
     node = rclpy.create_node("bench_hw", namespace=NS)
     pub = node.create_publisher(ValveCommand, "valve_command", STREAM_QOS)
     diags: list[Any] = []
-    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.extend(s for s in m.status if s.name.startswith("kbcrane_hw_node")), 10)
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: diags.extend(s for s in m.status if s.name.startswith("kbcrane_hw_node")),
+        10,
+    )
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     spin = threading.Thread(target=ex.spin, daemon=True)
@@ -219,11 +256,29 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
         "emulator_cpu_pct": 100.0 * (cpu1["emulator"] - cpu0["emulator"]) / dt,
         "publisher_loop_rate_hz": loop.stats.snapshot().rate_hz,
     }
-    for key in ("tx_command_per_s", "tx_neutral_per_s", "rx_sensor_per_s", "bad_counter", "bad_checksum", "sensor_frames_lost",
-                "tx_errors", "command_timeouts", "sensor_timeouts", "actuator_state_published"):
+    for key in (
+        "tx_command_per_s",
+        "tx_neutral_per_s",
+        "rx_sensor_per_s",
+        "bad_counter",
+        "bad_checksum",
+        "sensor_frames_lost",
+        "tx_errors",
+        "command_timeouts",
+        "sensor_timeouts",
+        "actuator_state_published",
+    ):
         if key in dv:
             out[f"node_{key}"] = float(dv[key])
-    for key in ("rate_hz", "period_p50_ms", "period_p99_ms", "period_max_ms", "compute_p50_ms", "compute_max_ms", "overruns"):
+    for key in (
+        "rate_hz",
+        "period_p50_ms",
+        "period_p99_ms",
+        "period_max_ms",
+        "compute_p50_ms",
+        "compute_max_ms",
+        "overruns",
+    ):
         if key in lv:
             out[f"node_loop_{key}"] = float(lv[key])
     out["logs"] = str(log_dir)
@@ -239,7 +294,9 @@ def main() -> int:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     if not _isolated():
-        os.execv(str(REPO / "scripts" / "isolated.sh"), [str(REPO / "scripts" / "isolated.sh"), sys.executable, *sys.argv])
+        os.execv(
+            str(REPO / "scripts" / "isolated.sh"), [str(REPO / "scripts" / "isolated.sh"), sys.executable, *sys.argv]
+        )
     figures: dict[str, Any] = {"machine_cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0]}
     figures.update(in_process_costs())
     g = run_graph(args.duration, args.warmup)

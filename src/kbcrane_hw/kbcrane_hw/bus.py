@@ -130,7 +130,7 @@ class FaultyBus(can.BusABC):
         self._control = control
         self.dead = False
         self.sent = 0
-        super().__init__(channel=None, **kwargs)
+        super().__init__(channel="faulty", **kwargs)
         self.channel_info = f"faulty({inner.channel_info})"
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:

@@ -337,9 +337,12 @@ class Codec:
         if config.max_counter_jump < 1:
             raise ConfigError(f"max_counter_jump must be >= 1, got {config.max_counter_jump}")
         try:
-            self.db = cantools.database.load_file(config.dbc_path, strict=True)
+            db = cantools.database.load_file(config.dbc_path, strict=True)
         except (OSError, cantools.database.UnsupportedDatabaseFormatError, ValueError) as exc:
             raise ConfigError(f"cannot load DBC '{config.dbc_path}': {exc}") from exc
+        if not isinstance(db, cantools.database.can.Database):
+            raise ConfigError(f"'{config.dbc_path}' is not a CAN database (DBC)")
+        self.db = db
         self.n = n
         self.cmd = self._frame(config.command_frame, config.command_id, "command_id")
         self.sensor = self._frame(config.sensor_frame, config.sensor_id, "sensor_id")

@@ -135,7 +135,7 @@ class EmulatorConfig:
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> EmulatorConfig:
         """From the ``kbcrane_can_emulator`` section. :raises ConfigError:"""
-        kw = {}
+        kw: dict[str, Any] = {}
         for name in cls.__dataclass_fields__:
             if name in params:
                 v = params[name]
@@ -298,7 +298,7 @@ class IoEmulator:
         counter = self._frozen_counter if FaultKind.BAD_COUNTER in faults else self._sample % mod
         valid = None if FaultKind.SENSOR_INVALID not in faults else (False,) * self.codec.n
         msg = self.codec.encode_sensor(
-            self.plant.position(), counter, valid=valid, outputs_neutral=self.outputs_neutral
+            self.plant.position().tolist(), counter, valid=valid, outputs_neutral=self.outputs_neutral
         )
         if FaultKind.BAD_CHECKSUM in faults:
             msg.data[self.codec.sensor.crc_byte] ^= 0x5A

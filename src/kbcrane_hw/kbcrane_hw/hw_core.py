@@ -211,7 +211,6 @@ def describe(faults: Fault, warnings: Warning_ = Warning_.NONE) -> str:
     return ", ".join(names) if names else "ok"
 
 
-
 # Plain-int copies of the flags for the 1 kHz path.
 _NO_COMMAND_YET = int(Fault.NO_COMMAND_YET)
 _COMMAND_STALE = int(Fault.COMMAND_STALE)

@@ -40,7 +40,7 @@ class ReadOnlyBus(can.BusABC):
 
     def __init__(self, inner: can.BusABC) -> None:
         self._inner = inner
-        super().__init__(channel=None)
+        super().__init__(channel="read-only")
         self.channel_info = f"read-only({inner.channel_info})"
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
