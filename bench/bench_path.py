@@ -91,6 +91,7 @@ def _cpu_seconds(pid: int) -> float:
 
 def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict[str, float]:
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from kbcrane_path.realtime import PeriodicLoop
     from kbcrane_path.ros_io import STREAM_QOS
     from rclpy.context import Context
@@ -122,6 +123,14 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
     deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
     sub = recv_node.create_subscription(ActuatorSetpoint, "setpoint", lambda _m: None, deep)
     cli = client_node.create_client(MoveWaypoints, "move_waypoints")
+    diag: dict[str, str] = {}
+
+    def on_diag(msg: Any) -> None:
+        for status in msg.status:
+            if status.name.startswith(f"{ns}/kbcrane_path_node"):
+                diag.update({kv.key: kv.value for kv in status.values})
+
+    client_node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     js = JointState(name=list(CFG.limits.names), position=[-1.4, 1.33, 1.23])
 
     def publish_state(_now: int) -> None:
@@ -197,6 +206,13 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
             time.sleep(0.05)
         result["move_1000_rtt_ms_median"] = statistics.median(rtts)
         result["move_1000_rtt_ms_max"] = max(rtts)
+        # The node's own figures from /diagnostics (published at 1 Hz).
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        for key in ("max_request_ms", "max_plan_ms", "compute_p50_ms", "compute_max_ms", "period_p99_ms", "max_gap_ms"):
+            if key in diag:
+                result[f"node_{key}"] = float(diag[key])
     finally:
         stop.set()
         state_loop.stop()
@@ -244,14 +260,16 @@ def main(argv: list[str] | None = None) -> int:
         configs += [(1000.0, s) for s in args.state_inputs.split(",") if s and s != "poll"]
         print("== node: setpoints seen by a subscriber while following a goal, 1 kHz actuator_state in")
         print(f"{'rate':>6} {'input':>8} {'recv Hz':>8} {'gap p50':>8} {'p99':>6} {'max':>6} {'>5ms':>5} "
-              f"{'CPU %':>6} {'rtt1000 med/max ms':>19}")
+              f"{'CPU %':>6} {'rtt1000 med/max ms':>19} {'in node max ms':>14} {'tick p50/max ms':>16}")
         for rate, state_input in configs:
             r = bench_node(rate, state_input, args.window, args.calls)
             r["state_input"] = state_input
             runs.append(r)
             print(f"{rate:6.0f} {state_input:>8} {r['rate_received_hz']:8.1f} {r['gap_p50_ms']:8.2f} "
                   f"{r['gap_p99_ms']:6.2f} {r['gap_max_ms']:6.1f} {r['gaps_over_5ms']:5.0f} "
-                  f"{r['node_cpu_percent']:6.1f} {r['move_1000_rtt_ms_median']:9.1f}/{r['move_1000_rtt_ms_max']:.1f}")
+                  f"{r['node_cpu_percent']:6.1f} {r['move_1000_rtt_ms_median']:9.1f}/{r['move_1000_rtt_ms_max']:<9.1f} "
+                  f"{r.get('node_max_request_ms', float('nan')):14.1f} "
+                  f"{r.get('node_compute_p50_ms', float('nan')):8.3f}/{r.get('node_compute_max_ms', float('nan')):.2f}")
         figures["node"] = runs
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -204,6 +204,8 @@ class PathNode(Node):
         self.rejected = 0
         self.last_plan_ms = 0.0
         self.max_plan_ms = 0.0
+        self.last_request_ms = 0.0
+        self.max_request_ms = 0.0
         self._last_outcome: tuple[PathState, int, str, int, float] = (PathState.IDLE, 0, "waiting for a goal", 0, 0.0)
         self._actions: dict[int, _ActionGoal] = {}
         self._pending_action: dict[int, tuple[np.ndarray, float]] = {}
@@ -311,6 +313,7 @@ class PathNode(Node):
         self._publish_status(PathState.REJECTED, 0, reason, 0, 0, 0.0, 0.0)
 
     def _on_move(self, request: MoveWaypoints.Request, response: MoveWaypoints.Response) -> MoveWaypoints.Response:
+        t0 = time.perf_counter()
         try:
             wps, scale = self._check_request(request.waypoints, request.speed_scale)
             goal, message = self._start_goal(wps, scale, "service")
@@ -318,12 +321,18 @@ class PathNode(Node):
             self._reject(str(exc))
             response.accepted = False
             response.message = str(exc)
-            return response
-        response.accepted = True
-        response.message = message
-        response.goal_id = goal.goal_id
-        response.duration = goal.plan.duration
+        else:
+            response.accepted = True
+            response.message = message
+            response.goal_id = goal.goal_id
+            response.duration = goal.plan.duration
+        self._timed_request(t0)
         return response
+
+    def _timed_request(self, t0: float) -> None:
+        """Record a request's time in this node (validation, stop hand-off, planning) [ms]."""
+        self.last_request_ms = (time.perf_counter() - t0) * 1e3
+        self.max_request_ms = max(self.max_request_ms, self.last_request_ms)
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self._exec.snapshot.plan is None:
@@ -349,11 +358,14 @@ class PathNode(Node):
 
     # -- action ----------------------------------------------------------------------------
     def _on_action_goal(self, goal_request: FollowWaypoints.Goal) -> GoalResponse:
+        t0 = time.perf_counter()
         try:
             self._pending_action[id(goal_request)] = self._check_request(goal_request.waypoints, goal_request.speed_scale)
         except PlanError as exc:
             self._reject(str(exc))
             return GoalResponse.REJECT
+        finally:
+            self._timed_request(t0)
         return GoalResponse.ACCEPT
 
     def _on_action_accepted(self, handle: ServerGoalHandle) -> None:
@@ -502,6 +514,8 @@ class PathNode(Node):
             "goals_rejected": self.rejected,
             "last_plan_ms": self.last_plan_ms,
             "max_plan_ms": self.max_plan_ms,
+            "last_request_ms": self.last_request_ms,
+            "max_request_ms": self.max_request_ms,
             "realtime": self._loop.rt_status,
         }
         message = "; ".join(problems) if problems else f"{state}, setpoints at {timing.rate_hz:.0f} Hz"

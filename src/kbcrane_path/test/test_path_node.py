@@ -263,3 +263,31 @@ def test_bad_configuration_exits_with_code_2(launch, tmp_path, change: dict, mes
     assert not proc.alive
     assert proc.proc.returncode == 2
     assert "configuration error" in proc.log_text() and message in proc.log_text()
+
+
+def test_two_cranes_by_namespace(launch, test_node, tmp_path) -> None:
+    """All names are relative: two nodes in /crane1 and /crane2 do not see each other."""
+    from kbcrane_path.ros_io import STREAM_QOS
+    from sensor_msgs.msg import JointState
+
+    from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
+    from kbcrane_msgs.srv import MoveWaypoints
+
+    params = params_with(tmp_path)
+    procs = [launch("kbcrane_path_node", ns=f"/crane{i}", params=params, name=f"path{i}") for i in (1, 2)]
+    node = test_node.node
+    state = node.create_publisher(JointState, "/crane1/actuator_state", STREAM_QOS)
+    js = JointState(name=NAMES, position=START)
+    node.create_timer(0.01, lambda: state.publish(js))
+    seen = {1: 0, 2: 0}
+    for i in (1, 2):
+        node.create_subscription(ActuatorSetpoint, f"/crane{i}/setpoint", lambda _m, i=i: seen.__setitem__(i, seen[i] + 1),
+                                 STREAM_QOS)
+    clients = {i: node.create_client(MoveWaypoints, f"/crane{i}/move_waypoints") for i in (1, 2)}
+    assert test_node.spin_until(lambda: seen[1] > 20, 15.0), procs[0].log_text()
+    req = MoveWaypoints.Request()
+    req.waypoints = [Waypoint(position=[0.01, 1.5, 1.4])]
+    assert test_node.call(clients[1], req).accepted
+    second = test_node.call(clients[2], req)
+    assert not second.accepted and "no actuator_state" in second.message
+    assert seen[2] == 0

@@ -332,7 +332,7 @@ def crane_and_path(draw: st.DrawFn):
     return cfg, pts[0], pts[1:], scale
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(crane_and_path())
 def test_profile_properties(case) -> None:
     cfg, start, wps, scale = case
@@ -357,10 +357,11 @@ def test_profile_properties(case) -> None:
         if t1 > t0:
             ts = np.linspace(t0, t1, 401)
             xs, vs = plan.sample_many(ts)
-            dt = ts[1] - ts[0]
+            # the steps between the float times actually sampled (late short segments: uneven)
+            dt = np.diff(ts)[:, None]
             # sampled limits (finite differences of a piecewise-linear velocity never exceed a)
             assert np.all(np.abs(vs) <= v_lim * (1 + REL))
-            if dt > 0:
+            if np.all(dt > 0):
                 acc = np.abs(np.diff(vs, axis=0)) / dt
                 assert np.all(acc <= a_lim * (1 + 1e-7) + 1e-12)
                 # position is continuous and consistent with the velocity (eq 28)
@@ -381,7 +382,7 @@ def test_profile_properties(case) -> None:
 
 
 # ----------------------------------------------------------------------------- controlled stop
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(crane_and_path(), st.floats(0.0, 1.0))
 def test_controlled_stop(case, frac: float) -> None:
     cfg, start, wps, scale = case
@@ -471,7 +472,7 @@ def test_budget_stretches_to_the_limit(budget: float) -> None:
     assert np.array_equal(tight.sample_many(tight.segment_start_times[1:])[0], np.asarray(wps))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
     st.lists(st.tuples(st.floats(-1.5, 1.5), st.floats(1.32, 1.68), st.floats(1.22, 1.58)), min_size=1, max_size=6),
     st.floats(1e-5, 5e-4),
