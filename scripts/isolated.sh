@@ -15,7 +15,9 @@ if [ "$(ip -o link 2>/dev/null | awk -F': ' '{print $2}' | tr '\n' ' ')" = "lo "
 fi
 if unshare -rn true 2>/dev/null; then
   export KBCRANE_NETNS=1
-  exec unshare -rn sh -c 'ip link set lo up && exec "$@"' sh "$@"
+  # The multicast route lets python-can's udp_multicast buses (CAN between processes) join their
+  # group on loopback; DDS needs only lo up.
+  exec unshare -rn sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$@"' sh "$@"
 fi
 if [ "${KBCRANE_REQUIRE_NETNS:-0}" = "1" ]; then
   echo "[isolated] this kernel refuses network namespaces (unshare -rn) and KBCRANE_REQUIRE_NETNS=1" >&2

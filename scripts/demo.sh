@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# The main job: run the simulated HMF 2020K4 through the demo path and report.
+#   scripts/demo.sh [--short] [--run-dir DIR] [--speed-scale S]
+# Sets up when needed, starts the sim graph (path + control + sim nodes) inside a private
+# network namespace, records every kbcrane topic to MCAP, sends the demo waypoint list through
+# move_waypoints, waits, prints the summary table (per actuator: max |e|, RMS e, max |u|,
+# RMS du/dt, duration), writes the paper-like PNG plots (Figs 13-17 and the tool-point path),
+# then shuts the graph down. --short runs the first two segments only (the test suite uses it).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+short=0; run_dir=""; speed=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --short) short=1; shift ;;
+    --run-dir) run_dir="$2"; shift 2 ;;
+    --speed-scale) speed="$2"; shift 2 ;;
+    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    *) echo "demo.sh: unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+"$here/scripts/setup.sh"
+if [ -z "${KBCRANE_NETNS:-}" ]; then
+  exec "$here/scripts/isolated.sh" "$0" $([ "$short" = 1 ] && echo --short) \
+    ${run_dir:+--run-dir "$run_dir"} ${speed:+--speed-scale "$speed"}
+fi
+export MPLBACKEND=Agg
+[ -n "$run_dir" ] || run_dir="$here/runs/$(date +%Y%m%d-%H%M%S)-demo"
+mkdir -p "$run_dir"
+run_dir="$(realpath "$run_dir")"
+bin="$here/.venv/bin"
+say() { printf '[demo] %s\n' "$*" >&2; }
+
+"$bin/python" - "$run_dir/waypoints.yaml" "$short" <<'PY'
+import sys, yaml
+from kbcrane_control.demo_path import demo_waypoints
+wps = demo_waypoints()
+if sys.argv[2] == "1":
+    wps = wps[:2]
+yaml.safe_dump({"waypoints": [[float(v) for v in w] for w in wps]}, open(sys.argv[1], "w"))
+PY
+
+graph_pid=""; rec_pid=""
+cleanup() {
+  [ -n "$rec_pid" ] && kill -INT "$rec_pid" 2>/dev/null && wait "$rec_pid" 2>/dev/null || true
+  if [ -n "$graph_pid" ] && kill -0 "$graph_pid" 2>/dev/null; then
+    kill -TERM "$graph_pid" 2>/dev/null || true
+    wait "$graph_pid" 2>/dev/null || true
+  fi
+}
+trap 'say "interrupted"; cleanup; exit 130' INT TERM
+
+say "run folder $run_dir"
+"$here/scripts/run_sim.sh" --run-dir "$run_dir" > "$run_dir/graph.log" 2>&1 &
+graph_pid=$!
+# The graph is ready when the path node answers status (it needs actuator_state first).
+ready=0
+for _ in $(seq 60); do
+  if "$bin/kbcrane" status --timeout 1 > /dev/null 2>&1; then ready=1; break; fi
+  kill -0 "$graph_pid" 2>/dev/null || break
+  sleep 0.5
+done
+if [ "$ready" != 1 ]; then
+  say "the graph did not come up; its log:"; tail -n 30 "$run_dir/graph.log" >&2
+  cleanup; exit 1
+fi
+"$bin/kbcrane" record "$run_dir/demo.mcap" --force > "$run_dir/record.log" 2>&1 &
+rec_pid=$!
+sleep 1.0
+say "moving through $(grep -c '^- ' "$run_dir/waypoints.yaml") waypoints"
+set +e
+"$bin/kbcrane" move --file "$run_dir/waypoints.yaml" ${speed:+--speed-scale "$speed"} --wait-timeout 400
+move_code=$?
+set -e
+sleep 1.0
+kill -INT "$rec_pid" 2>/dev/null || true
+wait "$rec_pid" 2>/dev/null || true
+rec_pid=""
+kill -TERM "$graph_pid" 2>/dev/null || true
+graph_code=0
+wait "$graph_pid" || graph_code=$?
+graph_pid=""
+if [ "$move_code" != 0 ]; then say "the move did not finish (kbcrane move exit $move_code)"; exit 1; fi
+"$bin/kbcrane" plot "$run_dir/demo.mcap" --out "$run_dir"
+say "plots, summary and recording in $run_dir (open demo.mcap in Foxglove)"
+[ "$graph_code" = 0 ] || { say "the graph did not stop cleanly (exit $graph_code); see $run_dir/logs"; exit 1; }

@@ -1,0 +1,113 @@
+"""Helpers for the end-to-end tests: start the real graph as separate processes, measure it."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config" / "hmf2020k4.yaml"
+BIN = Path(sys.executable).parent
+
+#: The closed-valve band of eq 34 with Table 4 gains: |u_raw| < u~ means |e| < u~ / k_p.
+#: Plus sensor noise and quantization; see kbcrane_sim_node's sensor section in the config.
+CLOSED_VALVE_BAND = np.array([0.01 / 4.68, 0.01 / 4.72, 0.01 / 19.71])
+
+#: A multi-waypoint path of the e2e tests (~25 s): every actuator both ways, one triangle segment.
+E2E_WAYPOINTS = [
+    [0.4, 1.56, 1.34],
+    [0.3, 1.44, 1.46],
+    [-0.2, 1.47, 1.43],
+    [0.0, 1.50, 1.40],
+]
+
+
+def graph_cmd(executable: str, ns: str, overrides: dict[str, object] | None = None) -> list[str]:
+    cmd = [str(BIN / executable), "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(CONFIG)]
+    for key, value in (overrides or {}).items():
+        text = ("true" if value else "false") if isinstance(value, bool) else str(value)
+        cmd += ["-p", f"{key}:={text}"]
+    return cmd
+
+
+class Proc:
+    """One process of the graph, its output in a log file; stopped by its own PID."""
+
+    def __init__(self, name: str, cmd: list[str], log_dir: Path) -> None:
+        self.name = name
+        self.log_path = log_dir / f"{name}.log"
+        self._log = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def log(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def signal(self, sig: int) -> None:
+        if self.alive:
+            os.kill(self.proc.pid, sig)
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if not self.alive:
+                break
+            os.kill(self.proc.pid, sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        self._log.close()
+        return self.proc.returncode
+
+
+class Graph:
+    """path + control + sim nodes as three processes in namespace ``ns``."""
+
+    def __init__(self, log_dir: Path, ns: str = "/kbcrane", nodes: tuple[str, ...] = ("sim", "control", "path"),
+                 overrides: dict[str, dict[str, object]] | None = None) -> None:
+        self.ns = ns
+        self.log_dir = log_dir
+        self.procs: dict[str, Proc] = {}
+        for name in nodes:
+            exe = f"kbcrane_{name}_node"
+            self.procs[name] = Proc(name, graph_cmd(exe, ns, (overrides or {}).get(name)), log_dir)
+
+    def __getitem__(self, name: str) -> Proc:
+        return self.procs[name]
+
+    def start_recorder(self, out: Path) -> Proc:
+        proc = Proc("record", [str(BIN / "kbcrane"), "--ns", self.ns, "record", str(out), "--force"], self.log_dir)
+        self.procs["record"] = proc
+        return proc
+
+    def all_alive(self) -> bool:
+        return all(p.alive for k, p in self.procs.items() if k != "record")
+
+    def logs(self) -> str:
+        return "\n".join(f"----- {k} -----\n{p.log()[-3000:]}" for k, p in self.procs.items())
+
+    def stop(self) -> dict[str, int | None]:
+        return {name: proc.stop() for name, proc in reversed(list(self.procs.items()))}
+
+
+def wait_until(predicate, timeout: float, step: float = 0.05) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(step)
+    return bool(predicate())

@@ -1,0 +1,228 @@
+"""End-to-end: the sim graph (path + control + sim nodes) as separate processes over real DDS.
+
+Tracking bounds are the paper's simulation results (Section 5.2): max |e| < 0.01 m on the
+cylinders, < 0.04 rad on the slew; max |u_raw| <= 0.85 (eq 29 output, u_threshold 0.8 plus the
+P term); the crane comes to rest inside the controller's closed-valve band (eq 34: |u_raw| < u~
+means |e| < u~ / k_p) plus sensor noise.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from graph_helpers import CLOSED_VALVE_BAND, E2E_WAYPOINTS, Graph, wait_until
+from kbcrane_path.client import CraneClient
+from kbcrane_path.recording import load_run
+from kbcrane_path.summary import summarize
+
+pytestmark = [pytest.mark.e2e]
+
+#: Sensor noise + quantization allowance on top of the closed-valve band [rad, m, m].
+SENSOR_ALLOWANCE = np.array([1.0e-3, 0.5e-3, 0.5e-3])
+
+
+def _client(ns: str, timeout: float = 10.0) -> CraneClient:
+    return CraneClient(namespace=ns, timeout=timeout, node_name=f"e2e_client_{time.monotonic_ns() % 100000}")
+
+
+def _wait_graph_ready(client: CraneClient, graph: Graph, timeout: float = 30.0) -> None:
+    """Ready when actuator_state flows, the path node publishes status and all processes live."""
+    from sensor_msgs.msg import JointState
+
+    from kbcrane_path.ros_io import LISTEN_QOS
+
+    states: list[int] = []
+    sub = client.node.create_subscription(JointState, "actuator_state", lambda _m: states.append(1), LISTEN_QOS)
+    ok = client.spin_until(lambda: len(states) > 100 and client.latest_status(timeout=0.0) is not None, timeout)
+    client.node.destroy_subscription(sub)
+    assert ok and graph.all_alive(), "graph did not come up:\n" + graph.logs()
+    client.spin_for(1.0)  # let the controller lock onto a hold setpoint
+
+
+@pytest.fixture
+def graph(ros_isolated, tmp_path):
+    g = Graph(tmp_path)
+    yield g
+    g.stop()
+
+
+def test_multi_waypoint_goal_tracks_like_the_paper(graph, tmp_path):
+    rec = graph.start_recorder(tmp_path / "run.mcap")
+    with _client(graph.ns) as client:
+        _wait_graph_ready(client, graph)
+        res = client.move(E2E_WAYPOINTS)
+        assert res.accepted, res.message
+        assert 5.0 < res.duration < 120.0
+        final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)
+        assert final.state_name == "DONE", final.describe()
+        client.spin_for(1.5)  # settle into the closed-valve band
+    rec.signal(signal.SIGINT)
+    rec.proc.wait(15)
+    assert graph.all_alive(), graph.logs()
+    run = load_run(tmp_path / "run.mcap")
+    moving = run.sp_t[run.sp_moving.astype(bool)]
+    summary = summarize(run.names, run.sp_t, run.sp_x, run.state_t, run.state_x, run.cmd_t, run.cmd_u, run.cmd_u_raw,
+                        window=(float(moving[0]), float(moving[-1]) + 1.0))
+    print(summary.to_markdown())
+    a = {s.name: s for s in summary.actuators}
+    assert a["slew"].max_abs_e < 0.04, a["slew"]
+    assert a["main"].max_abs_e < 0.01, a["main"]
+    assert a["knuckle"].max_abs_e < 0.01, a["knuckle"]
+    for s in summary.actuators:
+        assert s.max_abs_u_raw <= 0.85, s
+        assert s.max_abs_u_raw > 0.5, f"{s.name} never moved at speed: {s}"
+    # At rest at the last waypoint: inside the closed-valve band plus sensor noise.
+    rest = run.state_t > run.state_t[-1] - 0.5
+    final_error = np.abs(np.mean(run.state_x[rest], axis=0) - np.array(E2E_WAYPOINTS[-1]))
+    print("final |e|:", final_error, "band:", CLOSED_VALVE_BAND + SENSOR_ALLOWANCE)
+    assert np.all(final_error < CLOSED_VALVE_BAND + SENSOR_ALLOWANCE), final_error
+
+
+BAD_GOALS = [
+    ("nan", [[0.1, 1.5, 1.4], [math.nan, 1.5, 1.4]], ["waypoint 1", "nan"]),
+    ("inf", [[0.1, math.inf, 1.4]], ["waypoint 0", "inf"]),
+    ("outside", [[0.1, 1.5, 1.4], [0.1, 1.9, 1.4]], ["waypoint 1", "main"]),
+    ("empty", [], ["empty"]),
+    ("wrong length", [[0.1, 1.5]], ["waypoint 0", "2"]),
+    ("too many", [[0.0, 1.5, 1.4]] * 100_000, ["100000", "10000"]),
+]
+
+
+def test_bad_goals_are_rejected_by_name_and_the_graph_still_works(graph):
+    with _client(graph.ns, timeout=30.0) as client:
+        _wait_graph_ready(client, graph)
+        for label, waypoints, words in BAD_GOALS:
+            res = client.move(waypoints, timeout=60.0)
+            assert not res.accepted, f"{label} goal was accepted"
+            text = res.message.lower()
+            for word in words:
+                assert word.lower() in text, f"{label}: message {res.message!r} does not name {word!r}"
+        assert graph.all_alive(), graph.logs()
+        res = client.move([[0.05, 1.51, 1.41]])
+        assert res.accepted, res.message
+        final = client.wait_done(res.goal_id, timeout=res.duration + 20.0)
+        assert final.state_name == "DONE", final.describe()
+
+
+def _max_gap(t: np.ndarray, after: float) -> float:
+    t = t[t > after]
+    return float(np.max(np.diff(t))) if len(t) > 1 else math.inf
+
+
+def test_kill_controller_mid_move_sim_goes_neutral_and_stops(graph, tmp_path):
+    rec = graph.start_recorder(tmp_path / "kill_control.mcap")
+    with _client(graph.ns) as client:
+        _wait_graph_ready(client, graph)
+        res = client.move([[1.0, 1.60, 1.30]])
+        assert res.accepted, res.message
+        client.spin_for(4.0)  # at cruise speed
+        graph["control"].signal(signal.SIGKILL)
+        client.spin_for(3.0)
+    rec.signal(signal.SIGINT)
+    rec.proc.wait(15)
+    assert graph["sim"].alive and graph["path"].alive, graph.logs()
+    run = load_run(tmp_path / "kill_control.mcap")
+    t_last_cmd = float(run.cmd_t[-1])
+    after = run.state_t > t_last_cmd
+    speed = np.abs(run.state_v[after]) / np.array([0.08, 0.0256, 0.0288])  # fraction of top speed
+    t_after = run.state_t[after]
+    still = np.all(speed < 0.02, axis=1)
+    assert still.any(), "the crane never stopped after the controller died"
+    t_stop = float(t_after[np.argmax(still)]) - t_last_cmd
+    gap = _max_gap(run.state_t, t_last_cmd - 0.5)
+    print(f"last command -> crane at rest: {t_stop * 1e3:.0f} ms; max actuator_state gap after kill {gap * 1e3:.1f} ms")
+    # 50 ms command watchdog + spool lag + deceleration of the moved mass.
+    assert t_stop < 0.5
+    # The survivor did not stall (the prototype once stalled ~1 s after a peer died).
+    assert gap < 0.25, f"sim stalled {gap:.3f} s after the controller died"
+    # It stays still.
+    late = run.state_t > t_last_cmd + 1.0
+    assert np.ptp(run.state_x[late], axis=0).max() < 2e-3
+
+
+def test_kill_path_node_mid_move_controller_holds(graph, tmp_path):
+    rec = graph.start_recorder(tmp_path / "kill_path.mcap")
+    with _client(graph.ns) as client:
+        _wait_graph_ready(client, graph)
+        res = client.move([[-1.0, 1.40, 1.50]])
+        assert res.accepted, res.message
+        client.spin_for(4.0)
+        graph["path"].signal(signal.SIGKILL)
+        client.spin_for(3.0)
+    rec.signal(signal.SIGINT)
+    rec.proc.wait(15)
+    assert graph["sim"].alive and graph["control"].alive, graph.logs()
+    run = load_run(tmp_path / "kill_path.mcap")
+    t_last_sp = float(run.sp_t[-1])
+    late_cmd = run.cmd_t > t_last_sp + 0.5
+    assert late_cmd.sum() > 1000, "the controller stopped commanding after the path node died"
+    assert np.all(run.cmd_state[late_cmd] == 1), "controller is not in HOLD after the setpoint went stale"
+    gap = _max_gap(run.cmd_t, t_last_sp - 0.5)
+    print(f"max valve_command gap after the path node died: {gap * 1e3:.1f} ms")
+    assert gap < 0.25, f"controller stalled {gap:.3f} s after the path node died"
+    late = run.state_t > t_last_sp + 1.0
+    drift = np.ptp(run.state_x[late], axis=0)
+    print("position drift while holding:", drift)
+    assert np.all(drift < np.array([0.01, 2e-3, 2e-3]))
+
+
+def _rss_kb(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def test_fifty_goals_per_second_for_twenty_seconds(graph):
+    with _client(graph.ns, timeout=10.0) as client:
+        _wait_graph_ready(client, graph)
+        from kbcrane_msgs.msg import Waypoint
+        from kbcrane_msgs.srv import MoveWaypoints
+
+        rss = []
+        futures = []
+        start = time.monotonic()
+        k = 0
+        while time.monotonic() - start < 20.0:
+            req = MoveWaypoints.Request()
+            wp = [0.02 * math.sin(k / 7), 1.50 + 0.01 * math.sin(k / 5), 1.40 + 0.01 * math.cos(k / 3)]
+            req.waypoints = [Waypoint(position=wp)]
+            futures.append(client._move.call_async(req))
+            k += 1
+            client.spin_until(lambda: False, 0.02)
+            if k % 100 == 1:
+                rss.append(_rss_kb(graph["path"].pid))
+            futures = [f for f in futures if not f.done()] + [f for f in futures if f.done()][-5:]
+        assert client.spin_until(lambda: all(f.done() for f in futures), 10.0)
+        assert graph.all_alive(), graph.logs()
+        print(f"{k} goals in 20 s; path node RSS samples [kB]: {rss}")
+        assert k >= 800
+        status = client.latest_status(timeout=2.0)
+        assert status is not None
+        # The newest goal is the one that runs, and it finishes.
+        final = client.wait_done(status.goal_id, timeout=30.0)
+        assert final.state_name == "DONE", final.describe()
+        # Memory: after warm-up it does not keep growing (< 10 MB over the last 15 s).
+        assert rss[-1] - rss[len(rss) // 4] < 10_000, rss
+
+
+def test_demo_runs_in_short_form(ros_isolated, tmp_path):
+    import subprocess
+
+    from graph_helpers import REPO
+
+    run_dir = tmp_path / "demo"
+    result = subprocess.run([str(REPO / "scripts" / "demo.sh"), "--short", "--run-dir", str(run_dir)],
+                            capture_output=True, text=True, timeout=400)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    pngs = sorted(p.name for p in run_dir.glob("*.png"))
+    print(result.stdout[-2000:])
+    assert len(pngs) >= 5, pngs
+    assert (run_dir / "demo.mcap").stat().st_size > 10_000
+    assert "max |e|" in result.stdout or "max_abs_e" in result.stdout
