@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import re
 import sys
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 SEPARATOR = "=" * 80
@@ -23,8 +23,21 @@ SEPARATOR = "=" * 80
 #: Field types that are not messages (rosidl primitive types).
 PRIMITIVES = frozenset(
     {
-        "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-        "int32", "uint32", "int64", "uint64", "string", "wstring",
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
     }
 )
 
@@ -59,7 +72,7 @@ def _prefixes() -> list[Path]:
     return env + [Path(sys.prefix)]
 
 
-@lru_cache(maxsize=None)
+@cache
 def msg_file(package: str, name: str) -> Path:
     """Path of an installed ``<prefix>/share/<package>/msg/<name>.msg``.
 
@@ -105,7 +118,7 @@ def field_types(text: str, package: str) -> list[tuple[str, str]]:
     return found
 
 
-@lru_cache(maxsize=None)
+@cache
 def complete_definition(type_name: str) -> str:
     """The ``ros2msg`` schema text of a message type: its .msg and all dependencies.
 

@@ -14,8 +14,8 @@ of magnitude, so the paper's single-axes plots would hide the cylinders.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -93,7 +93,7 @@ def apply_tool_point(fn: ToolPointFn, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def _axes(n: int, title: str):  # noqa: ANN202 - matplotlib types
+def _axes(n: int, title: str):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -104,7 +104,7 @@ def _axes(n: int, title: str):  # noqa: ANN202 - matplotlib types
     return fig, [a[0] for a in axes]
 
 
-def _save(fig, path: Path) -> Path:  # noqa: ANN001
+def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()

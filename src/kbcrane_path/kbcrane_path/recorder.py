@@ -25,9 +25,10 @@ from __future__ import annotations
 import collections
 import threading
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 from kbcrane_path.msg_defs import complete_definition
 
@@ -55,16 +56,18 @@ class McapSink:
     :param compression: ``"zstd"``, ``"lz4"`` or ``"none"`` (chunk compression).
     """
 
-    def __init__(self, path: str | Path, compression: str = "zstd", threaded: bool = True,
-                 metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self, path: str | Path, compression: str = "zstd", threaded: bool = True, metadata: dict[str, str] | None = None
+    ) -> None:
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
         self._file = self.path.open("wb")
         self._writer = Writer(
             self._file,
-            compression={"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                         "none": CompressionType.NONE}[compression],
+            compression={"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[
+                compression
+            ],
         )
         self._writer.start(profile="ros2", library="kbcrane record (mcap-python)")
         if metadata:
@@ -189,6 +192,7 @@ def qos_profiles_yaml(profiles: Iterable[Any]) -> str:
     publisher; rosbag2 play picks its QoS from it)."""
     out = []
     for q in profiles:
+
         def name(policy: Any) -> str:
             return policy.name.lower()
 
@@ -216,7 +220,7 @@ class RecordTopic:
     qos: Any
 
 
-def _polled_group() -> Any:
+def polled_group() -> Any:
     """A callback group the executor never waits on nor executes: :meth:`Recorder.poll`
     takes the messages itself (as ``kbcrane_path.ros_io.PolledSubscription`` does)."""
     from rclpy.callback_groups import CallbackGroup
@@ -237,26 +241,34 @@ def _polled_group() -> Any:
 class Recorder:
     """Raw subscriptions on ``node`` for each topic; :meth:`poll` moves what arrived to ``sink``.
 
-    Why polled, not executor callbacks: measured here, three 1 kHz streams as raw executor
-    callbacks kept the recorder process at ~95 % of a core (rclpy's executor costs far more
-    per message than the take itself); taking every queued message in a loop every couple of
-    milliseconds costs a fraction of that (see the README's benchmark). Depth-100 queues hold
-    0.1 s of a 1 kHz stream between polls, so nothing is lost to polling.
+    Why polled, not executor callbacks: measured here (``bench/bench_record.py``; 2 cores,
+    shared), recording three 1 kHz streams for 5 s took the whole process to ~98 % of a core
+    with raw executor callbacks and ~25-29 % polled, with no message lost in either (rclpy's
+    executor costs far more per message than the take itself). Under heavy load from other
+    processes the gap narrows. Depth-100 queues hold 0.1 s of a 1 kHz stream between polls.
 
     Call :meth:`poll` often (every 1-5 ms), and :meth:`close` before ``sink.close()``.
     """
 
-    def __init__(self, node: Any, sink: McapSink, topics: Sequence[RecordTopic]) -> None:
+    def __init__(
+        self,
+        node: Any,
+        sink: McapSink,
+        topics: Sequence[RecordTopic],
+        on_first_message: Callable[[str], None] | None = None,
+    ) -> None:
         from kbcrane_path.msg_defs import type_name_of
 
         self.node = node
         self.sink = sink
-        self._group = _polled_group()
+        self._on_first = on_first_message
+        self._group = polled_group()
         self._entries: list[list[Any]] = []  # [topic, subscription, slot, count]
         for t in topics:
             complete_definition(type_name_of(t.msg_type))  # a missing .msg fails now, before recording
-            sub = node.create_subscription(t.msg_type, t.name, _never_called, t.qos, raw=True,
-                                           callback_group=self._group)
+            sub = node.create_subscription(
+                t.msg_type, t.name, never_called, t.qos, raw=True, callback_group=self._group
+            )
             self._entries.append([t, sub, -1, 0])
 
     def _register(self, topic: RecordTopic) -> int:
@@ -273,10 +285,15 @@ class Recorder:
             qos_yaml = ""
         if not type_hash.startswith("RIHS"):
             type_hash = ""
-        return self.sink.add_channel(topic.name, type_name_of(topic.msg_type), qos_yaml, type_hash)
+        slot = self.sink.add_channel(topic.name, type_name_of(topic.msg_type), qos_yaml, type_hash)
+        if self._on_first is not None:
+            self._on_first(topic.name)
+        return slot
 
     def poll(self, max_per_topic: int = 10_000) -> int:
         """Take every message waiting on every subscription; returns how many were taken."""
+        from rclpy.exceptions import InvalidHandle
+
         taken = 0
         put = self.sink.put
         for entry in self._entries:
@@ -295,7 +312,7 @@ class Recorder:
                         received = info.get("received_timestamp") or time.time_ns()
                         put(slot, received, info.get("source_timestamp") or received, data)
                         n += 1
-            except Exception:  # noqa: BLE001 - subscription destroyed at shutdown
+            except InvalidHandle:  # subscription destroyed at shutdown
                 continue
             entry[3] = count + n
             taken += n
@@ -314,5 +331,5 @@ class Recorder:
         self._entries = []
 
 
-def _never_called(_msg: Any) -> None:  # the executor never runs polled subscriptions
-    pass
+def never_called(_msg: Any) -> None:
+    """Callback of a polled subscription (the executor never runs it)."""

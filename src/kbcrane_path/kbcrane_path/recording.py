@@ -11,11 +11,10 @@ time when a publisher left the stamp zero. All times are returned in seconds fro
 
 from __future__ import annotations
 
+import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import struct
 
 import numpy as np
 
@@ -167,8 +166,9 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
 
     def keep(role: str, fields: tuple[int, ...], optional: tuple[int, ...] = ()) -> None:
         nonlocal malformed
-        good = [r for r in rows[role] if all(len(r[i]) == n for i in fields)
-                and all(len(r[i]) in (0, n) for i in optional)]
+        good = [
+            r for r in rows[role] if all(len(r[i]) == n for i in fields) and all(len(r[i]) in (0, n) for i in optional)
+        ]
         malformed += len(rows[role]) - len(good)
         good.sort(key=lambda r: r[0])
         rows[role] = good

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -60,6 +60,7 @@ class RunSummary:
 
     def to_dict(self) -> dict:
         """JSON-ready dict (NaN becomes None)."""
+
         def clean(v: object) -> object:
             return None if isinstance(v, float) and not math.isfinite(v) else v
 
@@ -126,9 +127,7 @@ def rate(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (t[:-1][keep] + dt[keep] / 2), du / dt[keep][:, None]
 
 
-def reference_at(
-    t_ref: np.ndarray, x_ref: np.ndarray, t: np.ndarray, max_gap: float = DEFAULT_MAX_GAP
-) -> np.ndarray:
+def reference_at(t_ref: np.ndarray, x_ref: np.ndarray, t: np.ndarray, max_gap: float = DEFAULT_MAX_GAP) -> np.ndarray:
     """Position reference at the times ``t``: linear between setpoints at most ``max_gap`` apart,
     otherwise the earlier setpoint held; NaN before the first setpoint; held after the last.
 
@@ -173,9 +172,7 @@ def position_error(
     return t_meas[ok], ref[ok] - x_meas[ok]
 
 
-def moving_window(
-    t_setpoint: np.ndarray, moving: np.ndarray, settle: float = 1.0
-) -> tuple[float, float] | None:
+def moving_window(t_setpoint: np.ndarray, moving: np.ndarray, settle: float = 1.0) -> tuple[float, float] | None:
     """Window from the first to the last setpoint flagged ``moving``, plus ``settle`` seconds
     (so the final approach and the error at rest are in); None when nothing moved."""
     t_setpoint = np.asarray(t_setpoint, dtype=float)

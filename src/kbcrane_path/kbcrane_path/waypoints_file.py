@@ -31,9 +31,9 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import yaml
 
@@ -76,9 +76,7 @@ def _check_lengths(waypoints: Sequence[Waypoint], wheres: Sequence[str]) -> None
     n = len(waypoints[0])
     for wp, where in zip(waypoints, wheres):
         if len(wp) != n:
-            raise WaypointsFileError(
-                f"{where}: {len(wp)} values, expected {n} (as in the first waypoint)"
-            )
+            raise WaypointsFileError(f"{where}: {len(wp)} values, expected {n} (as in the first waypoint)")
 
 
 def parse_inline(args: Sequence[str]) -> WaypointList:

@@ -21,7 +21,7 @@ HERE = Path(__file__).resolve().parent
 KBCRANE = str(Path(sys.executable).parent / "kbcrane")
 
 
-def _load(name: str):  # noqa: ANN202 - a sibling test module
+def _load(name: str):
     spec = importlib.util.spec_from_file_location(f"_kb_{name}", HERE / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -32,19 +32,19 @@ SUMMARY_TEST = _load("test_cli_summary")
 T0_NS = 1_700_000_000_000_000_000
 
 
-def _stamp(msg, t: float) -> None:  # noqa: ANN001
-    ns = T0_NS + int(round(t * 1e9))
+def _stamp(msg, t: float) -> None:
+    ns = T0_NS + round(t * 1e9)
     msg.header.stamp.sec, msg.header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
 
 
 def write_synthetic(path: Path, ns: str = "/kbcrane") -> dict:
     """The hand-computable run of test_cli_summary as an MCAP recording."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus, ValveCommand
+    from kbcrane_path.recorder import McapSink
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from kbcrane_path.recorder import McapSink
+    from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus, ValveCommand
 
     d = SUMMARY_TEST.synthetic()
     sink = McapSink(path, threaded=False)
@@ -56,9 +56,10 @@ def write_synthetic(path: Path, ns: str = "/kbcrane") -> dict:
         "diag": sink.add_channel("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
     }
     for i, t in enumerate(d["t"]):
-        log = T0_NS + int(round(t * 1e9)) + 300_000  # received 0.3 ms after the stamp
-        sp = ActuatorSetpoint(position=d["x_ref"][i].tolist(), velocity=[1.0, 0.0, 0.0], goal_id=1,
-                              moving=bool(d["moving"][i]))
+        log = T0_NS + round(t * 1e9) + 300_000  # received 0.3 ms after the stamp
+        sp = ActuatorSetpoint(
+            position=d["x_ref"][i].tolist(), velocity=[1.0, 0.0, 0.0], goal_id=1, moving=bool(d["moving"][i])
+        )
         _stamp(sp, t)
         sink.put(ch["sp"], log, log, serialize_message(sp))
         js = JointState(name=["slew", "main", "knuckle"], position=d["x"][i].tolist())
@@ -99,9 +100,13 @@ def test_recording_follows_ros2_profile(recording: Path) -> None:
             assert schema.encoding == "ros2msg"
             assert "offered_qos_profiles" in channel.metadata
         names = {summary.schemas[c.schema_id].name for c in summary.channels.values()}
-        assert names == {"sensor_msgs/msg/JointState", "kbcrane_msgs/msg/ActuatorSetpoint",
-                         "kbcrane_msgs/msg/ValveCommand", "kbcrane_msgs/msg/PathStatus",
-                         "diagnostic_msgs/msg/DiagnosticArray"}
+        assert names == {
+            "sensor_msgs/msg/JointState",
+            "kbcrane_msgs/msg/ActuatorSetpoint",
+            "kbcrane_msgs/msg/ValveCommand",
+            "kbcrane_msgs/msg/PathStatus",
+            "diagnostic_msgs/msg/DiagnosticArray",
+        }
 
 
 def test_load_run_arrays(recording: Path) -> None:
@@ -122,8 +127,13 @@ def test_load_run_arrays(recording: Path) -> None:
 
 def test_plot_cli_writes_figures_and_hand_computed_summary(recording: Path, tmp_path: Path) -> None:
     out = tmp_path / "plots"
-    proc = subprocess.run([KBCRANE, "plot", str(recording), "--out", str(out), "--window", "all",
-                           "--no-tool-point"], capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [KBCRANE, "plot", str(recording), "--out", str(out), "--window", "all", "--no-tool-point"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 0, proc.stderr
     for name in ("fig13_position_reference", "fig14_valve_input", "fig15_position_error", "fig17_velocity"):
         png = out / f"{name}.png"
@@ -138,8 +148,9 @@ def test_plot_cli_writes_figures_and_hand_computed_summary(recording: Path, tmp_
     assert f"wrote {out / 'summary.json'}" in proc.stdout
 
 
-def test_plot_moving_window_and_pluggable_tool_point(recording: Path, tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_plot_moving_window_and_pluggable_tool_point(
+    recording: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from kbcrane_path import cli
 
     calls = []
@@ -172,20 +183,24 @@ def test_plot_bad_recording_is_usage_error(tmp_path: Path, content: bytes, capsy
 
 def test_schemas_decode_what_rclpy_serialized() -> None:
     """The complete definitions let mcap_ros2 decode rclpy's CDR exactly (what Foxglove does)."""
-    from kbcrane_msgs.msg import PathStatus
+    from kbcrane_path.msg_defs import SEPARATOR, complete_definition
     from mcap_ros2._dynamic import generate_dynamic
     from rclpy.serialization import serialize_message
 
-    from kbcrane_path.msg_defs import SEPARATOR, complete_definition
+    from kbcrane_msgs.msg import PathStatus
 
     text = complete_definition("kbcrane_msgs/msg/PathStatus")
-    assert text.count(SEPARATOR) == 2 and "MSG: std_msgs/msg/Header" in text and "MSG: builtin_interfaces/msg/Time" in text
-    msg = PathStatus(state=PathStatus.DONE, goal_id=7, segment=2, segment_count=3, elapsed=1.5, planned=1.25,
-                     message="fine")
+    assert (
+        text.count(SEPARATOR) == 2 and "MSG: std_msgs/msg/Header" in text and "MSG: builtin_interfaces/msg/Time" in text
+    )
+    msg = PathStatus(
+        state=PathStatus.DONE, goal_id=7, segment=2, segment_count=3, elapsed=1.5, planned=1.25, message="fine"
+    )
     msg.header.stamp.sec = 12
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         decoded = generate_dynamic("kbcrane_msgs/msg/PathStatus", text)["kbcrane_msgs/msg/PathStatus"](
-            serialize_message(msg))
+            serialize_message(msg)
+        )
     assert (decoded.state, decoded.goal_id, decoded.segment, decoded.segment_count) == (3, 7, 2, 3)
     assert (decoded.elapsed, decoded.planned, decoded.message, decoded.header.stamp.sec) == (1.5, 1.25, "fine", 12)

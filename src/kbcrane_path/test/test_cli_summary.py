@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-
 from kbcrane_path.summary import (
     max_abs,
     moving_window,
@@ -45,8 +44,12 @@ def test_reference_interpolates_and_holds_across_gaps() -> None:
 
 
 def test_position_error_is_reference_minus_measured() -> None:
-    t, e = position_error(np.array([0.0, 0.02]), np.array([[0.0, 1.0], [0.2, 1.0]]),
-                          np.array([-0.01, 0.01]), np.array([[0.05, 0.9], [0.05, 0.9]]))
+    t, e = position_error(
+        np.array([0.0, 0.02]),
+        np.array([[0.0, 1.0], [0.2, 1.0]]),
+        np.array([-0.01, 0.01]),
+        np.array([[0.05, 0.9], [0.05, 0.9]]),
+    )
     assert t.tolist() == [0.01]
     assert e[0].tolist() == pytest.approx([0.1 - 0.05, 0.1])
 
@@ -75,8 +78,17 @@ HAND = {
 
 def test_summarize_hand_computed() -> None:
     d = synthetic()
-    s = summarize(["slew", "main", "knuckle"], d["t"], d["x_ref"], d["t"], d["x"], d["t"], d["u"], d["u_raw"],
-                  units=["rad", "m", "m"])
+    s = summarize(
+        ["slew", "main", "knuckle"],
+        d["t"],
+        d["x_ref"],
+        d["t"],
+        d["x"],
+        d["t"],
+        d["u"],
+        d["u_raw"],
+        units=["rad", "m", "m"],
+    )
     assert (s.t_start, s.t_end, s.duration) == pytest.approx((0.0, 1.0, 1.0))
     for a in s.actuators:
         for key, value in HAND[a.name].items():
@@ -89,8 +101,9 @@ def test_summarize_moving_window_and_outputs() -> None:
     d = synthetic()
     window = moving_window(d["t"], d["moving"], settle=0.1)
     assert window == pytest.approx((0.2, 0.8))
-    s = summarize(["slew", "main", "knuckle"], d["t"], d["x_ref"], d["t"], d["x"], d["t"], d["u"], d["u_raw"],
-                  window=window)
+    s = summarize(
+        ["slew", "main", "knuckle"], d["t"], d["x_ref"], d["t"], d["x"], d["t"], d["u"], d["u_raw"], window=window
+    )
     assert s.duration == pytest.approx(0.6)
     assert s.actuators[1].rms_du_dt == pytest.approx(10.0)
     assert moving_window(d["t"], np.zeros(101, bool)) is None

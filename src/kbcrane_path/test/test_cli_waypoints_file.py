@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from kbcrane_path.cli import protect_negative_numbers
 from kbcrane_path.waypoints_file import (
     WaypointsFileError,
@@ -39,7 +38,12 @@ def test_inline_errors(args: list[str], needle: str) -> None:
 def test_negative_numbers_stay_positional() -> None:
     # argparse would take "-0.5,1.6,1.3" for an unknown option.
     assert protect_negative_numbers(["move", "-0.5,1.6,1.3", "--no-wait", "-.5,1,1", "-q"]) == [
-        "move", " -0.5,1.6,1.3", "--no-wait", " -.5,1,1", "-q"]
+        "move",
+        " -0.5,1.6,1.3",
+        "--no-wait",
+        " -.5,1,1",
+        "-q",
+    ]
     from kbcrane_path.cli import build_parser
 
     args = build_parser().parse_args(protect_negative_numbers(["move", "0.1,1,1", "-0.5,1.6,1.3", "--no-wait"]))
@@ -105,7 +109,7 @@ def test_csv_errors_name_the_row(text: str, needle: str) -> None:
     assert needle in str(info.value)
 
 
-def test_load_file_by_suffix(tmp_path) -> None:  # noqa: ANN001
+def test_load_file_by_suffix(tmp_path) -> None:
     (tmp_path / "a.csv").write_text("1,2,3\n")
     (tmp_path / "a.yaml").write_text("- [1, 2, 3]\n")
     assert load_waypoints_file(tmp_path / "a.csv").waypoints == ((1.0, 2.0, 3.0),)
