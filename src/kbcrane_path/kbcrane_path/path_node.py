@@ -297,6 +297,7 @@ class PathNode(Node):
             assert self._state.position is not None
             start = self._state.position
         plan = plan_waypoints(start, wps, self._cfg, speed_scale=scale)
+        plan.segment_at(0.0)  # builds the segment-time list here, not in the loop's first tick
         goal = Goal(gid, plan, source)
         self._exec.start(goal)
         self._next_id = next(self._ids)
