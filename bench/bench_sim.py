@@ -10,6 +10,8 @@ Figures (all measured here, printed; ``--json PATH`` writes them):
 - ``batch64_crane_s_per_s``: 64 cranes, per-step calls with (64, 3) commands: simulated
   crane-seconds per wall second (target >= 5000, what the tuner needs);
 - ``batch64_block_crane_s_per_s``: 64 cranes in 1000-step blocks;
+- ``cpu_*``: crane-seconds per second of CPU time of one thread (the kernel's cost,
+  independent of the machine's load, which ``load_average_1min`` records);
 - ``numpy_floor_*``: a NumPy-vectorized step holding only part of the model (spool, deadband,
   flows, pressures, decoupled mechanics; no counterbalance, stiction or coupling), a lower
   bound on what a NumPy plant would cost, for the same K;
@@ -74,6 +76,19 @@ def bench_block(params: SimParams, k: int, seconds: float) -> float:
         sim.step(u, int(1.0 / params.dt))
     wall = time.perf_counter() - t0
     return k * blocks / wall
+
+
+def cpu_block(params: SimParams, k: int, seconds: float) -> float:
+    """Like bench_block on one thread, but per second of this thread's CPU time: the kernel's
+    cost whatever else loads the machine (wall figures on a shared 2-core box vary ~3x)."""
+    sim = CraneSim(params, k=k, threads=1)
+    u = _commands(k, 1)[0]
+    sim.step(u)
+    blocks = max(1, int(seconds))
+    t0 = time.thread_time()
+    for _ in range(blocks):
+        sim.step(u, int(1.0 / params.dt))
+    return k * blocks / (time.thread_time() - t0)
 
 
 def numpy_floor(params: SimParams, k: int, seconds: float) -> float:
@@ -170,6 +185,9 @@ def main() -> int:
     figures["rtf_single_block"] = bench_block(params, 1, 5 * span)
     figures["batch64_crane_s_per_s"] = bench_per_step(params, 64, span / 2)
     figures["batch64_block_crane_s_per_s"] = bench_block(params, 64, span / 2)
+    figures["cpu_single_crane_s_per_cpu_s"] = cpu_block(params, 1, 2 * span)
+    figures["cpu_batch64_crane_s_per_cpu_s"] = cpu_block(params, 64, span / 5)
+    figures["load_average_1min"] = os.getloadavg()[0]
     figures["numpy_floor_single_rtf"] = numpy_floor(params, 1, span / 5)
     figures["numpy_floor_batch64_crane_s_per_s"] = numpy_floor(params, 64, span / 5)
     figures["pure_python_rtf"] = pure_python_rtf(0.2 if args.quick else 0.5)
