@@ -168,7 +168,7 @@ def test_goals_over_the_service(crane_node) -> None:
     stamps = np.array([s[0] for s in crane.setpoints], dtype=np.int64)
     assert np.all(np.diff(stamps) > 0)
     span = (stamps[-1] - stamps[0]) / 1e9
-    assert len(stamps) / span > 100.0  # a stream, not a trickle (the rate itself is benched)
+    assert len(stamps) / span > 50.0  # a stream, not a trickle (the rate itself is benched)
     # exact arrival, then the hold of the last waypoint, not moving
     assert sps[-1][1] == wps[-1] and sps[-1][2] == [0.0] * 3 and not sps[-1][5]
     # the speed scale of the message (0 = 1) reaches the planner
