@@ -233,12 +233,13 @@ class Listener:
 
 
 #: The controller configurations compared by --compare (loop, input path, input QoS).
+#: The first is the node's default (chosen by this comparison; README has the figures).
 COMPARE = [
+    {"loop_mode": "thread", "input_mode": "take_raw", "input_reliability": "best_effort"},
     {"loop_mode": "thread", "input_mode": "take_raw", "input_reliability": "reliable"},
     {"loop_mode": "timer", "input_mode": "take_raw", "input_reliability": "reliable"},
     {"loop_mode": "thread", "input_mode": "take", "input_reliability": "reliable"},
     {"loop_mode": "thread", "input_mode": "callback", "input_reliability": "reliable"},
-    {"loop_mode": "thread", "input_mode": "take_raw", "input_reliability": "best_effort"},
 ]
 
 

@@ -89,7 +89,7 @@
     loop_mode: thread
     input_mode: take_raw
     # QoS reliability of the actuator_state / setpoint subscriptions (best_effort or reliable).
-    input_reliability: reliable
+    input_reliability: best_effort
     # Ticks in the /diagnostics timing and latency statistics window.
     stats_window: 4096
 

@@ -99,7 +99,7 @@ PARAMS: dict[str, str] = {
 }
 
 #: Reliability of the input subscriptions unless the parameter says otherwise (see README).
-DEFAULT_INPUT_RELIABILITY = "reliable"
+DEFAULT_INPUT_RELIABILITY = "best_effort"
 
 #: Parameters that may change while running (all of them feed eq 29 / eq 34 only).
 RUNTIME_PARAMS = frozenset({"k_p", "deadband_out", "deadband_in", "u_tilde", "deadband_compensation"})
