@@ -27,6 +27,13 @@
     # stops 0.02 m further out, see kbcrane_sim_node), i.e. +-0.18 m about mid-stroke.
     position_min: [-1.5, 1.32, 1.22]
     position_max: [1.5, 1.68, 1.58]
+    # Effective area per direction: A_a extending, A_b retracting [m^2; slew m^3/rad, the flow
+    # per rad/s]. The sim derives Q_max = v_max * area (eq 8 with Table 2); the path generator's
+    # optional pump-flow budget uses them too.
+    # ASSUMPTION: main bore 125 mm / rod 70 mm, knuckle bore 110 mm / rod 55 mm,
+    # slew rack 2 x 80 mm plungers on a 0.1 m pinion radius.
+    area_out: [5.03e-4, 1.227e-2, 9.50e-3]
+    area_in: [5.03e-4, 8.42e-3, 7.13e-3]
 
 /**/kbcrane_path_node:
   ros__parameters:
@@ -42,13 +49,8 @@
     # A goal is rejected when no actuator_state arrived within this time [s].
     state_timeout: 0.5
     # Optional pump-flow budget (beyond the paper): 0 disables it.
-    # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas below.
+    # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.
     pump_flow_max: 0.0
-    # Effective area per direction [m^2 for cylinders; m^3/rad for the slew: flow per rad/s].
-    # ASSUMPTION: main bore 125 mm / rod 70 mm, knuckle bore 110 mm / rod 55 mm,
-    # slew rack 2 x 80 mm plungers on a 0.1 m pinion radius.
-    area_out: [5.03e-4, 1.227e-2, 9.50e-3]
-    area_in: [5.03e-4, 8.42e-3, 7.13e-3]
     # How actuator_state is read: "poll" = the newest sample is taken on demand (goal
     # arrival, 10 Hz status); "callback" = an executor callback per message. Measured at 1 kHz
     # state: node 19 % CPU with poll, 85 % with callback.
@@ -108,10 +110,8 @@
     # Real-time scheduling of the loop thread (applied where the OS permits): 0 = off.
     rt_priority: 0
     cpu_affinity: -1
-    # --- valves (eqs 7-8). Effective area per direction as in kbcrane_path_node (keep equal;
-    # a test checks): A_a = area_out, A_b = area_in [m^2; slew m^3/rad].
-    area_out: [5.03e-4, 1.227e-2, 9.50e-3]
-    area_in: [5.03e-4, 8.42e-3, 7.13e-3]
+    # --- valves (eqs 7-8). A_a = area_out, A_b = area_in come from /** (shared with the path
+    # generator's flow budget), so Q_max = v_max * area gives Table 2's speeds.
     # Table 5 as the valves' own spool overlap: no flow inside, linear flow beyond (eq 34 undoes it).
     valve_deadband_out: [0.23, 0.24, 0.21]
     valve_deadband_in: [-0.26, -0.22, -0.31]

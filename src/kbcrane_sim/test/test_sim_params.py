@@ -44,12 +44,11 @@ def test_paper_values(params: SimParams) -> None:
     assert params.cb_side_a == (True, True, True) and params.cb_side_b == (True, False, True)
 
 
-def test_areas_match_the_path_node(params: SimParams) -> None:
-    """The cylinder areas exist twice in the file (path node and sim); they must not drift."""
+def test_areas_are_shared_with_the_path_node(params: SimParams) -> None:
+    """The cylinder areas are in /** once: sim and path generator read the same numbers."""
     path = load_node_params("kbcrane_path_node")
-    if "area_out" in path:
-        np.testing.assert_allclose(params.area_out, path["area_out"])
-        np.testing.assert_allclose(params.area_in, path["area_in"])
+    np.testing.assert_allclose(params.area_out, path["area_out"])
+    np.testing.assert_allclose(params.area_in, path["area_in"])
 
 
 def test_natural_frequencies_not_below_table1(params: SimParams) -> None:
