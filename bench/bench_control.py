@@ -315,6 +315,8 @@ def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, lo
         "latency_state_to_command_p50_ms": f("latency_state_to_command_p50_ms"),
         "latency_state_to_command_p99_ms": f("latency_state_to_command_p99_ms"),
         "state_watchdog_trips": f("state_watchdog_trips"),
+        "gc_collections_gen0_1_2": d.get("gc_collections_gen0_1_2", "?"),
+        "gc_max_pause_ms": f("gc_max_pause_ms"),
         "controller_state_at_end": d.get("state", "?"),
         "commands_received_per_s": round(len(rx) / elapsed, 1),
         "command_interarrival_p99_ms": float(np.percentile(gaps, 99)),
@@ -335,7 +337,8 @@ def print_result(r: dict[str, Any]) -> None:
           f"/ max {r['compute_max_ms']:.2f} ms")
     print(f"  state-to-command latency p50 {r['latency_state_to_command_p50_ms']:.3f} / p99 "
           f"{r['latency_state_to_command_p99_ms']:.3f} ms; state watchdog trips {r['state_watchdog_trips']:.0f}; "
-          f"state at end {r['controller_state_at_end']}")
+          f"state at end {r['controller_state_at_end']}; gc {r['gc_collections_gen0_1_2']} max pause "
+          f"{r['gc_max_pause_ms']:.2f} ms")
     print(f"  valve_command received {r['commands_received_per_s']:.1f}/s, inter-arrival p99 "
           f"{r['command_interarrival_p99_ms']:.2f} ms, max gap {r['command_max_gap_ms']:.1f} ms, RUN {r['commands_in_run_pct']:.1f} %")
     print(f"  new state on {r['state_taken_per_tick'] * 100:.1f} % of ticks; CPU % per process: {r['cpu_pct']}")

@@ -273,12 +273,25 @@ class ControlNode(Node):
         # sight so a gen-2 pass does not walk it while the loop runs (docs ros-from-pypi).
         gc.collect()
         gc.freeze()
+        self.gc_collections = [0, 0, 0]
+        self.gc_max_pause_ms = 0.0
+        self._gc_t0 = 0
+        gc.callbacks.append(self._on_gc)
         if self._loop is not None:
             self._loop.start()
         self.get_logger().info(
             f"controller at {rate:g} Hz ({self._loop_mode}, inputs by {self._input_mode}); k_p {list(cfg.k_p)}, "
             f"deadband compensation {list(cfg.deadband_compensation)}"
         )
+
+    def _on_gc(self, phase: str, info: dict[str, int]) -> None:
+        """Count collections per generation and keep the longest pause (for /diagnostics)."""
+        if phase == "start":
+            self._gc_t0 = time.perf_counter_ns()
+        else:
+            self.gc_collections[info.get("generation", 0)] += 1
+            pause = (time.perf_counter_ns() - self._gc_t0) / 1e6
+            self.gc_max_pause_ms = max(self.gc_max_pause_ms, pause)
 
     # -- the 1 kHz cycle -------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -432,6 +445,8 @@ class ControlNode(Node):
             "config_changes": c.config_changes,
             "k_p": list(self._controller.config.k_p),
             "commands": self.commands,
+            "gc_collections_gen0_1_2": list(self.gc_collections),
+            "gc_max_pause_ms": self.gc_max_pause_ms,
             "states_taken": self._state_in.taken,
             "setpoints_taken": self._sp_in.taken,
             "loop_mode": self._loop_mode,
@@ -446,6 +461,8 @@ class ControlNode(Node):
         would do it after their timeout; this makes a clean stop immediate)."""
         if self._loop is not None:
             self._loop.stop()
+        if self._on_gc in gc.callbacks:
+            gc.callbacks.remove(self._on_gc)
         if self._timer is not None:
             self.destroy_timer(self._timer)
         try:
