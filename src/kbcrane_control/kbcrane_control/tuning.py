@@ -229,9 +229,8 @@ def _kernel_impl(
     return head
 
 
-
-# The kernel reads the true position at index 0 of the sim's state layout.
-assert _S_X == 0, "kbcrane_sim.layout.S_X moved: update _kernel_impl"
+if _S_X != 0:  # the kernel reads the true position at index 0 of the sim's state layout
+    raise ImportError("kbcrane_sim.layout.S_X is no longer 0: update tuning._kernel_impl")
 #: Compiled (numba, cached, GIL released) when numba is installed; else plain Python, ~100x
 #: slower but the same results (KBCRANE_SIM_NO_JIT=1, for debugging).
 _kernel = jit(_kernel_impl)
@@ -266,6 +265,9 @@ def evaluate_population(
     t0 = time.perf_counter()
     sim = CraneSim(problem.sim_params, k=k, seed=problem.seed)
     sim.reset(x0=problem.start)
+    # The kernel runs on CraneSim's packed arrays (the same ones CraneSim.step hands to
+    # advance), so this couples to the sim's internals; test_batch_loop_equals_the_numpy_
+    # closed_loop checks the result against run_closed_loop through the public API.
     sim._rng[:] = sim._rng[0]  # common random numbers (module docstring)
     a_p, b_p, a_m, b_m, u_t = _compensation(problem.controller)
     se = np.zeros((k, n))
@@ -487,7 +489,8 @@ def write_run(
         history_best=list(result.ga.history_best), history_mean=list(result.ga.history_mean),
         history_best_genes=[g.tolist() for g in result.ga.history_best_genes], settings=info,
         lower=tuple(cfg.lower), upper=tuple(cfg.upper), wall_time=result.wall_time,
-        evaluations=result.ga.evaluations,
+        evaluations=result.ga.evaluations, u_tilde=problem.controller.u_tilde,
+        error_limits=tuple(ERROR_LIMIT.get(unit, math.nan) for unit in problem.units),
     )
     if problem.path_label != "demo path":
         demo = make_problem(problem.params_file, settle=problem.settle)

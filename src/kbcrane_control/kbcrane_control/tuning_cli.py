@@ -56,8 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "file: LO = u~ / error limit (0.04 rad, 0.01 m), HI = omega_n / v_max (HMF 2020K4: "
         "0.25,10 1,87 1,106)",
     )
-    ga.add_argument("--mutation-factor", type=float, default=0.1, metavar="K_M",
-                    help="k_m of eq 32 in [0, 1]: the mutation range is k_m * (HI - LO) (default 0.1)")
+    ga.add_argument("--mutation-factor", type=float, default=0.2, metavar="K_M",
+                    help="k_m of eq 32 in [0, 1]: the mutation range is k_m * (HI - LO) (default 0.2, "
+                    "chosen by measurement: see kbcrane_control.ga.GaConfig)")
     sim = parser.add_argument_group("closed loop")
     sim.add_argument("--params", metavar="FILE", default=None,
                      help="crane parameters file (default config/hmf2020k4.yaml)")
@@ -94,7 +95,8 @@ class Progress:
     def bar(self, done: int, total: int, elapsed: float) -> str:
         filled = round(self.width * done / total) if total else self.width
         eta = elapsed / done * (total - done) if done else float("nan")
-        return f"[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} generations, {elapsed:.0f} s, ETA {eta:.0f} s"
+        bar = "#" * filled + "." * (self.width - filled)
+        return f"[{bar}] {done}/{total} generations, {elapsed:.0f} s, ETA {eta:.0f} s"
 
     def generation(self, g: int, total: int, best: float, mean: float, gains: Sequence[float], elapsed: float) -> None:
         if self.quiet:

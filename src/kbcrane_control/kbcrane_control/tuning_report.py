@@ -105,6 +105,10 @@ class ReportData:
     #: eq 30 on the full demo path when the GA ran on another or a shortened path:
     #: {"tuned": f, "table4": f}; None when the GA's path is the demo path.
     demo_check: dict[str, float] | None = None
+    #: The paper's simulated error limits per actuator (Fig 15: 0.04 rad, 0.01 m), for the
+    #: pass/fail column; empty: no column.
+    error_limits: tuple[float, ...] = ()
+    u_tilde: float = 0.01  #: eq 34 small deadband, for the closed-valve band u~ / k_p
 
     @property
     def reduction(self) -> float:
@@ -200,14 +204,16 @@ def report_markdown(data: ReportData) -> str:
         "",
         "## Gains",
         "",
-        _row(["gain", "unit", "lower bound", "upper bound", "Table 4", "tuned"]),
-        _row(["---", "---", "---", "---", "---", "---"]),
+        _row(["gain", "unit", "lower bound", "upper bound", "Table 4", "tuned",
+              "closed-valve band u~/k_p, Table 4 / tuned"]),
+        _row(["---"] * 7),
     ]
     for i, name in enumerate(data.names):
-        unit = f"1/{data.units[i]}" if i < len(data.units) else ""
+        unit = data.units[i] if i < len(data.units) else ""
         lo = _fmt(data.lower[i]) if data.lower else ""
         hi = _fmt(data.upper[i]) if data.upper else ""
-        out.append(_row([f"k_p,{i + 1} ({name})", unit, lo, hi, _fmt(bl.k_p[i]), _fmt(tu.k_p[i])]))
+        band = f"{data.u_tilde / bl.k_p[i]:.3g} / {data.u_tilde / tu.k_p[i]:.3g} {unit}"
+        out.append(_row([f"k_p,{i + 1} ({name})", f"1/{unit}", lo, hi, _fmt(bl.k_p[i]), _fmt(tu.k_p[i]), band]))
     pct = 100.0 * data.reduction
     word = "lower" if pct >= 0 else "higher"
     out += [
@@ -219,17 +225,23 @@ def report_markdown(data: ReportData) -> str:
         "with the same sensor-noise seed."),
         "",
         _row(["actuator", "gains", "RMS e (measured)", "RMS du_raw/dt [1/s]", "C1 RMS e + C2 RMS du/dt",
-              "max \\|e\\| (true position)", "max \\|u_raw\\|"]),
-        _row(["---"] * 7),
+              "max \\|e\\| (true position)", "within the paper's limit", "max \\|u_raw\\|"]),
+        _row(["---"] * 8),
     ]
     for i, name in enumerate(data.names):
         unit = data.units[i] if i < len(data.units) else ""
         for tr in (bl, tu):
+            if data.error_limits:
+                lim = data.error_limits[i]
+                ok = f"{'yes' if tr.max_abs_e[i] <= lim else '**no**'} (< {lim:g} {unit})"
+            else:
+                ok = ""
             out.append(_row([
                 name, tr.label, f"{tr.rms_e[i]:.4g} {unit}", _fmt(tr.rms_du[i]),
-                _fmt(tr.rms_e[i] + tr.rms_du[i]), f"{tr.max_abs_e[i]:.4g} {unit}", f"{tr.max_abs_u[i]:.3f}",
+                _fmt(tr.rms_e[i] + tr.rms_du[i]), f"{tr.max_abs_e[i]:.4g} {unit}", ok, f"{tr.max_abs_u[i]:.3f}",
             ]))
     out += ["", "(C1 = [1/rad, 1/m, 1/m], C2 = [1 s, 1 s, 1 s]: the per-actuator sum is unitless.)", ""]
+    out += findings(data)
     if data.demo_check is not None:
         ft, fb = data.demo_check["tuned"], data.demo_check["table4"]
         p2 = 100.0 * (1.0 - ft / fb)
@@ -260,6 +272,29 @@ def report_markdown(data: ReportData) -> str:
         "",
     ]
     return "\n".join(out)
+
+
+def findings(data: ReportData) -> list[str]:
+    """Measured observations worth a reader's attention, as Markdown lines (may be empty)."""
+    tu, bl = data.tuned, data.baseline
+    notes = []
+    for i, name in enumerate(data.names):
+        if data.lower and data.upper:
+            span = data.upper[i] - data.lower[i]
+            if tu.k_p[i] - data.lower[i] <= 0.01 * span:
+                notes.append(f"- k_p of {name} ended at its **lower bound** ({data.lower[i]:g}): "
+                             "eq 30 may fall further below it.")
+            elif data.upper[i] - tu.k_p[i] <= 0.01 * span:
+                notes.append(f"- k_p of {name} ended at its **upper bound** ({data.upper[i]:g}): "
+                             "eq 30 may fall further above it.")
+        if data.error_limits and tu.max_abs_e[i] > data.error_limits[i]:
+            notes.append(f"- With the tuned gains max |e| of {name} is {tu.max_abs_e[i]:.4g}, beyond the paper's "
+                         f"{data.error_limits[i]:g} (Table 4: {bl.max_abs_e[i]:.4g}); eq 30 does not constrain it.")
+    share_du = float(np.sum(bl.rms_du) / bl.objective) if bl.objective > 0 else 0.0
+    notes.append(f"- The du/dt terms are {100 * share_du:.1f} % of Table 4's objective (the e terms the rest): "
+                 "with C1 = 1/m a millimetre of RMS error weighs as much as 0.001 /s of RMS du/dt, so eq 30 "
+                 "here mostly measures how much sensor noise and oscillation the gains put into u_raw.")
+    return ["## Findings (measured)", "", *notes, ""]
 
 
 def _trace_json(tr: Trace) -> dict[str, Any]:
