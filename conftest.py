@@ -101,8 +101,15 @@ def launch(ros_isolated: None, tmp_path: Path) -> Iterator[Callable[..., NodePro
             cmd += ["--ros-args", "-r", f"__ns:={ns}"]
             if params is not None:
                 cmd += ["--params-file", str(params)]
-            for key, value in (overrides or {}).items():
-                cmd += ["-p", f"{key}:={_param_text(value)}"]
+            if overrides:
+                # A node's own /**/<node> YAML section beats -p (measured with rcl); a later
+                # --params-file with the same key wins, so overrides go there.
+                import yaml
+
+                node = name or executable
+                path = tmp_path / f"{node}_{len(started)}_overrides.yaml"
+                path.write_text(yaml.safe_dump({f"/**/{executable}": {"ros__parameters": dict(overrides)}}))
+                cmd += ["--params-file", str(path)]
         proc = NodeProcess(name or f"{executable}_{len(started)}", cmd, tmp_path)
         started.append(proc)
         return proc
@@ -110,14 +117,6 @@ def launch(ros_isolated: None, tmp_path: Path) -> Iterator[Callable[..., NodePro
     yield _launch
     for proc in reversed(started):
         proc.stop()
-
-
-def _param_text(value: object) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return "[" + ",".join(_param_text(v) for v in value) + "]"
-    return str(value)
 
 
 class RosTestNode:

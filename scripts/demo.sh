@@ -52,10 +52,10 @@ trap 'say "interrupted"; cleanup; exit 130' INT TERM
 say "run folder $run_dir"
 "$here/scripts/run_sim.sh" --run-dir "$run_dir" > "$run_dir/graph.log" 2>&1 &
 graph_pid=$!
-# The graph is ready when the path node answers status (it needs actuator_state first).
+# The graph is ready when the path node streams its hold setpoint (it has actuator_state then).
 ready=0
-for _ in $(seq 60); do
-  if "$bin/kbcrane" status --timeout 1 > /dev/null 2>&1; then ready=1; break; fi
+for _ in $(seq 30); do
+  if "$bin/kbcrane" echo setpoint --count 1 --timeout 2 > /dev/null 2>&1; then ready=1; break; fi
   kill -0 "$graph_pid" 2>/dev/null || break
   sleep 0.5
 done

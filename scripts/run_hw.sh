@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Start the real-crane graph: path + control + hw (CAN) nodes, each its own process.
 #   scripts/run_hw.sh [--interface socketcan] [--channel can0] [--bitrate 500000]
-#                     [--params FILE] [--ns /kbcrane] [--run-dir DIR] [-p name:=value ...]
+#                     [--params FILE] [--ns /kbcrane] [--run-dir DIR] [--override FILE] [-p name:=value ...]
 #                     [--emulator]   (also start the CAN-side I/O emulator: no crane needed)
 # With a real interface (socketcan, pcan, kvaser, ...) the nodes share the host network (the
 # CAN interface must be visible); ROS discovery stays on this host

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Start the simulated crane graph: path + control + sim nodes, each its own process.
-#   scripts/run_sim.sh [--params FILE] [--ns /kbcrane] [--run-dir DIR] [-p name:=value ...]
+#   scripts/run_sim.sh [--params FILE] [--ns /kbcrane] [--run-dir DIR] [--override FILE] [-p name:=value ...]
 # Runs inside a private network namespace (scripts/isolated.sh) unless --shared-network is
 # given (a robot PC where other machines must see the graph). Ctrl-C / SIGTERM stops every node;
 # when one node dies the rest are stopped and the script exits 1. Logs: RUN_DIR/logs/.

@@ -28,11 +28,18 @@ E2E_WAYPOINTS = [
 ]
 
 
-def graph_cmd(executable: str, ns: str, overrides: dict[str, object] | None = None) -> list[str]:
+def graph_cmd(executable: str, ns: str, overrides: dict[str, object] | None = None,
+              override_dir: Path | None = None) -> list[str]:
+    """Command line of one node. ``overrides`` go into a second parameters file under the node's
+    own ``/**/<node>`` key: rcl lets a node's own YAML section beat ``-p`` (measured), but a later
+    ``--params-file`` with the same key wins."""
     cmd = [str(BIN / executable), "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(CONFIG)]
-    for key, value in (overrides or {}).items():
-        text = ("true" if value else "false") if isinstance(value, bool) else str(value)
-        cmd += ["-p", f"{key}:={text}"]
+    if overrides:
+        import yaml
+
+        path = (override_dir or Path("/tmp")) / f"{executable}_overrides.yaml"
+        path.write_text(yaml.safe_dump({f"/**/{executable}": {"ros__parameters": dict(overrides)}}))
+        cmd += ["--params-file", str(path)]
     return cmd
 
 
@@ -84,7 +91,7 @@ class Graph:
         self.procs: dict[str, Proc] = {}
         for name in nodes:
             exe = f"kbcrane_{name}_node"
-            self.procs[name] = Proc(name, graph_cmd(exe, ns, (overrides or {}).get(name)), log_dir)
+            self.procs[name] = Proc(name, graph_cmd(exe, ns, (overrides or {}).get(name), log_dir), log_dir)
 
     def __getitem__(self, name: str) -> Proc:
         return self.procs[name]

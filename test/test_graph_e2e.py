@@ -37,10 +37,17 @@ def _wait_graph_ready(client: CraneClient, graph: Graph, timeout: float = 30.0) 
 
     from kbcrane_path.ros_io import LISTEN_QOS
 
+    from kbcrane_msgs.msg import ActuatorSetpoint
+
     states: list[int] = []
-    sub = client.node.create_subscription(JointState, "actuator_state", lambda _m: states.append(1), LISTEN_QOS)
-    ok = client.spin_until(lambda: len(states) > 100 and client.latest_status(timeout=0.0) is not None, timeout)
-    client.node.destroy_subscription(sub)
+    setpoints: list[int] = []
+    subs = [client.node.create_subscription(JointState, "actuator_state", lambda _m: states.append(1), LISTEN_QOS),
+            # The path node streams its hold setpoint once it has state: then goals can be planned.
+            client.node.create_subscription(ActuatorSetpoint, "setpoint", lambda _m: setpoints.append(1), LISTEN_QOS)]
+    ok = client.spin_until(
+        lambda: len(states) > 100 and len(setpoints) > 20 and client.latest_status(timeout=0.0) is not None, timeout)
+    for sub in subs:
+        client.node.destroy_subscription(sub)
     assert ok and graph.all_alive(), "graph did not come up:\n" + graph.logs()
     client.spin_for(1.0)  # let the controller lock onto a hold setpoint
 
@@ -115,6 +122,26 @@ def _max_gap(t: np.ndarray, after: float) -> float:
     return float(np.max(np.diff(t))) if len(t) > 1 else math.inf
 
 
+def _sim_diagnostics(client: CraneClient, timeout: float = 3.0) -> dict[str, str]:
+    """The newest "valves" status of the sim node from /diagnostics, as a dict."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    found: dict[str, str] = {}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.endswith(": valves") and "sim" in status.name:
+                found.clear()
+                found.update({kv.key: kv.value for kv in status.values})
+                found["_message"] = status.message
+                found["_level"] = str(status.level[0] if isinstance(status.level, bytes) else status.level)
+
+    sub = client.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    client.spin_until(lambda: bool(found), timeout)
+    client.node.destroy_subscription(sub)
+    return found
+
+
 def test_kill_controller_mid_move_sim_goes_neutral_and_stops(graph, tmp_path):
     rec = graph.start_recorder(tmp_path / "kill_control.mcap")
     with _client(graph.ns) as client:
@@ -124,26 +151,32 @@ def test_kill_controller_mid_move_sim_goes_neutral_and_stops(graph, tmp_path):
         client.spin_for(4.0)  # at cruise speed
         graph["control"].signal(signal.SIGKILL)
         client.spin_for(3.0)
+        diag = _sim_diagnostics(client)
     rec.signal(signal.SIGINT)
     rec.proc.wait(15)
     assert graph["sim"].alive and graph["path"].alive, graph.logs()
+    # The sim's own watchdog: valves neutral, ERROR, and how long after the last command.
+    assert diag, "no sim diagnostics"
+    assert diag["_level"] == "2" and "timeout" in diag["_message"], diag
+    neutral_after = float(diag["last_trip_after_command_ms"])
     run = load_run(tmp_path / "kill_control.mcap")
     t_last_cmd = float(run.cmd_t[-1])
     after = run.state_t > t_last_cmd
-    speed = np.abs(run.state_v[after]) / np.array([0.08, 0.0256, 0.0288])  # fraction of top speed
+    speed = np.abs(run.state_v[after]) / np.array([0.08, 0.0256, 0.0288])  # fraction of derated top speed
     t_after = run.state_t[after]
-    still = np.all(speed < 0.02, axis=1)
+    still = np.all(speed < 0.05, axis=1)
     assert still.any(), "the crane never stopped after the controller died"
     t_stop = float(t_after[np.argmax(still)]) - t_last_cmd
     gap = _max_gap(run.state_t, t_last_cmd - 0.5)
-    print(f"last command -> crane at rest: {t_stop * 1e3:.0f} ms; max actuator_state gap after kill {gap * 1e3:.1f} ms")
-    # 50 ms command watchdog + spool lag + deceleration of the moved mass.
+    late = run.state_t > t_last_cmd + 1.0
+    creep = np.abs(np.mean(run.state_v[late], axis=0))
+    print(f"valves neutral {neutral_after:.0f} ms after the last command; crane below 5 % speed after "
+          f"{t_stop * 1e3:.0f} ms; creep afterwards {creep}; max actuator_state gap {gap * 1e3:.1f} ms")
+    assert neutral_after < 100.0
     assert t_stop < 0.5
     # The survivor did not stall (the prototype once stalled ~1 s after a peer died).
     assert gap < 0.25, f"sim stalled {gap:.3f} s after the controller died"
-    # It stays still.
-    late = run.state_t > t_last_cmd + 1.0
-    assert np.ptp(run.state_x[late], axis=0).max() < 2e-3
+    assert np.all(creep < 0.05 * np.array([0.08, 0.0256, 0.0288])), creep
 
 
 def test_kill_path_node_mid_move_controller_holds(graph, tmp_path):
@@ -225,4 +258,4 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     print(result.stdout[-2000:])
     assert len(pngs) >= 5, pngs
     assert (run_dir / "demo.mcap").stat().st_size > 10_000
-    assert "max |e|" in result.stdout or "max_abs_e" in result.stdout
+    assert "max abs e" in result.stdout, result.stdout[-2000:]

@@ -74,7 +74,11 @@ kb_common_args() {
       --params) PARAMS="$(realpath "$2")"; shift 2 ;;
       --ns) NS="$2"; shift 2 ;;
       --run-dir) RUN_DIR="$2"; shift 2 ;;
+      # A node's own /**/<node> section in the parameters file beats -p (rcl's rule), so -p only
+      # sets keys that section does not have; --override FILE (same layout as the crane file,
+      # read after it) changes any key.
       -p) KB_ROS_ARGS+=(-p "$2"); shift 2 ;;
+      --override) KB_ROS_ARGS+=(--params-file "$(realpath "$2")"); shift 2 ;;
       *) KB_REST+=("$1"); shift ;;
     esac
   done

@@ -66,6 +66,8 @@ class CommandGate:
         self.commands = 0  #: fresh commands accepted
         self.timeouts = 0  #: watchdog trips
         self.rejected = 0  #: commands with the wrong number of values
+        #: at the latest watchdog trip: time from the last command to neutral [s] (NaN: no trip)
+        self.last_trip_latency = float("nan")
 
     def update(self, now: float, u: Sequence[float] | None) -> np.ndarray:
         """Feed the newest command (None when nothing new) at time ``now`` [s]; returns what
@@ -84,6 +86,7 @@ class CommandGate:
             if self._last_cmd is not None and not self._timed_out and now - self._last_cmd > self.timeout:
                 self._timed_out = True
                 self.timeouts += 1
+                self.last_trip_latency = now - self._last_cmd
             return self._neutral if self._faults() else self._u
 
     def set_publisher_count(self, count: int) -> None:

@@ -235,6 +235,7 @@ class SimNode(Node):
             "valve_command_publishers": self.gate.publishers,
             "commands": self.gate.commands,
             "watchdog_trips": self.gate.timeouts,
+            "last_trip_after_command_ms": self.gate.last_trip_latency * 1e3,
             "rejected_commands": self.gate.rejected,
             "actuator_state_published": self.published,
             "sim_time": self._sim.time,

@@ -137,6 +137,7 @@ def test_command_gate_rules() -> None:
     np.testing.assert_array_equal(gate.update(0.05, None), [0.1, 0.2, 0.3])  # within 50 ms: held
     assert np.all(gate.update(0.07, None) == 0.0)
     assert gate.faults == Fault.COMMAND_TIMEOUT and gate.timeouts == 1
+    assert gate.last_trip_latency == pytest.approx(0.06)  # last command at 0.01, trip seen at 0.07
     np.testing.assert_array_equal(gate.update(0.08, [0.4, 0.0, 0.0]), [0.4, 0.0, 0.0])
     gate.set_publisher_count(2)
     assert np.all(gate.update(0.09, [0.4, 0.0, 0.0]) == 0.0)
