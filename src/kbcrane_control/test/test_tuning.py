@@ -1,7 +1,7 @@
 """The tuner on the sim: batch closed loop, eq 30 choices, the GA's result, the gains file, the CLI.
 
 The whole file runs in well under a minute: the population runs use the compiled batch loop;
-the one GA run on the full demo path is small (population 10 x 6 generations); the full
+the one GA run on the full demo path is small (population 20 x 8 generations, ~10 s); the full
 50 x 30 run is bench/bench_tune.py.
 """
 
@@ -104,10 +104,12 @@ def test_same_seed_same_gains_on_the_closed_loop(short_problem) -> None:
 def test_tuned_gains_beat_table4_on_the_demo_path(demo_problem, tmp_path: Path) -> None:
     """A small GA run on the full demo path: its gains give a lower eq 30 objective than
     Table 4's, measured in the sim on identical noise; the report says by how much."""
-    cfg = GaConfig(*default_bounds(demo_problem), population=10).checked()
+    # 20 x 8 beat Table 4 for each of seeds 0-3 when measured (by 30 % for seed 0, 5 % at
+    # worst); 10 x 6 did not for every seed: too few runs to rely on.
+    cfg = GaConfig(*default_bounds(demo_problem), population=20).checked()
     lines = []
-    res = tune(demo_problem, cfg, 6, seed=0, on_generation=lambda line, total: lines.append(line))
-    assert [ln.generation for ln in lines] == list(range(6))
+    res = tune(demo_problem, cfg, 8, seed=0, on_generation=lambda line, total: lines.append(line))
+    assert [ln.generation for ln in lines] == list(range(8))
     summary = write_run(tmp_path, demo_problem, res)
     assert summary["objective_tuned"] < summary["objective_table4"]
     # The re-run for the report is the GA's own evaluation (deterministic, any batch place).
