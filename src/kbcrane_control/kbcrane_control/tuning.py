@@ -311,7 +311,7 @@ def evaluate_population(
         rms_e=np.sqrt(se / steps), rms_du=np.sqrt(sdu / (steps - 1)) / problem.dt,
         c1=np.asarray(C1[:n]), c2=np.asarray(C2[:n]),
     )
-    t_rec = np.arange(n_rec) * stride * problem.dt if stride > 0 else None
+    t_rec = np.arange(n_rec, dtype=np.float64) * (stride * problem.dt) if stride > 0 else None
     return PopulationResult(
         k_p=gains, terms=terms, max_abs_e=max_e, max_abs_u_raw=max_u, wall_time=wall,
         t=t_rec, x=rec_x if stride > 0 else None, u_raw=rec_u if stride > 0 else None,

@@ -196,6 +196,9 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         print("interrupted", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
+    if summary["reduction"] < 0.0:
+        print(f"kbcrane tune: warning: the tuned gains score {-100 * summary['reduction']:.1f} % worse than "
+              "Table 4's on this path: too small a run to find better ones", file=sys.stderr, flush=True)
     gains = ", ".join(f"{v:.6g}" for v in summary["tuned_k_p"])
     print(f"tuned k_p=[{gains}] objective={summary['objective_tuned']:.6g} "
           f"table4={summary['objective_table4']:.6g} lower_by={100 * summary['reduction']:.1f}% "
