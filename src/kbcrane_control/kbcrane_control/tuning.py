@@ -327,22 +327,32 @@ ERROR_LIMIT = {"rad": 0.04, "m": 0.01}
 def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Default search bounds per gain, from the crane file [1/rad, 1/m].
 
-    - lower = u~ / e_limit: at standstill the valve stays closed while |u_raw| < u~ (eq 34),
-      i.e. |e| < u~ / k_p; a smaller gain could leave an error beyond the paper's error limits
-      (0.04 rad, 0.01 m) with the valve closed. HMF 2020K4: 0.25 1/rad, 1 1/m, 1 1/m.
+    - lower = u~ / goal_tolerance: at standstill the valve stays closed while |u_raw| < u~
+      (eq 34), i.e. while |e| < u~ / k_p. A smaller gain would let the crane stop, valve closed,
+      outside the path generator's goal tolerance (kbcrane_path_node ``goal_tolerance``), so a
+      goal could never be DONE. Eq 30 alone rewards low gains on a noisy sensor (its du/dt term
+      is mostly noise times k_p), so without this bound the GA ran to u~ / 0.04 rad and
+      u~ / 0.01 m and the standstill band grew to 40 mrad / 10 mm (measured). Where a goal
+      tolerance is 0 (check off) the paper's error limits (0.04 rad, 0.01 m) stand in.
+      HMF 2020K4 with goal_tolerance [0.01 rad, 3 mm, 3 mm]: 1 1/rad, 3.33 1/m, 3.33 1/m.
     - upper = omega_n / max(v_max_out, v_max_in) (Tables 1, 2): the P loop's crossover
       k_p v_max then stays below the lowest natural frequency the path generator assumes; above
       it the measured sweep saturates the valves (slew: u_raw at 1 from k_p ~ 11.6 1/rad).
       HMF 2020K4: 10 1/rad, 87 1/m, 106 1/m.
 
-    Table 4 (4.68, 4.72, 19.71) lies inside with room on both sides.
+    Table 4 (4.68, 4.72, 19.71) lies inside.
     """
     from kbcrane_path.limits import ActuatorLimits
     from kbcrane_path.params_file import load_node_params
 
     limits = ActuatorLimits.from_params(load_node_params(NODE_NAME, problem.params_file))
+    goal_tolerance = load_node_params("kbcrane_path_node", problem.params_file).get("goal_tolerance")
+    tolerances = [float(g) for g in goal_tolerance] if goal_tolerance else [0.0] * limits.n
     u_t = problem.controller.u_tilde
-    lower = tuple(round(u_t / ERROR_LIMIT.get(unit, 0.01), 6) for unit in limits.units)
+    lower = tuple(
+        round(u_t / (tol if tol > 0 else ERROR_LIMIT.get(unit, 0.01)), 6)
+        for tol, unit in zip(tolerances, limits.units)
+    )
     upper = tuple(round(w / max(vo, vi), 3) for w, vo, vi in zip(limits.omega_n, limits.v_max_out, limits.v_max_in))
     return lower, upper
 

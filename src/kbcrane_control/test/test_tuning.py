@@ -84,10 +84,26 @@ def test_common_random_numbers_and_threads(short_problem) -> None:
 
 def test_default_bounds_from_the_crane_file(short_problem) -> None:
     lower, upper = default_bounds(short_problem)
-    # u~ / (0.04 rad, 0.01 m, 0.01 m) and omega_n / max(v_max_out, v_max_in) (Tables 1, 2)
-    np.testing.assert_allclose(lower, [0.25, 1.0, 1.0])
+    # u~ / goal_tolerance (0.01 rad, 3 mm, 3 mm) and omega_n / max(v_max_out, v_max_in) (Tables 1, 2)
+    np.testing.assert_allclose(lower, [1.0, 0.01 / 0.003, 0.01 / 0.003], rtol=1e-5)
     np.testing.assert_allclose(upper, [1.0 / 0.1, 4.0 / 0.046, 5.0 / 0.047], rtol=1e-4)
     assert np.all(np.asarray(lower) < table4_gains()) and np.all(table4_gains() < np.asarray(upper))
+
+
+def test_lower_bound_falls_back_to_the_papers_error_limits(short_problem, tmp_path: Path) -> None:
+    """With the goal-tolerance check off (0), u~ / (0.04 rad, 0.01 m) bounds the gains."""
+    import dataclasses
+
+    import yaml
+
+    from kbcrane_path.params_file import DEFAULT_PARAMS_FILE
+
+    doc = yaml.safe_load(Path(short_problem.params_file or DEFAULT_PARAMS_FILE).read_text())
+    doc["/**/kbcrane_path_node"]["ros__parameters"]["goal_tolerance"] = [0.0, 0.0, 0.0]
+    f = tmp_path / "crane.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    lower, _ = default_bounds(dataclasses.replace(short_problem, params_file=str(f)))
+    np.testing.assert_allclose(lower, [0.25, 1.0, 1.0])
 
 
 def test_same_seed_same_gains_on_the_closed_loop(short_problem) -> None:
