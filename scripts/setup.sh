@@ -80,7 +80,9 @@ if [ "$(cat "$stamp_dir/pkgs" 2>/dev/null)" != "$pkgs_hash" ]; then
   log "installing kbcrane Python packages (editable)"
   args=()
   for p in src/kbcrane_path src/kbcrane_control src/kbcrane_sim src/kbcrane_hw; do args+=(-e "$p"); done
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation "${args[@]}"
+  # --use-pep517: an editable install through setuptools' PEP 660 hook; pip 23's legacy
+  # "setup.py develop" fallback fails on ROS's [develop] script_dir option with setuptools 80.
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --use-pep517 "${args[@]}"
   echo "$pkgs_hash" > "$stamp_dir/pkgs"
 fi
 log "ready: $VENV"
