@@ -105,10 +105,12 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
     ns = f"/bench{os.getpid()}_{int(rate)}_{state_input}"
     exe = Path(sys.executable).parent / "kbcrane_path_node"
     # A second params file overrides the node's section; "-p" would not: rcl lets a node-specific
-    # section of a params file win over "-p" overrides, which are wildcard entries.
+    # section of a params file win over "-p" overrides, which are wildcard entries. The state here
+    # stands still while the goal runs: path tolerance off, or the goal would abort after ~1 s.
     overlay = Path(tempfile.mkdtemp()) / "overlay.yaml"
     overlay.write_text(
         f"/**/kbcrane_path_node:\n  ros__parameters:\n    publish_rate_hz: {rate}\n    state_input: {state_input}\n"
+        "    path_tolerance: [0.0, 0.0, 0.0]\n"
     )
     cmd = [str(exe), "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(REPO / "config" / "hmf2020k4.yaml"),
            "--params-file", str(overlay)]

@@ -46,14 +46,43 @@
     publish_rate_hz: 500.0
     # Goals with more waypoints are rejected.
     max_waypoints: 10000
-    # A goal is rejected when no actuator_state arrived within this time [s].
+    # No actuator_state within this time [s]: a goal is rejected, a running goal is ABORTED
+    # (the last setpoint is held, re-anchored to the measured position once state returns).
     state_timeout: 0.5
+    # Goal supervision, as joint_trajectory_controller's constraints; per actuator
+    # [rad, m, m], an entry of 0 turns that check off for that actuator.
+    # path_tolerance: while a goal runs (moving, settling or stopping), |setpoint - measured|
+    # above it ends the goal ABORTED and the setpoint holds the *measured* position, so a
+    # controller whose state watchdog went neutral (it resumes only from a setpoint near the
+    # measured position) takes over again without a jump.
+    # ASSUMPTION: 2.5x (slew) and 3x (cylinders) the paper's tracking errors (< 0.04 rad,
+    # < 0.01 m, Section 5.2; closed loop on the sim core: 0.008 rad, 0.006 m, 0.009 m): never
+    # reached while the crane follows, reached 1.25 s (slew) / 0.8-1.2 s (cylinders) after it
+    # stops while the setpoint runs at the derated top speed.
+    path_tolerance: [0.1, 0.03, 0.03]
+    # goal_tolerance: when the plan's time is over the goal stays MOVING ("settling") until
+    # every |last waypoint - measured| is below it, then DONE. It must exceed the controller's
+    # closed-valve band |e| < u~ / k_p (eq 34 with Table 4: 2.1 mrad, 2.1 mm, 0.5 mm), where the
+    # valves close and the error stops shrinking, plus sensor noise and quantization (0.1 mrad,
+    # 0.01 mm). ASSUMPTION: slew 0.01 rad, as its ~1 rad/s structural mode still rings
+    # 3-6 mrad at the plan's end (closed loop on the sim core, kbcrane_control.closed_loop);
+    # cylinders 3 mm = main's band + 0.9 mm, the same for the knuckle (measured at the plan's
+    # end: 0.3-0.6 mm on both).
+    goal_tolerance: [0.01, 0.003, 0.003]
+    # goal_time [s]: not within goal_tolerance this long after the plan's end: ABORTED (the last
+    # waypoint stays held either way); 0 = no limit. ASSUMPTION: 3 s. The P loop closes an end
+    # error with the time constant 1 / (k_p v_max), slowest on main (4.6-6.6 s), so 3 s allows
+    # an end error up to ~1.6 x goal_tolerance; the measured end errors are inside at once, and
+    # a crane that cannot get there is reported after 3 s rather than never.
+    goal_time: 3.0
     # Optional pump-flow budget (beyond the paper): 0 disables it.
     # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.
     pump_flow_max: 0.0
     # How actuator_state is read: "poll" = the newest sample is taken on demand (goal
-    # arrival, 10 Hz status); "callback" = an executor callback per message. Measured at 1 kHz
-    # state: node 19 % CPU with poll, 85 % with callback.
+    # arrival, 10 Hz status, and 100 Hz in the setpoint loop while a goal runs, for the
+    # tolerances); "callback" = an executor callback per message. Measured at 1 kHz state:
+    # node 19 % CPU with poll, 85 % with callback (the 100 Hz supervision take: 500 Hz poll
+    # measured 12.4 % with it, 12 % before).
     state_input: poll
     # Real-time scheduling of the setpoint loop thread (applied where the OS permits): 0 = off.
     rt_priority: 0

@@ -21,6 +21,27 @@ Behaviour (documented in the README, section "kbcrane_path_node"):
 - Cancel of a goal that waits behind a preemption stop drops it; cancel of the moving goal is
   a controlled stop.
 
+Supervision of a running goal against the measured position (:class:`Tolerances`; what
+joint_trajectory_controller users know as path / goal tolerances and goal_time). The caller
+passes the newest measured position and its age into every :meth:`tick`:
+
+- Path tolerance: while a goal runs (MOVING, settling included, or STOPPING) and the state is
+  fresh, |setpoint - measured| above ``path`` on any actuator ends the goal ABORTED, naming the
+  actuator, and the setpoint becomes a hold of the *measured* position with v = 0. Why not the
+  setpoint, as after a stop: the crane did not follow (the controller's state watchdog sent the
+  valves to 0, an e-stop, a stuck valve), the controller resumes only from a fresh setpoint near
+  the measured position, and a hold there is reached without a jump. A goal queued behind a stop
+  is dropped (its plan starts at that stop's end, where the crane is not).
+- Stale state: no actuator_state within ``state_timeout`` while a goal runs ends it ABORTED and
+  holds the last setpoint (nothing newer is known); once a fresh state arrives the hold is
+  re-anchored to the measured position (the controller went neutral meanwhile, the crane is
+  wherever it stopped).
+- Goal tolerance: when the plan's time is over the goal stays MOVING ("settling") until every
+  actuator is within ``goal`` of the last waypoint (DONE), or ends ABORTED after ``goal_time``
+  naming the actuator; either way the last waypoint stays held (standard JTC behaviour: the
+  crane is near it and the controller keeps closing the error).
+- A tolerance of 0 turns that check off for that actuator; ``goal_time`` 0 waits without limit.
+
 Thread safety: requests are put by one thread (the executor); the slot is lock-protected;
 :attr:`snapshot` is an immutable object replaced atomically; events go through a deque and a
 ``notify`` callable (the node triggers a guard condition with it).
@@ -28,6 +49,7 @@ Thread safety: requests are put by one thread (the executor); the slot is lock-p
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import deque
 from collections.abc import Callable
@@ -50,6 +72,33 @@ class PathState(IntEnum):
     DONE = 3
     ABORTED = 4
     REJECTED = 5
+
+
+class AbortKind(IntEnum):
+    """Why the executive itself ended a goal (counted for diagnostics)."""
+
+    PATH_TOLERANCE = 0
+    STATE_TIMEOUT = 1
+    GOAL_TOLERANCE = 2
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Supervision of a running goal against the measured position. Units: [rad, m], [s].
+
+    The default supervises nothing (the pure planner tests, tools without a measurement).
+    """
+
+    #: Per actuator: max |setpoint - measured| while a goal runs; 0 = off; () = all off.
+    path: tuple[float, ...] = ()
+    #: Per actuator: max |last waypoint - measured| for DONE; 0 = off; () = all off (DONE when
+    #: the plan's time is over, as before supervision existed).
+    goal: tuple[float, ...] = ()
+    #: Time after the plan's end to get within ``goal``; 0 = no limit (as in JTC).
+    goal_time: float = 0.0
+    #: The measured position is fresh up to this age; older while a goal runs: ABORTED.
+    #: inf = never stale.
+    state_timeout: float = math.inf
 
 
 @dataclass
@@ -76,6 +125,7 @@ class Snapshot:
     t0_ns: int  #: monotonic start time of ``plan``
     last_goal_id: int  #: the goal whose setpoint is published (0 before the first goal)
     queued: Goal | None  #: a goal waiting for the current stop to end
+    settling: bool = False  #: MOVING past the plan's end, waiting for the goal tolerance
 
     @property
     def moving(self) -> bool:
@@ -143,12 +193,16 @@ class _Slot:
 class PathExecutive:
     """The loop-side schedule: which plan is sampled, since when, for which goal.
 
-    :param cfg: planner configuration (for hold plans).
+    :param cfg: planner configuration (for hold plans; actuator names and units for messages).
     :param notify: called (from the loop thread) after events were queued; must be cheap
         and thread-safe (the node passes a guard condition's ``trigger``).
+    :param tolerances: supervision of running goals (default: none).
+    :raises ValueError: a tolerance list of the wrong length or with a negative entry.
     """
 
-    def __init__(self, cfg: PlannerConfig, notify: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self, cfg: PlannerConfig, notify: Callable[[], None] | None = None, tolerances: Tolerances | None = None
+    ) -> None:
         self.cfg = cfg
         self._notify = notify or (lambda: None)
         self._slot = _Slot()
@@ -161,6 +215,39 @@ class PathExecutive:
         self._last_goal_id = 0
         self._segment = 0
         self.snapshot = Snapshot(PathState.IDLE, None, None, 0, 0, None)
+        # Supervision. Off entries are inf so one vectorized comparison covers all actuators.
+        n = cfg.limits.n
+        self.tolerances = tol = tolerances or Tolerances()
+        self._names = cfg.limits.names
+        self._units = cfg.limits.units
+        self._path_tol = self._tolerance_array(tol.path, n, "path")
+        self._goal_tol = self._tolerance_array(tol.goal, n, "goal")
+        self._path_on = bool(np.isfinite(self._path_tol).any())
+        self._goal_on = bool(np.isfinite(self._goal_tol).any())
+        if not (tol.goal_time >= 0.0 and tol.state_timeout > 0.0):
+            raise ValueError(f"goal_time must be >= 0 and state_timeout > 0, got {tol.goal_time}, {tol.state_timeout}")
+        self._goal_time_ns = round(tol.goal_time * _NS) if math.isfinite(tol.goal_time) else 0
+        self._err = np.zeros(n)  # preallocated: the per-tick check allocates no array
+        self._over = np.zeros(n, dtype=bool)
+        self._settling = False
+        self._settle_start_ns = 0
+        self._settle_announced = False
+        self._reanchor = False  #: after a stale-state abort: hold the measured position once fresh
+        self._hold_segment = 0  #: segment reported while holding after an abort
+        #: Goals ended by the executive itself, per :class:`AbortKind` (read by diagnostics).
+        self.aborts = [0, 0, 0]
+        self.last_abort = ""  #: message of the newest of those aborts
+
+    @staticmethod
+    def _tolerance_array(values: tuple[float, ...], n: int, what: str) -> np.ndarray:
+        if len(values) == 0:
+            return np.full(n, math.inf)
+        if len(values) != n:
+            raise ValueError(f"{what} tolerance has {len(values)} values, expected {n}")
+        arr = np.array(values, dtype=float)
+        if not np.all(arr >= 0.0):
+            raise ValueError(f"{what} tolerance must be >= 0 (0 = off), got {list(values)}")
+        return np.where(arr > 0.0, arr, math.inf)
 
     # ------------------------------------------------------------------ requests (any thread)
     def init_hold(self, position: np.ndarray) -> None:
@@ -178,9 +265,22 @@ class PathExecutive:
         return ticket
 
     # ------------------------------------------------------------------ loop thread
-    def tick(self, now_ns: int, pos_out: np.ndarray, vel_out: np.ndarray) -> bool:
-        """Handle a pending request, advance the schedule, sample the setpoint at ``now_ns``.
+    def tick(
+        self,
+        now_ns: int,
+        pos_out: np.ndarray,
+        vel_out: np.ndarray,
+        measured: np.ndarray | None = None,
+        state_age: float = math.inf,
+    ) -> bool:
+        """Handle a pending request, advance the schedule, sample the setpoint at ``now_ns``,
+        and supervise a running goal against ``measured``.
 
+        :param now_ns: monotonic time of the tick [ns].
+        :param measured: newest measured position (N,) [rad, m], or None when none is known;
+            pass it on every tick (a goal handed over by a request is supervised from the
+            tick that starts it).
+        :param state_age: its age at ``now_ns`` [s] (inf when none).
         :returns: False while there is nothing to publish (no state yet), else True with
             ``pos_out`` / ``vel_out`` filled in; :attr:`segment`, :attr:`goal_id` and
             :attr:`moving` describe the sample.
@@ -191,14 +291,24 @@ class PathExecutive:
         plan = self._plan
         if plan is None:
             return False
-        if self._state != PathState.IDLE and now_ns - self._t0 >= plan.duration * _NS:
-            self._finish(now_ns)
-            plan = self._plan
-            assert plan is not None
-        k = plan.sample_into((now_ns - self._t0) / _NS, pos_out, vel_out)
-        if plan.kind == "stop" and plan.stopped_in_segment is not None:
-            k = plan.stopped_in_segment
-        self._segment = k
+        if self._state != PathState.IDLE and not self._settling and now_ns - self._t0 >= plan.duration * _NS:
+            if self._state == PathState.MOVING and self._goal_on:
+                # The plan's time is over; the goal is over once the crane is there.
+                self._settling = True
+                self._settle_start_ns = self._t0 + round(plan.duration * _NS)
+                self._settle_announced = False
+                self._publish_snapshot()
+            else:
+                self._finish(now_ns)
+                plan = self._plan
+                assert plan is not None
+        self._sample(plan, now_ns, pos_out, vel_out)
+        if self._state != PathState.IDLE:
+            self._supervise(now_ns, pos_out, vel_out, measured, state_age)
+        elif self._reanchor and measured is not None and state_age <= self.tolerances.state_timeout:
+            # State is back after a stale-state abort: hold where the crane actually is.
+            self._reanchor = False
+            self._hold(measured, now_ns, pos_out, vel_out)
         return True
 
     @property
@@ -214,9 +324,115 @@ class PathExecutive:
     def moving(self) -> bool:
         return self._state != PathState.IDLE
 
+    @property
+    def wants_state(self) -> bool:
+        """True while :meth:`tick` uses the measured position (a goal runs, or a re-anchor waits)."""
+        return self._state != PathState.IDLE or self._reanchor
+
     # ------------------------------------------------------------------ internals
+    def _sample(self, plan: Plan, now_ns: int, pos_out: np.ndarray, vel_out: np.ndarray) -> None:
+        k = plan.sample_into((now_ns - self._t0) / _NS, pos_out, vel_out)
+        if plan.kind == "stop" and plan.stopped_in_segment is not None:
+            k = plan.stopped_in_segment
+        elif plan.kind == "hold":
+            k = self._hold_segment
+        self._segment = k
+
+    def _supervise(
+        self, now_ns: int, pos_out: np.ndarray, vel_out: np.ndarray, measured: np.ndarray | None, age: float
+    ) -> None:
+        """Path tolerance, stale state and (past the plan's end) goal tolerance of the running goal."""
+        tol = self.tolerances
+        goal = self._goal
+        assert goal is not None
+        if measured is None or not age <= tol.state_timeout:
+            if age > tol.state_timeout:
+                what = "no actuator_state received" if not math.isfinite(age) else f"actuator_state {age:.3f} s old"
+                self._abort(AbortKind.STATE_TIMEOUT, now_ns, f"goal {goal.goal_id}: {what} (> state_timeout "
+                            f"{tol.state_timeout:g} s); holding the last setpoint until it returns",
+                            pos_out, pos_out, vel_out)
+                self._reanchor = True
+            elif self._settling and self._goal_time_ns and now_ns - self._settle_start_ns >= self._goal_time_ns:
+                self._abort(AbortKind.GOAL_TOLERANCE, now_ns, f"goal {goal.goal_id}: no measured position to check "
+                            f"the goal tolerance within goal_time {tol.goal_time:g} s")
+            return
+        if not (self._path_on or self._settling):
+            return
+        err, over = self._err, self._over
+        np.subtract(pos_out, measured, out=err)
+        np.abs(err, out=err)
+        if self._path_on:
+            np.greater(err, self._path_tol, out=over)
+            if over.any():
+                i = self._worst(self._path_tol)
+                self._abort(AbortKind.PATH_TOLERANCE, now_ns, f"goal {goal.goal_id}: path tolerance exceeded on "
+                            f"{self._describe(i, self._path_tol)}; holding the measured position",
+                            measured, pos_out, vel_out)
+                return
+        if not self._settling:
+            return
+        np.greater(err, self._goal_tol, out=over)
+        settle = (now_ns - self._settle_start_ns) / _NS
+        if not over.any():
+            self._finish(now_ns, f" (within goal_tolerance {settle:.3f} s after the plan's end)")
+        elif self._goal_time_ns and now_ns - self._settle_start_ns >= self._goal_time_ns:
+            i = self._worst(self._goal_tol)
+            self._abort(AbortKind.GOAL_TOLERANCE, now_ns, f"goal {goal.goal_id}: goal tolerance not reached within "
+                        f"goal_time {tol.goal_time:g} s on {self._describe(i, self._goal_tol)}; holding the last waypoint")
+        elif not self._settle_announced:
+            self._settle_announced = True
+            i = self._worst(self._goal_tol)
+            self._event(PathState.MOVING, goal, f"goal {goal.goal_id}: settling, {self._describe(i, self._goal_tol)}",
+                        now_ns)
+            self._notify()
+
+    def _worst(self, tolerance: np.ndarray) -> int:
+        """The actuator furthest beyond its tolerance (by ratio), from the last check's errors."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(np.isfinite(tolerance), self._err / tolerance, -1.0)
+        return int(np.argmax(ratio))
+
+    def _describe(self, i: int, tolerance: np.ndarray) -> str:
+        unit = self._units[i] if i < len(self._units) else ""
+        rel = ">" if self._err[i] > tolerance[i] else "<="
+        return f"{self._names[i]}: |e| = {self._err[i]:.4g} {unit} {rel} {tolerance[i]:.4g} {unit}"
+
+    def _hold(self, position: np.ndarray, now_ns: int, pos_out: np.ndarray, vel_out: np.ndarray) -> None:
+        """Hold ``position`` (copied) from now on, v = 0, and write it into the outputs already."""
+        self._plan = Plan.hold(position, self.cfg)
+        self._t0 = now_ns
+        self._hold_segment = self._segment
+        self._sample(self._plan, now_ns, pos_out, vel_out)
+        self._publish_snapshot()
+
+    def _abort(
+        self, kind: AbortKind, now_ns: int, message: str, hold_at: np.ndarray | None = None,
+        pos_out: np.ndarray | None = None, vel_out: np.ndarray | None = None,
+    ) -> None:
+        """End the running goal (and drop a queued one), then hold ``hold_at`` from this tick on
+        (None: keep sampling the finished plan, i.e. hold its last waypoint)."""
+        goal = self._goal
+        assert goal is not None
+        self._event(PathState.ABORTED, goal, message, now_ns)
+        queued, self._queued = self._queued, None
+        if queued is not None:
+            # Planned from the stop's end, where the crane is not: it cannot start.
+            self._event(PathState.ABORTED, queued, f"goal {queued.goal_id}: dropped before it started, goal "
+                        f"{goal.goal_id} aborted", now_ns)
+        self.aborts[kind] += 1
+        self.last_abort = message
+        self._goal = None
+        self._state = PathState.IDLE
+        self._settling = False
+        if hold_at is not None:
+            assert pos_out is not None and vel_out is not None
+            self._hold(hold_at, now_ns, pos_out, vel_out)
+        self._publish_snapshot()
+        self._notify()
+
     def _publish_snapshot(self) -> None:
-        self.snapshot = Snapshot(self._state, self._goal, self._plan, self._t0, self._last_goal_id, self._queued)
+        self.snapshot = Snapshot(self._state, self._goal, self._plan, self._t0, self._last_goal_id, self._queued,
+                                 self._settling)
 
     def _event(self, state: PathState, goal: Goal, message: str, now_ns: int) -> None:
         self.events.append(Event(state, goal, message, now_ns))
@@ -227,6 +443,8 @@ class PathExecutive:
         self._goal = goal
         goal.started_ns = t0
         self._state = PathState.MOVING
+        self._settling = False
+        self._reanchor = False  # the goal starts from the measured position
         self._last_goal_id = goal.goal_id
         self._event(PathState.MOVING, goal, f"goal {goal.goal_id}: moving, {goal.plan.segment_count} segments, "
                     f"{goal.plan.duration:.3f} s", now_ns)
@@ -236,6 +454,7 @@ class PathExecutive:
         self._plan = self._plan.stop_at((now_ns - self._t0) / _NS)
         self._t0 = now_ns
         self._state = PathState.STOPPING
+        self._settling = False
         self._goal.stop_reason = reason
         self._event(PathState.STOPPING, self._goal, f"goal {self._goal.goal_id}: stopping ({reason}), "
                     f"standstill in {self._plan.duration:.3f} s", now_ns)
@@ -286,20 +505,22 @@ class PathExecutive:
             req.end = plan.end.copy()
             req.stop_duration = max(0.0, plan.duration - (now_ns - self._t0) / _NS) if self._state != PathState.IDLE else 0.0
 
-    def _finish(self, now_ns: int) -> None:
-        """The plan of the current state ran out: DONE, or end of a stop (then a queued goal)."""
+    def _finish(self, now_ns: int, note: str = "") -> None:
+        """The current state is over: DONE (``note`` says how it settled), or the end of a stop
+        (then a queued goal starts)."""
         plan = self._plan
         goal = self._goal
         assert plan is not None
         end_ns = self._t0 + round(plan.duration * _NS)
         if self._state == PathState.MOVING and goal is not None:
             self._event(PathState.DONE, goal, f"goal {goal.goal_id}: done, reached waypoint "
-                        f"{goal.plan.segment_count - 1}", now_ns)
+                        f"{goal.plan.segment_count - 1}{note}", now_ns)
         elif self._state == PathState.STOPPING and goal is not None:
             self._event(PathState.ABORTED, goal, f"goal {goal.goal_id}: {goal.stop_reason}; stopped in segment "
                         f"{plan.stopped_in_segment}", now_ns)
         self._goal = None
         self._state = PathState.IDLE
+        self._settling = False
         queued, self._queued = self._queued, None
         if queued is not None:
             # The queued plan starts at this stop's end point, at the instant the stop ended.

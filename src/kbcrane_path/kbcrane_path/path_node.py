@@ -6,8 +6,12 @@ state machine (:mod:`kbcrane_path.executive`). All names are relative, so
 
 - ``actuator_state`` (sensor_msgs/JointState, by name): read on demand (``state_input:
   poll``, a :class:`~kbcrane_path.ros_io.PolledSubscription` taken by the executor thread
-  when a goal arrives and by the 10 Hz status timer), so the 1 kHz state stream costs this
-  node no Python callback per message; ``callback`` is kept for the measurement (README).
+  when a goal arrives and by the 10 Hz status timer, and by the loop thread at
+  ``STATE_POLL_RATE_HZ`` while a goal runs), so the 1 kHz state stream costs this node no
+  Python callback per message; ``callback`` is kept for the measurement (README).
+- Goal supervision (:class:`~kbcrane_path.executive.Tolerances`): ``path_tolerance``,
+  ``goal_tolerance``, ``goal_time`` and ``state_timeout``; an abort holds the measured
+  position so the controller can resume (see :mod:`kbcrane_path.executive`).
 - ``move_waypoints`` (kbcrane_msgs/srv/MoveWaypoints) and ``follow_waypoints``
   (kbcrane_msgs/action/FollowWaypoints, feedback at 10 Hz, cancel = controlled stop).
 - ``stop`` (std_srvs/srv/Trigger): controlled stop, then the reached setpoint is held.
@@ -28,6 +32,7 @@ from __future__ import annotations
 import gc
 import itertools
 import math
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -44,8 +49,8 @@ from std_srvs.srv import Trigger
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
 from kbcrane_msgs.srv import MoveWaypoints
-from kbcrane_path.executive import Event, Goal, PathExecutive, PathState
-from kbcrane_path.path_settings import NODE_NAME, STATUS_RATE_HZ, NodeSettings
+from kbcrane_path.executive import AbortKind, Event, Goal, PathExecutive, PathState, Tolerances
+from kbcrane_path.path_settings import NODE_NAME, STATE_POLL_RATE_HZ, STATUS_RATE_HZ, NodeSettings
 from kbcrane_path.planner import PlanError, PlannerConfig, plan_waypoints
 from kbcrane_path.realtime import PeriodicLoop
 from kbcrane_path.ros_io import (
@@ -80,7 +85,11 @@ PARAMS: dict[str, str] = {
     "area_out": "effective area extending per actuator [m^2; slew m^3/rad] (flow budget, reports)",
     "area_in": "effective area retracting per actuator [m^2; slew m^3/rad] (flow budget, reports)",
     "publish_rate_hz": "setpoint stream rate [Hz]",
-    "state_timeout": "goals are rejected when no actuator_state arrived within this time [s]",
+    "state_timeout": "no actuator_state within this time [s]: goals are rejected, a running goal is aborted",
+    "path_tolerance": "per actuator: max |setpoint - measured| while a goal runs, else ABORTED and hold the "
+                      "measured position [rad, m]; 0 = off",
+    "goal_tolerance": "per actuator: max |last waypoint - measured| for DONE [rad, m]; 0 = off",
+    "goal_time": "time after the plan's end to get within goal_tolerance, else ABORTED [s]; 0 = no limit",
     "rt_priority": "SCHED_FIFO priority of the setpoint loop thread, 0 = normal scheduling",
     "cpu_affinity": "CPU to pin the setpoint loop thread to, -1 = none",
     "state_input": "'poll' (take the newest actuator_state on demand; default) or 'callback'",
@@ -90,19 +99,23 @@ PARAMS: dict[str, str] = {
 class StateInput:
     """The newest actuator_state in configured actuator order, with its receive time.
 
-    ``poll``: a PolledSubscription drained on demand (executor thread only). ``callback``: an
-    executor callback per message that only stores the reference (converted on demand).
+    ``poll``: a PolledSubscription drained on demand. ``callback``: an executor callback per
+    message that only stores the reference (converted on demand). :meth:`update` is called by
+    the executor thread (goal arrival, status timer) and by the loop thread (while a goal
+    runs); a lock serializes them, and :attr:`latest` is replaced as one tuple so a reader
+    never pairs a position with another message's receive time.
     """
 
     def __init__(self, node: Node, names: list[str], mode: str) -> None:
         self._names = names
         self._n = len(names)
         self._mode = mode
+        self._lock = threading.Lock()
         self._index: np.ndarray | None = None
         self._index_for: list[str] | None = None
         self._raw: tuple[JointState, int] | None = None
-        self.position: np.ndarray | None = None  #: newest valid position (N,)
-        self.received_ns = 0  #: its receive time (system clock)
+        #: Newest valid (position (N,), receive time [ns, system clock]); None before the first.
+        self.latest: tuple[np.ndarray, int] | None = None
         self.problem = "no actuator_state received"  #: why the newest message was unusable
         self.messages = 0
         if mode == "poll":
@@ -115,8 +128,24 @@ class StateInput:
         self._raw = (msg, time.time_ns())
         self.messages += 1
 
+    @property
+    def position(self) -> np.ndarray | None:
+        """Newest valid position (N,) [rad, m] (do not modify it)."""
+        latest = self.latest
+        return None if latest is None else latest[0]
+
+    @property
+    def received_ns(self) -> int:
+        """Receive time of :attr:`position` (system clock) [ns], 0 before the first."""
+        latest = self.latest
+        return 0 if latest is None else latest[1]
+
     def update(self) -> None:
-        """Take the newest message, if any, and convert it."""
+        """Take the newest message, if any, and convert it (thread-safe)."""
+        with self._lock:
+            self._update()
+
+    def _update(self) -> None:
         if self._sub is not None:
             got = self._sub.take_latest()
             if got is not None:
@@ -146,15 +175,15 @@ class StateInput:
         if not np.all(np.isfinite(pos)):
             self.problem = "actuator_state has NaN or inf positions"
             return
-        self.position = pos
-        self.received_ns = received
+        self.latest = (pos, received)
         self.problem = ""
 
     def age(self, now_sys_ns: int) -> float:
         """Seconds since the newest valid state arrived (inf when none)."""
-        if self.position is None:
+        latest = self.latest
+        if latest is None:
             return math.inf
-        return max(0.0, (now_sys_ns - self.received_ns) / _NS)
+        return max(0.0, (now_sys_ns - latest[1]) / _NS)
 
 
 class StampClock:
@@ -195,9 +224,9 @@ class PathNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         params = declare_params(self, PARAMS)
         self._cfg = PlannerConfig.from_params(params)
-        self._settings = NodeSettings.from_params(params)
         self._names = list(self._cfg.limits.names)
         self._n = len(self._names)
+        self._settings = s = NodeSettings.from_params(params, self._n)
         self._ids = itertools.count(1)
         self._next_id = next(self._ids)
         self.accepted = 0
@@ -212,7 +241,10 @@ class PathNode(Node):
 
         self._state = StateInput(self, self._names, self._settings.state_input)
         self._events_gc = self.create_guard_condition(self._on_events)
-        self._exec = PathExecutive(self._cfg, notify=self._events_gc.trigger)
+        self._exec = PathExecutive(self._cfg, notify=self._events_gc.trigger, tolerances=Tolerances(
+            path=s.path_tolerance, goal=s.goal_tolerance, goal_time=s.goal_time, state_timeout=s.state_timeout))
+        self._poll_period_ns = round(_NS / STATE_POLL_RATE_HZ)
+        self._next_poll_ns = 0
         self._sp_pub = self.create_publisher(ActuatorSetpoint, "setpoint", STREAM_QOS)
         self._status_pub = self.create_publisher(PathStatus, "path_status", STATUS_QOS)
         self.create_service(MoveWaypoints, "move_waypoints", self._on_move)
@@ -230,7 +262,6 @@ class PathNode(Node):
         self._sp_msg = ActuatorSetpoint()
         self._stamps = StampClock()
         self.published = 0
-        s = self._settings
         self._loop = PeriodicLoop(
             1.0 / s.publish_rate_hz, self._tick, name="kbcrane_path", rt_priority=s.rt_priority, cpu=s.cpu_affinity,
             overrun_s=max(0.002, 2.0 / s.publish_rate_hz),
@@ -243,16 +274,41 @@ class PathNode(Node):
         self.get_logger().info(
             f"path generator for {self._names}: setpoints at {s.publish_rate_hz:g} Hz, "
             f"max_waypoints {self._cfg.max_waypoints}, pump budget "
-            f"{self._cfg.pump_flow_max if self._cfg.budget_enabled else 'off'}, state input {s.state_input}"
+            f"{self._cfg.pump_flow_max if self._cfg.budget_enabled else 'off'}, state input {s.state_input}; "
+            f"path_tolerance {self._tolerance_text(s.path_tolerance)}, goal_tolerance "
+            f"{self._tolerance_text(s.goal_tolerance)}, goal_time {s.goal_time:g} s, state_timeout {s.state_timeout:g} s"
         )
+        if not any(v > 0.0 for v in s.path_tolerance):
+            self.get_logger().warning("path_tolerance is off: a crane that stops following the setpoint "
+                                      "(controller watchdog, e-stop) is not detected")
+
+    def _tolerance_text(self, values: tuple[float, ...]) -> str:
+        if not any(v > 0.0 for v in values):
+            return "off"
+        units = self._cfg.limits.units
+        return "[" + ", ".join(f"{v:g} {u}" if v > 0.0 else "off" for v, u in zip(values, units)) + "]"
 
     # -- setpoint loop (its own thread) ---------------------------------------------------
     def _tick(self, now_ns: int) -> None:
         ex = self._exec
-        if not ex.tick(now_ns, self._pos, self._vel):
-            return  # no actuator_state yet: nothing to hold
         clock = self._stamps
         clock.update()
+        if ex.wants_state and now_ns >= self._next_poll_ns:
+            # A running goal is supervised against the newest measured position (path
+            # tolerance, stale state, goal tolerance): taken here at STATE_POLL_RATE_HZ, not
+            # every tick; idle, the executor thread's takes suffice.
+            self._next_poll_ns = now_ns + self._poll_period_ns
+            self._state.update()
+        # Passed on every tick, also idle: a goal handed over in this very tick is supervised
+        # from its first sample (with the state its acceptance was checked against).
+        latest = self._state.latest
+        measured = None
+        age = math.inf
+        if latest is not None:
+            measured = latest[0]
+            age = (clock.system_ns(now_ns) - latest[1]) / _NS
+        if not ex.tick(now_ns, self._pos, self._vel, measured, age):
+            return  # no actuator_state yet: nothing to hold
         msg = self._sp_msg
         # Stamp = the instant the plan was sampled at, on the system clock.
         msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_from_ns(clock.system_ns(now_ns))
@@ -478,7 +534,10 @@ class PathNode(Node):
             if snap.plan.kind == "stop" and snap.plan.stopped_in_segment is not None:
                 seg = snap.plan.stopped_in_segment
             elapsed = (now - goal.started_ns) / _NS
-            what = "moving" if snap.state == PathState.MOVING else f"stopping ({goal.stop_reason})"
+            if snap.state == PathState.STOPPING:
+                what = f"stopping ({goal.stop_reason})"
+            else:
+                what = "settling (waiting for goal_tolerance)" if snap.settling else "moving"
             self._publish_status(snap.state, goal.goal_id, f"goal {goal.goal_id}: {what}", seg,
                                  goal.plan.segment_count, elapsed, goal.plan.duration)
             if goal.source == "action":
@@ -513,6 +572,10 @@ class PathNode(Node):
             "state_messages": self._state.messages,
             "goals_accepted": self.accepted,
             "goals_rejected": self.rejected,
+            "path_tolerance_aborts": self._exec.aborts[AbortKind.PATH_TOLERANCE],
+            "state_timeout_aborts": self._exec.aborts[AbortKind.STATE_TIMEOUT],
+            "goal_tolerance_aborts": self._exec.aborts[AbortKind.GOAL_TOLERANCE],
+            "last_abort": self._exec.last_abort or "none",
             "last_plan_ms": self.last_plan_ms,
             "max_plan_ms": self.max_plan_ms,
             "last_request_ms": self.last_request_ms,

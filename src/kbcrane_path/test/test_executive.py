@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from kbcrane_path.executive import Goal, PathExecutive, PathState
+from kbcrane_path.executive import AbortKind, Goal, PathExecutive, PathState, Tolerances
 from kbcrane_path.params_file import load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
@@ -14,21 +14,57 @@ START = np.array([-1.0, 1.40, 1.30])
 FAR = [[1.0, 1.60, 1.50]]
 
 
+class Crane:
+    """The measured side: follows the published setpoint one tick late unless frozen, plus an offset.
+
+    ``publishing`` False: no new state, so its age grows (a stalled or e-stopped state source).
+    """
+
+    def __init__(self, start: np.ndarray) -> None:
+        self.x = np.array(start, dtype=float)
+        self.offset = np.zeros(3)
+        self.follow = True
+        self.publishing = True
+        self.last_ns = 0
+
+    @property
+    def measured(self) -> np.ndarray:
+        return self.x + self.offset
+
+
 class Clock:
     """Ticks the executive every 1 ms and records what it would publish."""
 
-    def __init__(self, ex: PathExecutive, t_ns: int = 10_000 * MS) -> None:
+    def __init__(self, ex: PathExecutive, t_ns: int = 10_000 * MS, crane: Crane | None = None) -> None:
         self.ex = ex
         self.t = t_ns
+        self.crane = crane
         self.pos = np.zeros(3)
         self.vel = np.zeros(3)
         self.log: list[tuple[int, np.ndarray, np.ndarray, int, int, bool]] = []
 
     def run(self, ms: int) -> None:
+        crane = self.crane
         for _ in range(ms):
             self.t += MS
-            if self.ex.tick(self.t, self.pos, self.vel):
+            if crane is None:
+                ok = self.ex.tick(self.t, self.pos, self.vel)
+            else:
+                if crane.publishing:
+                    crane.last_ns = self.t - MS  # one tick of transport
+                ok = self.ex.tick(self.t, self.pos, self.vel, crane.measured, (self.t - crane.last_ns) / 1e9)
+            if ok:
                 self.log.append((self.t, self.pos.copy(), self.vel.copy(), self.ex.goal_id, self.ex.segment, self.ex.moving))
+                if crane is not None and crane.follow:
+                    crane.x = self.pos.copy()
+
+    def run_until(self, predicate, limit_ms: int) -> int:
+        """Tick until ``predicate()`` holds; returns the ms it took (fails past ``limit_ms``)."""
+        for ms in range(limit_ms):
+            if predicate():
+                return ms
+            self.run(1)
+        raise AssertionError(f"not within {limit_ms} ms; events {[(e.state, e.message) for e in self.ex.events]}")
 
     def events(self) -> list[tuple[PathState, int]]:
         out = [(e.state, e.goal.goal_id) for e in self.ex.events]
@@ -170,3 +206,224 @@ def test_goal_arriving_while_moving_is_queued_behind_a_stop() -> None:
     clock.ex.start(Goal(2, plan_waypoints(START, [[-0.9, 1.4, 1.3]], CFG)))
     clock.run(1)
     assert clock.ex.snapshot.state == PathState.STOPPING and clock.ex.snapshot.queued.goal_id == 2
+
+
+# ---------------------------------------------------------------------- goal supervision
+#: The crane file's supervision (config/hmf2020k4.yaml), written out so the tests read plainly.
+TOL = Tolerances(path=(0.1, 0.03, 0.03), goal=(0.01, 0.003, 0.003), goal_time=3.0, state_timeout=0.5)
+MAIN_ONLY = [[-1.0, 1.60, 1.40]]  # main 1.40 -> 1.60 m: ~9 s at the derated 0.0256 m/s
+
+
+def supervised(tol: Tolerances = TOL) -> tuple[Clock, Crane]:
+    crane = Crane(START)
+    clock = Clock(PathExecutive(CFG, tolerances=tol), crane=crane)
+    clock.ex.init_hold(START)
+    clock.run(2)
+    return clock, crane
+
+
+def ended(clock: Clock) -> list:
+    return [e for e in clock.ex.events if e.state in (PathState.DONE, PathState.ABORTED)]
+
+
+def test_path_tolerance_abort_names_the_actuator_and_holds_the_measured_position() -> None:
+    clock, crane = supervised()
+    plan = plan_waypoints(START, MAIN_ONLY, CFG)
+    clock.ex.start(Goal(1, plan))
+    clock.run(3000)  # main at cruise speed, tracking perfectly
+    assert clock.ex.snapshot.state == PathState.MOVING and not ended(clock)
+    crane.follow = False  # the controller's watchdog tripped: valves 0, the crane stands
+    frozen = crane.measured.copy()
+    took = clock.run_until(lambda: bool(ended(clock)), 3000)
+    assert took == pytest.approx(0.03 / 0.0256 * 1000, abs=5)  # the setpoint ran 0.03 m away
+    (ev,) = ended(clock)
+    assert ev.state == PathState.ABORTED and ev.goal.goal_id == 1
+    assert ev.message.startswith("goal 1: path tolerance exceeded on main: |e| = 0.03")
+    assert "m > 0.03 m" in ev.message and "holding the measured position" in ev.message
+    # From the aborting tick on: the measured position, v = 0, not moving, same goal id.
+    _t, pos, vel, gid, seg, moving = clock.log[-1]
+    np.testing.assert_array_equal(pos, frozen)
+    assert np.all(vel == 0.0) and gid == 1 and seg == 0 and not moving
+    clock.run(500)
+    assert all(np.array_equal(row[1], frozen) and not row[5] for row in clock.log[-500:])
+    assert clock.ex.snapshot.state == PathState.IDLE
+    assert clock.ex.aborts[AbortKind.PATH_TOLERANCE] == 1 and clock.ex.last_abort == ev.message
+
+
+def test_path_tolerance_while_stopping_drops_the_queued_goal() -> None:
+    clock, crane = supervised()
+    clock.ex.start(Goal(1, plan_waypoints(START, FAR, CFG)))
+    clock.run(8000)  # slew at 0.08 rad/s
+    ticket = clock.ex.request_stop("preempted by goal 2")
+    clock.run(1)
+    clock.ex.start(Goal(2, plan_waypoints(ticket.end, [[-0.5, 1.35, 1.25]], CFG)))
+    clock.run(1)
+    crane.follow = False
+    clock.run_until(lambda: clock.ex.snapshot.state == PathState.IDLE, 6000)
+    msgs = {e.goal.goal_id: e.message for e in ended(clock)}
+    assert msgs[1].startswith("goal 1: path tolerance exceeded on slew")
+    assert msgs[2] == "goal 2: dropped before it started, goal 1 aborted"
+    clock.run(100)
+    assert np.array_equal(clock.log[-1][1], crane.measured) and clock.log[-1][3] == 1
+
+
+def test_stale_state_aborts_holds_the_last_setpoint_then_reanchors() -> None:
+    clock, crane = supervised()
+    plan = plan_waypoints(START, MAIN_ONLY, CFG)
+    clock.ex.start(Goal(1, plan))
+    clock.run(3000)
+    crane.publishing = False  # no actuator_state any more (sim/hw node stalled or e-stopped)
+    crane.follow = False
+    took = clock.run_until(lambda: bool(ended(clock)), 2000)
+    assert took == pytest.approx(500, abs=3)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.ABORTED
+    assert "actuator_state 0.50" in ev.message and "> state_timeout 0.5 s" in ev.message
+    assert "holding the last setpoint until it returns" in ev.message
+    assert clock.ex.aborts[AbortKind.STATE_TIMEOUT] == 1
+    # The aborting tick published the plan's sample (no jump in position), then holds it, v = 0.
+    before, at = clock.log[-2], clock.log[-1]
+    assert np.all(np.abs(at[1] - before[1]) <= 0.0256e-3 + 1e-12) and np.all(at[2] == 0.0) and not at[5]
+    held_at = at[1].copy()
+    clock.run(1000)  # still no state: the last setpoint stays, nothing re-anchors
+    assert all(np.array_equal(row[1], held_at) for row in clock.log[-1000:])
+    assert clock.ex.wants_state
+    # State returns (where the crane really stopped): the hold moves there once.
+    crane.x = START + np.array([0.0, 0.05, 0.0])
+    crane.publishing = True
+    clock.run(1)
+    np.testing.assert_array_equal(clock.log[-1][1], crane.measured)
+    assert np.all(clock.log[-1][2] == 0.0) and not clock.ex.wants_state
+    anchor = crane.measured.copy()
+    crane.x = crane.x + 0.001  # later motion of the measurement does not drag the hold along
+    clock.run(10)
+    np.testing.assert_array_equal(clock.log[-1][1], anchor)
+    assert len(ended(clock)) == 1
+
+
+def test_no_state_at_all_while_moving_aborts() -> None:
+    ex = PathExecutive(CFG, tolerances=TOL)
+    clock = held(Clock(ex))  # ticks without any measurement: age inf
+    ex.start(Goal(1, plan_waypoints(START, MAIN_ONLY, CFG)))
+    clock.run(2)
+    (ev,) = ended(clock)
+    assert "no actuator_state received (> state_timeout 0.5 s)" in ev.message
+
+
+def test_settling_then_done() -> None:
+    clock, crane = supervised()
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.offset = np.array([0.0, -0.005, 0.0])  # main 5 mm behind: within path, outside goal tolerance
+    clock.run(round(plan.duration * 1000) + 1)
+    assert not ended(clock)
+    snap = clock.ex.snapshot
+    assert snap.state == PathState.MOVING and snap.settling and clock.ex.moving
+    settling = [e for e in clock.ex.events if e.state == PathState.MOVING][-1]
+    assert settling.message == "goal 1: settling, main: |e| = 0.005 m > 0.003 m"
+    np.testing.assert_array_equal(clock.log[-1][1], plan.end)  # the last waypoint, v = 0
+    assert np.all(clock.log[-1][2] == 0.0) and clock.log[-1][5]
+    clock.run(700)
+    crane.offset = np.array([0.0, -0.002, 0.0])  # closed in: inside goal_tolerance
+    clock.run(1)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.DONE
+    assert ev.message.startswith("goal 1: done, reached waypoint 0 (within goal_tolerance 0.70")
+    _t, pos, vel, _gid, _seg, moving = clock.log[-1]
+    assert np.array_equal(pos, plan.end) and not moving and not clock.ex.snapshot.settling
+
+
+def test_done_at_once_when_within_goal_tolerance_at_the_plans_end() -> None:
+    clock, crane = supervised()
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    clock.run(round(plan.duration * 1000) + 2)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.DONE and [e.state for e in clock.ex.events] == [PathState.MOVING, PathState.DONE]
+
+
+def test_goal_tolerance_miss_within_goal_time_aborts_and_holds_the_last_waypoint() -> None:
+    clock, crane = supervised()
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.offset = np.array([0.004, 0.0, 0.005])  # slew within 0.01 rad, knuckle 5 mm off
+    clock.run(round(plan.duration * 1000))
+    took = clock.run_until(lambda: bool(ended(clock)), 5000)
+    assert took == pytest.approx(3000, abs=3)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.ABORTED
+    assert ev.message == ("goal 1: goal tolerance not reached within goal_time 3 s on knuckle: |e| = 0.005 m > "
+                          "0.003 m; holding the last waypoint")
+    assert clock.ex.aborts[AbortKind.GOAL_TOLERANCE] == 1
+    clock.run(100)
+    np.testing.assert_array_equal(clock.log[-1][1], plan.end)  # standard JTC: the waypoint stays held
+    assert clock.log[-1][4] == 0 and not clock.log[-1][5]
+
+
+def test_stop_while_settling_ends_the_goal_at_once() -> None:
+    clock, crane = supervised()
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.offset = np.array([0.0, 0.0, 0.005])
+    clock.run(round(plan.duration * 1000) + 100)
+    ticket = clock.ex.request_stop("canceled", goal_id=1)
+    clock.run(2)
+    assert ticket.stopped_goal == 1 and np.array_equal(ticket.end, plan.end)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.ABORTED and "canceled" in ev.message
+
+
+@pytest.mark.parametrize("off", [0, 1, 2])
+def test_zero_entries_disable_that_actuators_checks(off: int) -> None:
+    path = list(TOL.path)
+    goal = list(TOL.goal)
+    path[off] = goal[off] = 0.0
+    clock, crane = supervised(Tolerances(tuple(path), tuple(goal), TOL.goal_time, TOL.state_timeout))
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.offset = np.zeros(3)
+    crane.offset[off] = 0.5  # far beyond any tolerance, on the unchecked actuator only
+    clock.run(round(plan.duration * 1000) + 2)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.DONE
+    assert clock.ex.aborts == [0, 0, 0]
+
+
+def test_all_zero_goal_tolerance_is_done_when_the_time_is_over_and_goal_time_0_waits() -> None:
+    clock, crane = supervised(Tolerances(path=TOL.path, goal=(0.0, 0.0, 0.0), goal_time=3.0, state_timeout=0.5))
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.offset = np.array([0.0, 0.02, 0.0])
+    clock.run(round(plan.duration * 1000) + 2)
+    assert [e.state for e in ended(clock)] == [PathState.DONE]
+    # goal_time 0: no limit, the goal keeps settling (until stopped or the crane gets there)
+    clock, crane = supervised(Tolerances(path=TOL.path, goal=TOL.goal, goal_time=0.0, state_timeout=0.5))
+    clock.ex.start(Goal(1, plan))
+    crane.offset = np.array([0.0, 0.02, 0.0])
+    clock.run(round(plan.duration * 1000) + 10_000)
+    assert not ended(clock) and clock.ex.snapshot.settling
+    crane.offset[:] = 0.0
+    clock.run(1)
+    assert [e.state for e in ended(clock)] == [PathState.DONE]
+
+
+def test_without_tolerances_nothing_is_supervised() -> None:
+    clock, crane = supervised(Tolerances())
+    plan = plan_waypoints(START, MAIN_ONLY, CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.follow = False
+    crane.publishing = False
+    clock.run(round(plan.duration * 1000) + 2)
+    assert [e.state for e in ended(clock)] == [PathState.DONE]
+
+
+@pytest.mark.parametrize("tol, match", [
+    (Tolerances(path=(0.1, 0.03)), "path tolerance has 2 values, expected 3"),
+    (Tolerances(goal=(0.1, -0.03, 0.0)), "goal tolerance must be >= 0"),
+    (Tolerances(goal_time=-1.0), "goal_time must be >= 0"),
+    (Tolerances(state_timeout=0.0), "state_timeout > 0"),
+])
+def test_bad_tolerances_are_refused(tol: Tolerances, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        PathExecutive(CFG, tolerances=tol)
+

@@ -83,3 +83,31 @@ def test_every_node_section_matches_in_any_namespace():
     doc = yaml.safe_load(DEFAULT_PARAMS_FILE.read_text())
     bad = [key for key in doc if key != "/**" and not str(key).startswith("/**/")]
     assert not bad, f"sections that would not match a node in a namespace: {bad}"
+
+
+def test_node_supervision_settings_from_the_crane_file():
+    from kbcrane_path.path_settings import NodeSettings
+
+    s = NodeSettings.from_params(load_node_params("kbcrane_path_node", DEFAULT_PARAMS_FILE))
+    assert s.path_tolerance == (0.1, 0.03, 0.03)
+    assert s.goal_tolerance == (0.01, 0.003, 0.003)
+    assert s.goal_time == 3.0 and s.state_timeout == 0.5
+    # Missing: off, as joint_trajectory_controller's defaults; zeros stay (0 = off per actuator).
+    off = NodeSettings.from_params({"actuator_names": ["a", "b", "c"]})
+    assert off.path_tolerance == () and off.goal_tolerance == () and off.goal_time == 0.0
+    assert NodeSettings.from_params({"path_tolerance": [0, 0.1, 0]}, n=3).path_tolerance == (0.0, 0.1, 0.0)
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"path_tolerance": [0.1, 0.03]}, "path_tolerance' has 2 values, expected 3"),
+    ({"goal_tolerance": [0.1, -0.03, 0.0]}, "goal_tolerance' must be finite and >= 0"),
+    ({"goal_tolerance": [0.1, math.nan, 0.0]}, "goal_tolerance' must be finite"),
+    ({"path_tolerance": "tight"}, "path_tolerance' must be a list of numbers"),
+    ({"path_tolerance": [True, 0.1, 0.1]}, "path_tolerance' must be a list of numbers"),
+    ({"goal_time": -1.0}, "goal_time' must be >= 0 s"),
+])
+def test_bad_supervision_settings_name_the_parameter(change, match):
+    from kbcrane_path.path_settings import NodeSettings
+
+    with pytest.raises(ConfigError, match=match):
+        NodeSettings.from_params({"actuator_names": ["a", "b", "c"], **change})

@@ -1,10 +1,12 @@
 """kbcrane_path_node as its own process, driven from this process over real DDS (rclpy).
 
 A fake crane here publishes actuator_state that follows the published setpoints (perfect
-tracking) at 100 Hz, and records setpoints and path_status. Covers: a goal with no state,
-accept / reject with their messages, the setpoint stream (hold, moving, stamps, exact
-arrival), stop, preemption by controlled stop, the action with feedback, success and cancel,
-and a bad configuration ending the process with a clear error and exit code 2.
+tracking, or with an offset, or not at all) at 100 Hz, and records setpoints and path_status.
+Covers: a goal with no state, accept / reject with their messages, the setpoint stream (hold,
+moving, stamps, exact arrival), stop, preemption by controlled stop, the action with feedback,
+success and cancel, goal supervision (path tolerance, stale state, goal tolerance: ABORTED with
+the message, the hold at the measured position, diagnostics counts), and a bad configuration
+ending the process with a clear error and exit code 2.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ class FakeCrane:
         self.position = list(start)
         self.publishing = False
         self.follow = True
+        self.offset = [0.0] * len(start)  #: measured = setpoint + offset while following
         self.setpoints: list[tuple[int, list[float], list[float], int, int, bool]] = []
         self.statuses: list[tuple[int, int, str, int, int]] = []
         self._js = JointState(name=NAMES, position=list(start))
@@ -66,7 +69,7 @@ class FakeCrane:
         pos = list(msg.position)
         self.setpoints.append((stamp, pos, list(msg.velocity), msg.goal_id, msg.segment, msg.moving))
         if self.follow:
-            self.position = pos
+            self.position = [p + o for p, o in zip(pos, self.offset)]
 
     def _on_status(self, msg) -> None:
         self.statuses.append((msg.state, msg.goal_id, msg.message, msg.segment, msg.segment_count))
@@ -248,6 +251,94 @@ def test_action_feedback_success_and_cancel(crane_node) -> None:
     assert "canceled" in res.result.message
     crane.tn.spin_for(0.3)
     assert not crane.setpoints[-1][5]
+    assert proc.alive
+
+
+def _diagnostic_values(crane: FakeCrane, keys: tuple[str, ...], timeout: float = 3.0) -> dict[str, str]:
+    """The newest /diagnostics values of the path node (published at 1 Hz)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    seen: dict[str, str] = {}
+
+    def on_diag(msg) -> None:
+        for status in msg.status:
+            if "kbcrane_path_node" in status.name:
+                seen.update({kv.key: kv.value for kv in status.values})
+
+    sub = crane.tn.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    crane.tn.spin_until(lambda: all(k in seen for k in keys), timeout)
+    crane.tn.node.destroy_subscription(sub)
+    return seen
+
+
+def _tail_since(crane: FakeCrane, t_ns: int) -> list:
+    return [s for s in crane.setpoints if s[0] >= t_ns]
+
+
+def test_goal_supervision_across_processes(crane_node) -> None:
+    """The crane stops following mid-goal -> ABORTED naming main, then the setpoint holds where the
+    crane is (so a controller that went neutral can resume); stale state -> ABORTED, hold, re-anchor
+    on return; an offset at the end -> the action fails on the goal tolerance after goal_time."""
+    proc, crane = crane_node(path_tolerance=[0.1, 0.01, 0.03], goal_time=0.5)
+    crane.publishing = True
+    crane.wait_setpoints()
+    # 1. path tolerance: main at cruise (0.0256 m/s) when the crane freezes; 0.01 m after ~0.4 s.
+    resp = crane.request([[0.0, 1.66, 1.40]])
+    assert resp.accepted, resp.message
+    crane.tn.spin_for(2.5)
+    crane.follow = False
+    frozen = list(crane.position)
+    aborted = crane.wait_status(4, 1, 3.0)
+    assert "goal 1: path tolerance exceeded on main: |e| = 0.01" in aborted[2] and "m > 0.01 m" in aborted[2], aborted
+    t_abort = time.time_ns()
+    crane.tn.spin_for(0.3)
+    tail = _tail_since(crane, t_abort)
+    assert len(tail) > 20
+    for _stamp, pos, vel, gid, _seg, moving in tail:
+        np.testing.assert_allclose(pos, frozen, atol=1e-9)  # the published (measured) position
+        assert vel == [0.0] * 3 and gid == 1 and not moving
+    # 2. stale state: the state stream stops mid-goal -> ABORTED after state_timeout, the last
+    #    setpoint is held; the state returns elsewhere -> the hold moves there. A slew move, still
+    #    accelerating: the setpoint outruns the last measurement by ~0.01 rad in 0.5 s, far inside
+    #    path_tolerance (a faster axis would trip that first, with the same safe outcome).
+    crane.follow = True
+    resp = crane.request([[0.3, frozen[1], frozen[2]]])
+    assert resp.accepted and resp.goal_id == 2, resp.message
+    crane.tn.spin_for(1.5)
+    crane.publishing = False
+    aborted = crane.wait_status(4, 2, 3.0)
+    assert "> state_timeout 0.5 s); holding the last setpoint until it returns" in aborted[2], aborted
+    crane.tn.spin_for(0.3)
+    held = _tail_since(crane, time.time_ns() - 200_000_000)
+    assert held and all(s[1] == held[-1][1] and s[2] == [0.0] * 3 and not s[5] for s in held)
+    crane.follow = False
+    crane.position = [held[-1][1][0], held[-1][1][1] - 0.002, held[-1][1][2]]
+    crane.publishing = True
+    assert crane.tn.spin_until(lambda: crane.setpoints[-1][1] == crane.position, 2.0), crane.setpoints[-1]
+    # 3. goal tolerance over the action: main tracks 5 mm off (inside path_tolerance 0.01 m, outside
+    #    goal_tolerance 0.003 m) -> settling, then ABORTED after goal_time 0.5 s; result says why.
+    crane.follow = True
+    crane.offset = [0.0, 0.005, 0.0]
+    target = [crane.position[0], crane.position[1] + 0.01, crane.position[2]]
+    feedback: list = []
+    handle = crane.action_goal([target], feedback)
+    assert handle.accepted
+    res_fut = handle.get_result_async()
+    assert crane.tn.spin_until(res_fut.done, 15.0)
+    res = res_fut.result()
+    assert res.status == 6 and not res.result.success, res  # STATUS_ABORTED
+    assert ("goal 3: goal tolerance not reached within goal_time 0.5 s on main: |e| = 0.005 m > 0.003 m"
+            in res.result.message), res.result.message
+    assert res.result.final_error[1] == pytest.approx(-0.005, abs=1e-6)
+    assert any(s[0] == 1 and s[1] == 3 and "settling" in s[2] for s in crane.statuses)
+    status = crane.wait_status(4, 3, 2.0)
+    assert status[2] == res.result.message
+    crane.tn.spin_for(0.2)
+    assert crane.setpoints[-1][1] == target and not crane.setpoints[-1][5]  # the waypoint stays held
+    keys = ("path_tolerance_aborts", "state_timeout_aborts", "goal_tolerance_aborts")
+    diag = _diagnostic_values(crane, keys)
+    assert [diag.get(k) for k in keys] == ["1", "1", "1"], diag
+    assert diag["last_abort"] == res.result.message
     assert proc.alive
 
 
