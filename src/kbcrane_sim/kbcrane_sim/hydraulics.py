@@ -36,7 +36,7 @@ from kbcrane_sim.layout import (
 from kbcrane_sim.valve import compensator_factor
 
 
-@jit
+@jit(inline=True)
 def orifice(k: float, dp: float, p_trans: float) -> tuple[float, float]:
     """Flow and its derivative through an orifice ``Q = k sqrt(dp)``, laminar near dp = 0.
 
@@ -52,7 +52,7 @@ def orifice(k: float, dp: float, p_trans: float) -> tuple[float, float]:
     return k * dp / r4, k * (0.5 * dp * dp + p_trans * p_trans) / (r * r4)
 
 
-@jit
+@jit(inline=True)
 def series(k1: float, k2: float) -> float:
     """Coefficient of two square-root orifices in series."""
     if k1 <= 0.0 or k2 <= 0.0:
@@ -60,7 +60,7 @@ def series(k1: float, k2: float) -> float:
     return k1 * k2 / math.sqrt(k1 * k1 + k2 * k2)
 
 
-@jit
+@jit(inline=True)
 def clip01(v: float) -> float:
     if v < 0.0:
         return 0.0
@@ -69,7 +69,7 @@ def clip01(v: float) -> float:
     return v
 
 
-@jit
+@jit(inline=True)
 def update_hydraulics(st: np.ndarray, i: int, pa: np.ndarray, pc: np.ndarray, h: float, e: float) -> None:
     """Advance chamber pressures and CB openings of actuator ``i`` by ``h`` seconds, in place.
 

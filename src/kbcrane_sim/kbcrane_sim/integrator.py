@@ -35,7 +35,7 @@ from kbcrane_sim.mechanics import actuator_dynamics
 from kbcrane_sim.valve import effective_opening
 
 
-@jit
+@jit(inline=True)
 def _held(v: float, v_trial: float, x: float, pa: np.ndarray, i: int, h_inv_mass: float) -> bool:
     """True when actuator i ends the step at rest: on a stop pushing into it, or stuck."""
     if x <= pa[i, A_STOP_MIN] and v_trial <= 0.0:
@@ -46,7 +46,7 @@ def _held(v: float, v_trial: float, x: float, pa: np.ndarray, i: int, h_inv_mass
     return abs(v_trial) <= h_inv_mass * f
 
 
-@jit
+@jit(inline=True)
 def _integrate_position(st: np.ndarray, i: int, pa: np.ndarray, v_new: float, h: float) -> None:
     x = st[i, S_X] + h * v_new
     lo = pa[i, A_STOP_MIN]
@@ -63,7 +63,7 @@ def _integrate_position(st: np.ndarray, i: int, pa: np.ndarray, v_new: float, h:
     st[i, S_V] = v_new
 
 
-@jit
+@jit(inline=True)
 def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray, h: float, work: np.ndarray) -> None:
     """Advance one crane by ``h`` seconds in place.
 
@@ -142,12 +142,12 @@ def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray,
         update_hydraulics(st, i, pa, pc, h, opening[i])
 
 
-@jit
+@jit(inline=True)
 def _quantize(v: float, res: float) -> float:
     return math.floor(v / res + 0.5) * res
 
 
-@jit
+@jit(inline=True)
 def _noise3(rng: np.ndarray, k: int) -> tuple[float, float, float]:
     """Three zero-mean, unit-variance noise samples from one draw of crane k's xorshift64* stream.
 

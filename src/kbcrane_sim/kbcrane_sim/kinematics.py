@@ -24,7 +24,7 @@ if TYPE_CHECKING:
     from kbcrane_sim.sim_params import SimParams
 
 
-@jit
+@jit(inline=True)
 def linkage_angle(x: float, a: float, b: float, phi0: float) -> tuple[float, float]:
     """Joint angle [rad] and dq/dx [rad/m] (1 / torque arm) for cylinder length ``x`` [m]."""
     c = (a * a + b * b - x * x) / (2.0 * a * b)
@@ -39,7 +39,7 @@ def linkage_angle(x: float, a: float, b: float, phi0: float) -> tuple[float, flo
     return phi - phi0, x / (a * b * s)
 
 
-@jit
+@jit(inline=True)
 def linkage_trig(x: float, a: float, b: float) -> tuple[float, float, float]:
     """cos(phi), sin(phi) and dq/dx [rad/m] of the pin triangle, without trigonometric calls.
 
@@ -58,7 +58,7 @@ def linkage_trig(x: float, a: float, b: float) -> tuple[float, float, float]:
     return c, s, x / (a * b * s)
 
 
-@jit
+@jit(inline=True)
 def linkage_length(q: float, a: float, b: float, phi0: float) -> float:
     """Cylinder length [m] for joint angle ``q`` [rad] (inverse of :func:`linkage_angle`)."""
     phi = q + phi0

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from kbcrane_sim.sim_params import SimParams
 
 
-@jit
+@jit(inline=True)
 def actuator_dynamics(xm: float, xk: float, pc: np.ndarray) -> tuple[float, float, float, float, float, float]:
     """Actuator-space mass matrix of main/knuckle, their gravity forces and the slew inertia.
 

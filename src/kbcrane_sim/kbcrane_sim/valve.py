@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from kbcrane_sim.jit import jit
 
 
-@jit
+@jit(inline=True)
 def effective_opening(spool: float, u_plus: float, u_minus: float) -> float:
     """Flow opening in [-1, 1] for a spool position in [-1, 1] with overlap u+ > 0 > u-."""
     if spool > u_plus:
@@ -30,7 +30,7 @@ def effective_opening(spool: float, u_plus: float, u_minus: float) -> float:
     return 0.0
 
 
-@jit
+@jit(inline=True)
 def compensator_factor(p_port: float, p_supply: float, p_set: float) -> float:
     """Fraction of the commanded flow the compensator delivers into a port at ``p_port`` [Pa].
 
@@ -45,7 +45,7 @@ def compensator_factor(p_port: float, p_supply: float, p_set: float) -> float:
     return math.sqrt(r)
 
 
-@jit
+@jit(inline=True)
 def spool_alpha(dt: float, tau: float) -> float:
     """Exact discrete gain of a first-order lag over one step: 1 - exp(-dt / tau)."""
     return 1.0 - math.exp(-dt / tau)
