@@ -58,6 +58,14 @@ class Measurement:
     effort: np.ndarray
 
 
+def _measurement(position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> Measurement:
+    """Measurement(...) without the frozen dataclass's __init__ (three object.__setattr__
+    calls, ~1.3 us of the ~5 us a per-step measure() cost; measured in bench_sim)."""
+    m = object.__new__(Measurement)
+    m.__dict__.update(position=position, velocity=velocity, effort=effort)
+    return m
+
+
 def holding_pressures(params: SimParams, gravity_force: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Chamber pressures (p_a, p_b) that hold ``gravity_force`` (3,) with closed valves [Pa].
 
@@ -140,6 +148,13 @@ class CraneSim:
         self._threads = max(1, min(int(n_threads), self.k))
         self._pool: ThreadPoolExecutor | None = None
         self._slices = [slice(i * self.k // self._threads, (i + 1) * self.k // self._threads) for i in range(self._threads)]
+        # Views made once: per-step calls (a 1 kHz closed loop, the sim node) must not pay
+        # for slicing. _meas_t is (3, K, 3): measure() copies it in one go and hands out
+        # contiguous rows.
+        self._meas_t = self._meas.transpose(2, 0, 1)
+        self._meas_pos = self._meas[:, :, 0]
+        self._meas_vel = self._meas[:, :, 1]
+        self._meas_eff = self._meas[:, :, 2]
         self.reset()
 
     def _copies(self, params: SimParams, variations: Mapping[str, ArrayLike]) -> list[SimParams]:
@@ -213,11 +228,14 @@ class CraneSim:
         """
         if steps <= 0:
             return
-        ua = np.asarray(u, dtype=float)
-        if ua.shape == (self.n,):
+        # Per-step calls are the closed loop's inner loop: a float64 array goes to the kernel
+        # as it is (no copy); only other inputs are converted.
+        ua = u if type(u) is np.ndarray and u.dtype == np.float64 else np.asarray(u, dtype=float)
+        if ua.ndim == 1 and ua.shape[0] == self.n:
             ua = ua.reshape(1, self.n)
         elif ua.shape != (self.k, self.n):
             raise ValueError(f"u must have shape ({self.n},) or ({self.k}, {self.n}), got {ua.shape}")
+        steps = int(steps)
         if self._threads > 1 and self.k * steps >= self.THREADED_MIN_WORK:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(self._threads, thread_name_prefix="kbcrane_sim")
@@ -225,13 +243,16 @@ class CraneSim:
             for f in futures:
                 f.result()
         else:
-            self._advance(ua, steps, slice(None))
+            advance(
+                ua, steps, self._state, self._act, self._crane, self._substeps, self._h, self.dt,
+                self._ring, self._head, self._delay, self._meas, self._prev, self._rng,
+            )
         self._head = (self._head + steps) % (self._delay + 1)
         self._steps += steps
 
     def _advance(self, u: np.ndarray, steps: int, s: slice) -> None:
         advance(
-            u, int(steps), self._state[s], self._act[s], self._crane[s], self._substeps, self._h, self.dt,
+            u, steps, self._state[s], self._act[s], self._crane[s], self._substeps, self._h, self.dt,
             self._ring[s], self._head, self._delay, self._meas[s], self._prev[s], self._rng[s],
         )
 
@@ -280,14 +301,14 @@ class CraneSim:
 
     def measure(self) -> Measurement:
         """The sensors' view of the newest step (copies; see :class:`Measurement`)."""
-        m = self._meas
-        return Measurement(position=m[:, :, 0].copy(), velocity=m[:, :, 1].copy(), effort=m[:, :, 2].copy())
+        m = self._meas_t.copy()  # one copy, (3, K, 3): each field a contiguous (K, 3) row
+        return _measurement(m[0], m[1], m[2])
 
     def measure_into(self, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
         """Like :meth:`measure` into caller-owned (K, 3) arrays (no allocation; the 1 kHz node)."""
-        np.copyto(position, self._meas[:, :, 0])
-        np.copyto(velocity, self._meas[:, :, 1])
-        np.copyto(effort, self._meas[:, :, 2])
+        np.copyto(position, self._meas_pos)
+        np.copyto(velocity, self._meas_vel)
+        np.copyto(effort, self._meas_eff)
 
     def tool_point(self) -> np.ndarray:
         """Tool point (x, y, z) [m] of each copy (K, 3), from the true positions."""
