@@ -18,7 +18,8 @@ i.e. 115 000 steps per individual, and a generation of 50 is 5.7 M crane-steps. 
 of :func:`~kbcrane_control.closed_loop.run_closed_loop` costs ~115 us per step for a batch of
 50 (Python overhead per step, not physics), ~13 s per generation. Here the whole loop --
 controller, objective sums and the sim's own compiled step kernel
-(:func:`kbcrane_sim.integrator.advance`, called per step on the sim's arrays) -- is one
+(:func:`kbcrane_sim.integrator.advance`, called per step on the arrays of the sim's batch
+entry point :meth:`kbcrane_sim.plant.CraneSim.kernel_state`) -- is one
 numba-compiled function that releases the GIL, and the population is split into one slice per
 CPU, each slice in its own thread: what is left is the physics itself (~0.7 us of CPU per
 crane-step). The results equal ``run_closed_loop``'s to rounding (``test_tuning.py``).
@@ -265,10 +266,11 @@ def evaluate_population(
     t0 = time.perf_counter()
     sim = CraneSim(problem.sim_params, k=k, seed=problem.seed)
     sim.reset(x0=problem.start)
-    # The kernel runs on CraneSim's packed arrays (the same ones CraneSim.step hands to
-    # advance), so this couples to the sim's internals; test_batch_loop_equals_the_numpy_
-    # closed_loop checks the result against run_closed_loop through the public API.
-    sim._rng[:] = sim._rng[0]  # common random numbers (module docstring)
+    # The kernel runs on the sim's own arrays through its batch entry point (CraneSim.
+    # kernel_state, the arguments of kbcrane_sim.integrator.advance); test_batch_loop_equals_
+    # the_numpy_closed_loop checks the result against run_closed_loop through the step API.
+    sim.common_noise()  # common random numbers (module docstring)
+    ks = sim.kernel_state()
     a_p, b_p, a_m, b_m, u_t = _compensation(problem.controller)
     se = np.zeros((k, n))
     sdu = np.zeros((k, n))
@@ -288,9 +290,7 @@ def evaluate_population(
         rx = np.zeros((n_rec, hi - lo, n))
         ru = np.zeros((n_rec, hi - lo, n))
         _kernel(
-            problem.x_ref, problem.ff, gains[s], a_p, b_p, a_m, b_m, u_t,
-            sim._state[s], sim._act[s], sim._crane[s], sim._substeps, sim._h, sim.dt,
-            sim._ring[s], sim._head, sim._delay, sim._meas[s], sim._prev[s], sim._rng[s],
+            problem.x_ref, problem.ff, gains[s], a_p, b_p, a_m, b_m, u_t, *ks.part(lo, hi),
             se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
         )
         parts.append((s, rx, ru))

@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -32,7 +32,7 @@ from kbcrane_sim.packing import pack_actuators, pack_crane, substep
 from kbcrane_sim.sim_params import SimParams
 from kbcrane_sim.valve import effective_opening_array
 
-__all__ = ["CraneSim", "Measurement", "SimParams", "holding_pressures"]
+__all__ = ["CraneSim", "KernelState", "Measurement", "SimParams", "holding_pressures"]
 
 _MASK64 = (1 << 64) - 1
 
@@ -56,6 +56,40 @@ class Measurement:
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+
+
+class KernelState(NamedTuple):
+    """The arguments :func:`kbcrane_sim.integrator.advance` takes after ``(u, n_steps)``, as
+    views into a :class:`CraneSim` (the batch entry point for callers with their own compiled
+    loop, e.g. the gain tuner, which calls ``advance(u, 1, *ks)`` once per step from numba).
+
+    Arrays are (K, ...) views of the sim's own state (layout :mod:`kbcrane_sim.layout`):
+    ``advance`` updates them in place, so the sim sees the result. ``head`` is the sensor
+    ring's newest slot: a caller that advances by ``n`` steps itself advances its copy as
+    ``head = (head + n) % (delay + 1)`` and calls :meth:`CraneSim.steps_done` ``(n)`` if it
+    goes on using the CraneSim afterwards.
+    """
+
+    state: np.ndarray  #: (K, 3, N_STATE) true state, in place
+    act: np.ndarray  #: (K, 3, N_ACT) per-actuator parameters
+    crane: np.ndarray  #: (K, N_CRANE) per-crane parameters
+    substeps: int
+    h: float  #: integrator step [s]
+    dt: float  #: step [s]
+    ring: np.ndarray  #: (K, delay + 1, 3, 2) sensor history, in place
+    head: int
+    delay: int  #: sensor delay [steps]
+    meas: np.ndarray  #: (K, 3, 3) delayed measurement: position, velocity, effort
+    prev: np.ndarray  #: (K, 3)
+    rng: np.ndarray  #: (K,) uint64 noise-stream states, in place
+
+    def part(self, lo: int, hi: int) -> "KernelState":
+        """The same for copies ``lo:hi`` (contiguous views, for one thread's slice)."""
+        s = slice(lo, hi)
+        return self._replace(
+            state=self.state[s], act=self.act[s], crane=self.crane[s], ring=self.ring[s],
+            meas=self.meas[s], prev=self.prev[s], rng=self.rng[s],
+        )
 
 
 def _measurement(position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> Measurement:
@@ -156,6 +190,24 @@ class CraneSim:
         self._meas_vel = self._meas[:, :, 1]
         self._meas_eff = self._meas[:, :, 2]
         self.reset()
+
+    def kernel_state(self) -> KernelState:
+        """The compiled kernel's arguments as views into this sim (see :class:`KernelState`)."""
+        return KernelState(
+            self._state, self._act, self._crane, self._substeps, self._h, self.dt, self._ring,
+            self._head, self._delay, self._meas, self._prev, self._rng,
+        )
+
+    def steps_done(self, steps: int) -> None:
+        """Account for ``steps`` steps a caller ran on :meth:`kernel_state` itself (time, ring head)."""
+        self._head = (self._head + int(steps)) % (self._delay + 1)
+        self._steps += int(steps)
+
+    def common_noise(self) -> None:
+        """Give every copy the sensor-noise stream of copy 0 (common random numbers: each
+        copy's noise then does not depend on its place in the batch; the tuner compares
+        gain sets on identical noise). Takes effect from the current state of copy 0's stream."""
+        self._rng[:] = self._rng[0]
 
     def _copies(self, params: SimParams, variations: Mapping[str, ArrayLike]) -> list[SimParams]:
         if not variations:

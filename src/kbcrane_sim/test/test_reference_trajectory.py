@@ -99,3 +99,23 @@ if __name__ == "__main__":
         DATA.parent.mkdir(exist_ok=True)
         np.savez_compressed(DATA, **_run())
         print(f"wrote {DATA}")
+
+
+def test_kernel_state_entry_point_equals_step() -> None:
+    """advance(u, 1, *sim.kernel_state().part(...)) per slice is the same as sim.step(u)."""
+    from kbcrane_sim.integrator import advance
+
+    params = SimParams.from_params(load_node_params("kbcrane_sim_node"))
+    a = CraneSim(params, k=4, seed=5, threads=1)
+    b = CraneSim(params, k=4, seed=5, threads=1)
+    u = _script(300)[:, np.r_[0, 1, 2, 0]]
+    for i in range(300):
+        a.step(u[i])
+        ks = b.kernel_state()
+        for lo, hi in ((0, 1), (1, 4)):
+            advance(np.ascontiguousarray(u[i, lo:hi]), 1, *ks.part(lo, hi))
+        b.steps_done(1)
+    assert b.time == a.time
+    np.testing.assert_array_equal(b.position, a.position)
+    np.testing.assert_array_equal(b.measure().position, a.measure().position)
+    np.testing.assert_array_equal(b.measure().effort, a.measure().effort)
