@@ -64,35 +64,40 @@ def _integrate_position(st: np.ndarray, i: int, pa: np.ndarray, v_new: float, h:
 
 
 @jit(inline=True)
-def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray, h: float, work: np.ndarray) -> None:
-    """Advance one crane by ``h`` seconds in place.
+def _spool_and_force(ui: float, st: np.ndarray, pa: np.ndarray, i: int) -> tuple[float, float]:
+    """Spool lag toward command ``ui`` (in place), the effective opening and eq 3's force."""
+    if not (ui == ui):  # NaN: neutral
+        ui = 0.0
+    elif ui > 1.0:
+        ui = 1.0
+    elif ui < -1.0:
+        ui = -1.0
+    s = st[i, S_SPOOL]
+    s += (ui - s) * pa[i, A_SPOOL_ALPHA]
+    st[i, S_SPOOL] = s
+    e = effective_opening(s, pa[i, A_DB_OUT], pa[i, A_DB_IN])
+    # Eq 3 plus viscous friction (explicit: b h / m << 1 for any sane crane).
+    return e, st[i, S_PA] * pa[i, A_AREA_A] - st[i, S_PB] * pa[i, A_AREA_B] - pa[i, A_F_VISCOUS] * st[i, S_V]
+
+
+@jit(inline=True)
+def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray, h: float) -> None:
+    """Advance one crane (slew, main, knuckle) by ``h`` seconds in place.
 
     :param u: valve commands (3,), NaN = neutral, clipped to [-1, 1].
-    :param work: scratch (2, 3), so the kernel allocates nothing per step.
+
+    Openings and forces are scalars (no scratch array): the kernel allocates nothing, which
+    per-step calls (one advance call per 1 ms) would otherwise pay on every call.
     """
-    n = st.shape[0]
-    opening = work[0]
-    force = work[1]
-    for i in range(n):
-        ui = u[i]
-        if not (ui == ui):  # NaN: neutral
-            ui = 0.0
-        elif ui > 1.0:
-            ui = 1.0
-        elif ui < -1.0:
-            ui = -1.0
-        s = st[i, S_SPOOL]
-        s += (ui - s) * pa[i, A_SPOOL_ALPHA]
-        st[i, S_SPOOL] = s
-        opening[i] = effective_opening(s, pa[i, A_DB_OUT], pa[i, A_DB_IN])
-        # Eq 3 plus viscous friction (explicit: b h / m << 1 for any sane crane).
-        force[i] = st[i, S_PA] * pa[i, A_AREA_A] - st[i, S_PB] * pa[i, A_AREA_B] - pa[i, A_F_VISCOUS] * st[i, S_V]
+    e0, force0 = _spool_and_force(u[0], st, pa, 0)
+    e1, force1 = _spool_and_force(u[1], st, pa, 1)
+    e2, force2 = _spool_and_force(u[2], st, pa, 2)
 
     m11, m12, m22, g1, g2, i_slew = actuator_dynamics(st[1, S_X], st[2, S_X], pc)
 
     # Slew: one degree of freedom.
     v0 = st[0, S_V]
-    vt0 = v0 + h * force[0] / i_slew
+    vt0 = v0 + h * force0 / i_slew
     if _held(v0, vt0, st[0, S_X], pa, 0, h / i_slew):
         n0 = 0.0
     else:
@@ -100,8 +105,8 @@ def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray,
     _integrate_position(st, 0, pa, n0, h)
 
     # Main and knuckle: coupled through the arm's inertia (mechanics.actuator_dynamics).
-    f1 = force[1] - g1
-    f2 = force[2] - g2
+    f1 = force1 - g1
+    f2 = force2 - g2
     det = m11 * m22 - m12 * m12
     i11 = m22 / det
     i22 = m11 / det
@@ -138,8 +143,9 @@ def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray,
     _integrate_position(st, 1, pa, n1, h)
     _integrate_position(st, 2, pa, n2, h)
 
-    for i in range(n):
-        update_hydraulics(st, i, pa, pc, h, opening[i])
+    update_hydraulics(st, 0, pa, pc, h, e0)
+    update_hydraulics(st, 1, pa, pc, h, e1)
+    update_hydraulics(st, 2, pa, pc, h, e2)
 
 
 @jit(inline=True)
@@ -200,7 +206,6 @@ def advance(
     n_k = state.shape[0]
     n = state.shape[1]
     depth = ring.shape[1]
-    work = np.empty((2, n))
     for k in range(n_k):
         uk = u[k] if u.shape[0] > 1 else u[0]
         st = state[k]
@@ -211,7 +216,7 @@ def advance(
         vf_alpha = pc[C_VF_ALPHA]
         for s in range(n_steps):
             for _ in range(substeps):
-                crane_substep(uk, st, pa, pc, h, work)
+                crane_substep(uk, st, pa, pc, h)
             slot = (head + 1 + s) % depth
             old = (slot - delay) % depth
             for i in range(n):
