@@ -1,0 +1,83 @@
+"""scripts/run_sim.sh: every node its own process, logs in the run folder, a clean stop on
+SIGTERM, and when one node dies the rest are stopped and the script exits non-zero."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from graph_helpers import REPO, wait_until
+
+pytestmark = [pytest.mark.e2e]
+
+
+def _start(tmp_path: Path, *args: str) -> tuple[subprocess.Popen, Path]:
+    run_dir = tmp_path / "run"
+    err = open(tmp_path / "supervisor.log", "wb")
+    proc = subprocess.Popen([str(REPO / "scripts" / "run_sim.sh"), "--run-dir", str(run_dir), "--ns", "/rs", *args],
+                            stdout=err, stderr=subprocess.STDOUT, start_new_session=True)
+    return proc, run_dir
+
+
+def _node_pids(tmp_path: Path) -> dict[str, int]:
+    text = (tmp_path / "supervisor.log").read_text(errors="replace")
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"started (\w+) \(pid (\d+)\)", text)}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is dead for our purpose.
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().split()[2] != "Z"
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(5)
+
+
+def test_sigterm_stops_every_node_cleanly(ros_isolated, tmp_path):
+    proc, run_dir = _start(tmp_path)
+    try:
+        assert wait_until(lambda: len(_node_pids(tmp_path)) == 3, 30.0), (tmp_path / "supervisor.log").read_text()
+        pids = _node_pids(tmp_path)
+        time.sleep(3.0)
+        assert proc.poll() is None and all(_alive(p) for p in pids.values())
+        for name in ("sim", "control", "path"):
+            assert (run_dir / "logs" / f"{name}.log").exists()
+        os.kill(proc.pid, signal.SIGTERM)
+        assert proc.wait(15) == 0
+        assert not any(_alive(p) for p in pids.values())
+    finally:
+        _stop(proc)
+
+
+def test_one_node_dying_stops_the_rest_and_exits_nonzero(ros_isolated, tmp_path):
+    proc, _run_dir = _start(tmp_path)
+    try:
+        assert wait_until(lambda: len(_node_pids(tmp_path)) == 3, 30.0), (tmp_path / "supervisor.log").read_text()
+        pids = _node_pids(tmp_path)
+        time.sleep(3.0)
+        os.kill(pids["control"], signal.SIGKILL)
+        assert proc.wait(15) == 1
+        assert not any(_alive(p) for p in pids.values())
+        assert "control" in (tmp_path / "supervisor.log").read_text()
+    finally:
+        _stop(proc)
+
+
+def test_bad_params_file_is_named(ros_isolated, tmp_path):
+    result = subprocess.run([str(REPO / "scripts" / "run_sim.sh"), "--params", str(tmp_path / "nope.yaml")],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert "nope.yaml" in result.stderr
