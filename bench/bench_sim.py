@@ -9,7 +9,8 @@ Figures (all measured here, printed; ``--json PATH`` writes them):
 - ``rtf_single_block``: one crane, ``step(u, 1000)`` (open-loop runs);
 - ``batch64_crane_s_per_s``: 64 cranes, per-step calls with (64, 3) commands: simulated
   crane-seconds per wall second (target >= 5000, what the tuner needs);
-- ``batch64_block_crane_s_per_s``: 64 cranes in 1000-step blocks;
+- ``batch64_block_crane_s_per_s``: 64 cranes in 1000-step blocks (split over the CPUs'
+  threads; the tuner's case, which runs whole populations per call);
 - ``cpu_*``: crane-seconds per second of CPU time of one thread (the kernel's cost,
   independent of the machine's load, which ``load_average_1min`` records);
 - ``numpy_floor_*``: a NumPy-vectorized step holding only part of the model (spool, deadband,
@@ -18,6 +19,13 @@ Figures (all measured here, printed; ``--json PATH`` writes them):
 - ``pure_python_rtf``: the same kernel without numba (KBCRANE_SIM_NO_JIT=1, a subprocess);
 - ``accuracy_*``: the 1 ms single-substep integrator against 20 substeps on a scripted
   manoeuvre (all valves, both directions, a stop): largest position / pressure difference.
+
+Measured on the 2-core box (EPYC, load ~1-2 from other sessions), before -> after the
+kernel work of issues 5/8 (helpers inlined at numba-IR level, error_model numpy, no scratch
+array, per-step fast path in CraneSim): rtf_single_per_step 77 -> 145x; batch64 per-step
+1165 -> 2153, blocks 1826 -> 6335 crane-s/s; cpu_batch64 1809 -> 3786 crane-s per CPU-second
+(0.55 -> 0.26 us per crane-step); trajectories bit-identical (test_reference_trajectory.py).
+First call after a source change compiles ~25 s (cached afterwards: ~0.3 s, kernel_load_s).
 
 Usage: ``.venv/bin/python bench/bench_sim.py [--quick] [--json PATH]``.
 """
@@ -195,9 +203,14 @@ def main() -> int:
     width = max(len(k) for k in figures)
     for key, value in figures.items():
         print(f"{key:<{width}}  {value:12.4g}")
+    single = figures["rtf_single_per_step"]
+    b_step = figures["batch64_crane_s_per_s"]
+    b_block = figures["batch64_block_crane_s_per_s"]
     print(
-        f"targets: single >= 100x real time: {'met' if figures['rtf_single_per_step'] >= 100 else 'NOT met'}; "
-        f"batch of 64 >= 5000 crane-s/s: {'met' if figures['batch64_crane_s_per_s'] >= 5000 else 'NOT met'}"
+        f"targets: single per-step >= 100x real time: {'met' if single >= 100 else 'NOT met'} ({single:.0f}x); "
+        f"batch of 64 >= 5000 crane-s/s: blocks {'met' if b_block >= 5000 else 'NOT met'} ({b_block:.0f}), "
+        f"per-step calls {'met' if b_step >= 5000 else 'NOT met'} ({b_step:.0f}; one thread, bound by the "
+        f"kernel's {1e6 / figures['cpu_batch64_crane_s_per_cpu_s'] / 1e3:.2f} us per crane-step)"
     )
     if args.json is not None:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")

@@ -21,8 +21,9 @@ controller, objective sums and the sim's own compiled step kernel
 (:func:`kbcrane_sim.integrator.advance`, called per step on the arrays of the sim's batch
 entry point :meth:`kbcrane_sim.plant.CraneSim.kernel_state`) -- is one
 numba-compiled function that releases the GIL, and the population is split into one slice per
-CPU, each slice in its own thread: what is left is the physics itself (~0.7 us of CPU per
-crane-step). The results equal ``run_closed_loop``'s to rounding (``test_tuning.py``).
+CPU, each slice in its own thread: ~0.6 us of CPU per crane-step, of which the sim kernel
+is ~0.28 (bench_tune, after the kernel work of issue 5). The results equal
+``run_closed_loop``'s to rounding (``test_tuning.py``).
 
 Common random numbers: every copy of a batch gets the *same* sensor-noise stream (the stream
 of copy 0 of the sim's seed), so an individual's objective does not depend on where it sits

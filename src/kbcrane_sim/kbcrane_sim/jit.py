@@ -32,7 +32,7 @@ def jit(fn: F | None = None, *, inline: bool = False) -> Any:
     ``@jit(inline=True)``: inline the function at numba-IR level into its compiled callers.
     The kernel's helpers (valve, hydraulics, mechanics, the substep) take array views; called
     as functions, each call passed the array structs and paid atomic reference-count updates
-    on them, which cost more than the physics (measured: 0.42 -> see bench_sim). Called from
+    on them (measured: 0.42 -> 0.33 us per crane-step, bench_sim). Called from
     Python an inlined function still compiles and runs on its own.
     """
     if fn is None:
