@@ -85,4 +85,14 @@ if [ "$(cat "$stamp_dir/pkgs" 2>/dev/null)" != "$pkgs_hash" ]; then
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --use-pep517 "${args[@]}"
   echo "$pkgs_hash" > "$stamp_dir/pkgs"
 fi
+# 6. numba kernels: compile once into their on-disk caches. numba's cache does not notice a
+#    change in a helper inlined from another file, so any change in the two packages' sources
+#    drops every cache and compiles afresh.
+jit_hash=$(hash_of src/kbcrane_sim/kbcrane_sim/*.py src/kbcrane_control/kbcrane_control/*.py scripts/warm_jit.py)
+if [ "$(cat "$stamp_dir/jit" 2>/dev/null)" != "$jit_hash" ]; then
+  log "compiling the numba kernels into their caches (about 30-60 s after a change)"
+  find src/kbcrane_sim src/kbcrane_control -path '*__pycache__*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
+  MPLBACKEND=Agg "$VENV/bin/python" "$here/scripts/warm_jit.py"
+  echo "$jit_hash" > "$stamp_dir/jit"
+fi
 log "ready: $VENV"

@@ -258,4 +258,4 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     print(result.stdout[-2000:])
     assert len(pngs) >= 5, pngs
     assert (run_dir / "demo.mcap").stat().st_size > 10_000
-    assert "max abs e" in result.stdout, result.stdout[-2000:]
+    assert "max abs e" in result.stdout, result.stdout[-2000:] + result.stderr[-2000:]
