@@ -102,11 +102,11 @@ def fake_source() -> int:
     actuator_state; publish a slowly varying setpoint."""
     import numpy as np
     import rclpy
-    from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns
     from sensor_msgs.msg import JointState
 
     from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
+    from kbcrane_path.realtime import PeriodicLoop
+    from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns
 
     rclpy.init()
     node = rclpy.create_node("bench_fake_source", namespace=NS)
@@ -169,11 +169,11 @@ class Listener:
         import numpy as np
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from kbcrane_path.realtime import PeriodicLoop
-        from kbcrane_path.ros_io import PolledSubscription
         from rclpy.executors import SingleThreadedExecutor
 
         from kbcrane_msgs.msg import ValveCommand
+        from kbcrane_path.realtime import PeriodicLoop
+        from kbcrane_path.ros_io import PolledSubscription
 
         self.np = np
         rclpy.init()

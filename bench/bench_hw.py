@@ -71,6 +71,7 @@ class Proc:
 def in_process_costs() -> dict[str, float]:
     """Codec and HwCore tick costs on a virtual bus [us]."""
     import can
+
     from kbcrane_hw.codec import Codec, CodecConfig
     from kbcrane_hw.hw_core import CommandInput, HwConfig, HwCore
     from kbcrane_path.params_file import load_node_params
@@ -125,14 +126,14 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
     import can
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
     from kbcrane_hw.bus import ensure_multicast_route
     from kbcrane_hw.codec import CmdMode, Codec, CodecConfig
+    from kbcrane_msgs.msg import ValveCommand
     from kbcrane_path.params_file import load_node_params
     from kbcrane_path.realtime import PeriodicLoop
     from kbcrane_path.ros_io import STREAM_QOS
-    from rclpy.executors import SingleThreadedExecutor
-
-    from kbcrane_msgs.msg import ValveCommand
 
     ensure_multicast_route()
     channel = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"

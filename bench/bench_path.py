@@ -30,11 +30,10 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "src" / "kbcrane_path"))
-
 from kbcrane_path.params_file import load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
+
+REPO = Path(__file__).resolve().parents[1]
 
 CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
 LO = np.array(CFG.limits.position_min)
@@ -92,8 +91,6 @@ def _cpu_seconds(pid: int) -> float:
 def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict[str, float]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -101,6 +98,8 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
 
     from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
     from kbcrane_msgs.srv import MoveWaypoints
+    from kbcrane_path.realtime import PeriodicLoop
+    from kbcrane_path.ros_io import STREAM_QOS
 
     ns = f"/bench{os.getpid()}_{int(rate)}_{state_input}"
     exe = Path(sys.executable).parent / "kbcrane_path_node"

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_helpers import CLOSED_VALVE_BAND, E2E_WAYPOINTS, Graph
 
-from graph_helpers import CLOSED_VALVE_BAND, E2E_WAYPOINTS, Graph, wait_until
 from kbcrane_path.client import CraneClient
 from kbcrane_path.recording import load_run
 from kbcrane_path.summary import summarize
@@ -35,9 +35,8 @@ def _wait_graph_ready(client: CraneClient, graph: Graph, timeout: float = 30.0) 
     """Ready when actuator_state flows, the path node publishes status and all processes live."""
     from sensor_msgs.msg import JointState
 
-    from kbcrane_path.ros_io import LISTEN_QOS
-
     from kbcrane_msgs.msg import ActuatorSetpoint
+    from kbcrane_path.ros_io import LISTEN_QOS
 
     states: list[int] = []
     setpoints: list[int] = []

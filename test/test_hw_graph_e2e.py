@@ -9,12 +9,12 @@ import signal
 
 import numpy as np
 import pytest
-
 from graph_helpers import BIN, CONFIG, E2E_WAYPOINTS, Graph, Proc
+from test_graph_e2e import CLOSED_VALVE_BAND, SENSOR_ALLOWANCE, _client, _wait_graph_ready
+
 from kbcrane_hw.bus import ensure_multicast_route
 from kbcrane_path.recording import load_run
 from kbcrane_path.summary import summarize
-from test_graph_e2e import CLOSED_VALVE_BAND, SENSOR_ALLOWANCE, _client, _wait_graph_ready
 
 pytestmark = [pytest.mark.e2e]
 

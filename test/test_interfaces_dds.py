@@ -6,11 +6,11 @@ import sys
 import time
 from pathlib import Path
 
+from rclpy.action import ActionClient
+
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
 from kbcrane_msgs.srv import MoveWaypoints
-from rclpy.action import ActionClient
-
 from kbcrane_path.ros_io import STREAM_QOS
 
 PEER = str(Path(__file__).parent / "peers" / "interface_peer.py")

@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from graph_helpers import REPO, wait_until
 
 pytestmark = [pytest.mark.e2e]

@@ -19,8 +19,8 @@ from rclpy.task import Future
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint
 from kbcrane_msgs.srv import MoveWaypoints
-from kbcrane_path.ros_io import STREAM_QOS
 from kbcrane_path.realtime import PeriodicLoop
+from kbcrane_path.ros_io import STREAM_QOS
 
 
 def serve(node: Node) -> None:

@@ -17,8 +17,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from kbcrane_path.limits import ActuatorLimits
 from numpy.typing import ArrayLike, NDArray
+
+from kbcrane_path.limits import ActuatorLimits
 
 #: Table 4: proportional gains of the HMF 2020K4 from the GA [1/rad, 1/m, 1/m].
 TABLE4_K_P: tuple[float, float, float] = (4.68, 4.72, 19.71)

@@ -33,6 +33,14 @@ import time
 from typing import Any
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 from kbcrane_path.limits import ActuatorLimits, ConfigError
 from kbcrane_path.realtime import LoopStats, PeriodicLoop
 from kbcrane_path.ros_io import (
@@ -46,14 +54,6 @@ from kbcrane_path.ros_io import (
     stamp_from_ns,
     stamp_to_ns,
 )
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import CallbackGroup
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
-
-from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
 from .cdr import CdrError, decode_actuator_setpoint, decode_joint_state
 from .controller import (

@@ -47,8 +47,10 @@ from enum import IntEnum
 from typing import Any
 
 import numpy as np
-from kbcrane_path.limits import ActuatorLimits, ConfigError
 from numpy.typing import NDArray
+
+from kbcrane_path.limits import ActuatorLimits, ConfigError
+from kbcrane_path.param_values import number, numbers
 
 from .control_law import control_law, hold_law
 from .deadband import U_TILDE, compensate, validate_deadband
@@ -171,10 +173,7 @@ class ControllerConfig:
             raise ConfigError(f"parameter 'deadband_compensation' must be {n} booleans, got {comp!r}")
 
         def scalar(key: str, default: float) -> float:
-            raw = params.get(key, default)
-            if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-                raise ConfigError(f"parameter '{key}' must be a number, got {raw!r}")
-            return float(raw)
+            return number(params, key, default)
 
         cfg = cls(
             names=tuple(limits.names),
@@ -198,20 +197,7 @@ class ControllerConfig:
 
 def _floats(params: Mapping[str, Any], key: str, n: int) -> tuple[float, ...]:
     """``params[key]`` as n finite floats, or ConfigError naming ``key``."""
-    if key not in params:
-        raise ConfigError(f"parameter '{key}' is missing")
-    raw = params[key]
-    if isinstance(raw, (str, bytes)) or not isinstance(raw, (Sequence, np.ndarray)):
-        raise ConfigError(f"parameter '{key}' must be a list of {n} numbers, got {raw!r}")
-    try:
-        values = tuple(float(v) for v in raw)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"parameter '{key}' must be a list of {n} numbers, got {raw!r}") from exc
-    if len(values) != n:
-        raise ConfigError(f"parameter '{key}' has {len(values)} values, expected {n} (one per actuator)")
-    if not all(math.isfinite(v) for v in values):
-        raise ConfigError(f"parameter '{key}' has a NaN or infinite value: {list(values)}")
-    return values
+    return numbers(params, key, n)
 
 
 def default_config(path: str | None = None) -> ControllerConfig:

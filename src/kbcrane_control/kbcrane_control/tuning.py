@@ -45,10 +45,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from kbcrane_sim.integrator import advance as _advance
 from kbcrane_sim.jit import HAVE_NUMBA, jit
 from kbcrane_sim.layout import S_X as _S_X
-from numpy.typing import ArrayLike, NDArray
 
 from .control_law import TABLE4_K_P
 from .controller import NODE_NAME, ControllerConfig

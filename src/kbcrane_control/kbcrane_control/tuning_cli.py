@@ -123,6 +123,7 @@ def _err(msg: str) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``kbcrane tune`` with parsed arguments; returns the exit code."""
     import numpy as np
+
     from kbcrane_path.params_file import ParamsFileError
 
     from .ga import GaConfig

@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 
 pytest.importorskip("rclpy")
 
-from kbcrane_control.cdr import CdrError, decode_actuator_setpoint, decode_joint_state
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
+from kbcrane_control.cdr import CdrError, decode_actuator_setpoint, decode_joint_state
 from kbcrane_msgs.msg import ActuatorSetpoint
 
 floats = st.floats(allow_nan=False, allow_infinity=False, width=64)

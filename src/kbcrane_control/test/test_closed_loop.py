@@ -10,6 +10,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
 from kbcrane_control.closed_loop import run_closed_loop
 from kbcrane_control.control_law import TABLE4_K_P
 from kbcrane_control.controller import (

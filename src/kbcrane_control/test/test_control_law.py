@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from kbcrane_control.control_law import (
     TABLE4_K_P,
     as_gain_matrix,

@@ -20,18 +20,18 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from kbcrane_path.ros_io import (
-    STREAM_QOS,
-    PolledSubscription,
-    stamp_from_ns,
-    stamp_to_ns,
-)
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
+from kbcrane_path.ros_io import (
+    STREAM_QOS,
+    PolledSubscription,
+    stamp_from_ns,
+    stamp_to_ns,
+)
 
 NS = "/ctltest"
 CONFIG = Path(__file__).resolve().parents[3] / "config" / "hmf2020k4.yaml"

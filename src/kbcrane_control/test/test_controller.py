@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from kbcrane_control.control_law import control_law
 from kbcrane_control.controller import (
     LEVEL_ERROR,

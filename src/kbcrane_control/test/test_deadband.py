@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from kbcrane_control.deadband import (
     TABLE5_U_MINUS,
     TABLE5_U_PLUS,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kbcrane_control.deadband import TABLE5_U_MINUS, TABLE5_U_PLUS, compensate
 from kbcrane_control.objective import C1, C2, ObjectiveAccumulator, objective, objective_terms
 

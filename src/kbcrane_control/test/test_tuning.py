@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from kbcrane_control.closed_loop import run_closed_loop
 from kbcrane_control.controller import NODE_NAME, ControllerConfig
 from kbcrane_control.ga import GaConfig

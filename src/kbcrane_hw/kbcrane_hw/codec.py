@@ -31,6 +31,7 @@ from typing import Any, Mapping, Sequence
 
 import can
 import cantools
+
 from kbcrane_path.limits import ConfigError
 
 #: The protocol description shipped with kbcrane.

@@ -33,8 +33,6 @@ from typing import Any, Mapping, Protocol, Sequence
 import can
 import numpy as np
 import yaml
-from kbcrane_path.limits import ActuatorLimits, ConfigError
-from kbcrane_path.params_file import ParamsFileError, load_node_params
 
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import (
@@ -50,6 +48,8 @@ from kbcrane_hw.codec import (
     Status,
     counter_ok,
 )
+from kbcrane_path.limits import ActuatorLimits, ConfigError
+from kbcrane_path.params_file import ParamsFileError, load_node_params
 
 
 class Plant(Protocol):

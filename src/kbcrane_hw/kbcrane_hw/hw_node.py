@@ -26,7 +26,16 @@ import math
 import sys
 from typing import Any
 
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from kbcrane_hw.bus import BusParams
+from kbcrane_hw.codec import Codec, CodecConfig
+from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore, describe
+from kbcrane_msgs.msg import ValveCommand
 from kbcrane_path.limits import ConfigError
+from kbcrane_path.param_values import number
 from kbcrane_path.realtime import PeriodicLoop
 from kbcrane_path.ros_io import (
     ERROR,
@@ -39,14 +48,6 @@ from kbcrane_path.ros_io import (
     diagnostic_status,
     run_node,
 )
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
-
-from kbcrane_hw.bus import BusParams
-from kbcrane_hw.codec import Codec, CodecConfig
-from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore, describe
-from kbcrane_msgs.msg import ValveCommand
 
 NODE_NAME = "kbcrane_hw_node"
 
@@ -88,10 +89,7 @@ PARAMS: dict[str, str] = {
 
 
 def _number(params: dict[str, Any], key: str, default: float, lo: float, hi: float) -> float:
-    v = params.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and lo <= v <= hi):
-        raise ConfigError(f"parameter '{key}' must be a number in [{lo:g}, {hi:g}], got {v!r}")
-    return float(v)
+    return number(params, key, default, lo, hi)
 
 
 def bus_params_from(params: dict[str, Any]) -> BusParams:

@@ -18,8 +18,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import can
-from kbcrane_path.limits import ConfigError
-from kbcrane_path.params_file import ParamsFileError, load_node_params
 
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.busload import frame_bits
@@ -33,6 +31,8 @@ from kbcrane_hw.codec import (
     Status,
     counter_ok,
 )
+from kbcrane_path.limits import ConfigError
+from kbcrane_path.params_file import ParamsFileError, load_node_params
 
 
 class ReadOnlyBus(can.BusABC):

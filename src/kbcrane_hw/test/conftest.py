@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import can
 import pytest
+
 from kbcrane_hw.bus import FaultControl
 from kbcrane_hw.codec import CmdMode, Codec, CodecConfig, CommandSample
 from kbcrane_hw.hw_core import CommandInput, HwConfig, HwCore, StepResult

@@ -10,6 +10,7 @@ import can
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from kbcrane_hw.codec import (
     DEFAULT_DBC,
     CmdMode,

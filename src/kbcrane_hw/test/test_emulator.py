@@ -9,6 +9,7 @@ import itertools
 import can
 import numpy as np
 import pytest
+
 from kbcrane_hw.codec import (
     IO_FAULT_CMD_TIMEOUT,
     Codec,

@@ -8,6 +8,7 @@ import threading
 
 import can
 import pytest
+
 from kbcrane_hw.bus import BusFault, ErrorKind, classify_error
 from kbcrane_hw.codec import CmdMode, IoState, SensorSample
 from kbcrane_hw.hw_core import CAN_ERR_BUSOFF, Fault, HwConfig, Warning_

@@ -18,14 +18,14 @@ from collections.abc import Callable, Iterator
 import can
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from kbcrane_hw.bus import ensure_multicast_route
-from kbcrane_hw.codec import CmdMode, Codec, CodecConfig, CommandSample, FaultKind
-from kbcrane_path.params_file import load_node_params
-from kbcrane_path.ros_io import STREAM_QOS
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from kbcrane_hw.bus import ensure_multicast_route
+from kbcrane_hw.codec import CmdMode, Codec, CodecConfig, CommandSample, FaultKind
 from kbcrane_msgs.msg import ValveCommand
+from kbcrane_path.params_file import load_node_params
+from kbcrane_path.ros_io import STREAM_QOS
 
 pytestmark = pytest.mark.e2e
 

@@ -12,26 +12,13 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from kbcrane_path.param_values import ConfigError, numbers
 
-class ConfigError(ValueError):
-    """A configuration value is missing or invalid; the message names it."""
+__all__ = ["ActuatorLimits", "ConfigError"]
 
 
 def _floats(params: Mapping[str, Any], key: str, n: int | None) -> tuple[float, ...]:
-    if key not in params:
-        raise ConfigError(f"parameter '{key}' is missing")
-    raw = params[key]
-    if isinstance(raw, (str, bytes)) or not isinstance(raw, Sequence):
-        raise ConfigError(f"parameter '{key}' must be a list of numbers, got {raw!r}")
-    try:
-        values = tuple(float(v) for v in raw)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"parameter '{key}' must be a list of numbers, got {raw!r}") from exc
-    if n is not None and len(values) != n:
-        raise ConfigError(f"parameter '{key}' has {len(values)} values, expected {n} (one per actuator)")
-    if not all(math.isfinite(v) for v in values):
-        raise ConfigError(f"parameter '{key}' has a NaN or infinite value: {values}")
-    return values
+    return numbers(params, key, n)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from kbcrane_path.limits import ConfigError
+from kbcrane_path.param_values import integer, number
 
 NODE_NAME = "kbcrane_path_node"
 
@@ -32,16 +33,7 @@ STATE_POLL_RATE_HZ = 100.0
 
 
 def _number(params: Mapping[str, Any], key: str, default: float) -> float:
-    raw = params.get(key, default)
-    if isinstance(raw, bool):
-        raise ConfigError(f"parameter '{key}' must be a number, got {raw!r}")
-    try:
-        value = float(raw)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"parameter '{key}' must be a number, got {raw!r}") from exc
-    if not math.isfinite(value):
-        raise ConfigError(f"parameter '{key}' must be finite, got {raw!r}")
-    return value
+    return number(params, key, default)
 
 
 def _tolerance(params: Mapping[str, Any], key: str, n: int | None) -> tuple[float, ...]:
@@ -68,10 +60,7 @@ def _tolerance(params: Mapping[str, Any], key: str, n: int | None) -> tuple[floa
 
 
 def _integer(params: Mapping[str, Any], key: str, default: int) -> int:
-    value = _number(params, key, default)
-    if value != int(value):
-        raise ConfigError(f"parameter '{key}' must be an integer, got {params.get(key)!r}")
-    return int(value)
+    return integer(params, key, default)
 
 
 @dataclass(frozen=True)

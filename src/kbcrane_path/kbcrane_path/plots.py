@@ -39,10 +39,9 @@ def sim_tool_point(params_path: str | Path | None = None) -> ToolPointFn | None:
         do not build: the tool-point plot is optional.
     """
     try:
+        from kbcrane_path.params_file import load_node_params
         from kbcrane_sim.kinematics import tool_point
         from kbcrane_sim.sim_params import SimParams
-
-        from kbcrane_path.params_file import load_node_params
 
         params = SimParams.from_params(load_node_params("kbcrane_sim_node", params_path))
     except Exception:  # noqa: BLE001 - optional plot: any failure means "not available"

@@ -40,11 +40,11 @@ def _stamp(msg, t: float) -> None:
 def write_synthetic(path: Path, ns: str = "/kbcrane") -> dict:
     """The hand-computable run of test_cli_summary as an MCAP recording."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from kbcrane_path.recorder import McapSink
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
     from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus, ValveCommand
+    from kbcrane_path.recorder import McapSink
 
     d = SUMMARY_TEST.synthetic()
     sink = McapSink(path, threaded=False)
@@ -183,11 +183,11 @@ def test_plot_bad_recording_is_usage_error(tmp_path: Path, content: bytes, capsy
 
 def test_schemas_decode_what_rclpy_serialized() -> None:
     """The complete definitions let mcap_ros2 decode rclpy's CDR exactly (what Foxglove does)."""
-    from kbcrane_path.msg_defs import SEPARATOR, complete_definition
     from mcap_ros2._dynamic import generate_dynamic
     from rclpy.serialization import serialize_message
 
     from kbcrane_msgs.msg import PathStatus
+    from kbcrane_path.msg_defs import SEPARATOR, complete_definition
 
     text = complete_definition("kbcrane_msgs/msg/PathStatus")
     assert (

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from kbcrane_path.summary import (
     max_abs,
     moving_window,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from kbcrane_path.cli import protect_negative_numbers
 from kbcrane_path.waypoints_file import (
     WaypointsFileError,

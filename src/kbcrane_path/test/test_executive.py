@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kbcrane_path.executive import AbortKind, Goal, PathExecutive, PathState, Tolerances
 from kbcrane_path.params_file import load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+
 from kbcrane_path.params_file import DEFAULT_PARAMS_FILE, load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
@@ -31,7 +32,6 @@ class FakeCrane:
     """actuator_state that follows the setpoints; records setpoints and path_status."""
 
     def __init__(self, tn, start: list[float]) -> None:
-        from kbcrane_path.ros_io import STATUS_QOS, STREAM_QOS
         from rclpy.action import ActionClient
         from sensor_msgs.msg import JointState
         from std_srvs.srv import Trigger
@@ -39,6 +39,7 @@ class FakeCrane:
         from kbcrane_msgs.action import FollowWaypoints
         from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
         from kbcrane_msgs.srv import MoveWaypoints
+        from kbcrane_path.ros_io import STATUS_QOS, STREAM_QOS
 
         self.tn = tn
         node = tn.node
@@ -358,11 +359,11 @@ def test_bad_configuration_exits_with_code_2(launch, tmp_path, change: dict, mes
 
 def test_two_cranes_by_namespace(launch, test_node, tmp_path) -> None:
     """All names are relative: two nodes in /crane1 and /crane2 do not see each other."""
-    from kbcrane_path.ros_io import STREAM_QOS
     from sensor_msgs.msg import JointState
 
     from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
     from kbcrane_msgs.srv import MoveWaypoints
+    from kbcrane_path.ros_io import STREAM_QOS
 
     params = params_with(tmp_path)
     procs = [launch("kbcrane_path_node", ns=f"/crane{i}", params=params, name=f"path{i}") for i in (1, 2)]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from kbcrane_path.limits import ActuatorLimits, ConfigError
 from kbcrane_path.params_file import load_node_params
 from kbcrane_path.planner import Plan, PlanError, PlannerConfig, plan_waypoints

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import time
 
-from kbcrane_msgs.msg import ActuatorSetpoint
 from rclpy.parameter import Parameter
 
+from kbcrane_msgs.msg import ActuatorSetpoint
 from kbcrane_path.ros_io import (
-    ERROR, STREAM_QOS, LatestSlot, PolledSubscription, declare_params, diagnostic_status,
+    ERROR,
+    STREAM_QOS,
+    LatestSlot,
+    PolledSubscription,
+    declare_params,
+    diagnostic_status,
 )
 
 

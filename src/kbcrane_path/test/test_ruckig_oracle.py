@@ -13,10 +13,11 @@ import math
 
 import numpy as np
 import pytest
+from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
+
 from kbcrane_path.limits import ActuatorLimits
 from kbcrane_path.params_file import load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
-from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 
 CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
 

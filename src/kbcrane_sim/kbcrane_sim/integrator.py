@@ -27,9 +27,26 @@ import numpy as np
 from kbcrane_sim.hydraulics import update_hydraulics
 from kbcrane_sim.jit import jit
 from kbcrane_sim.layout import (
-    A_AREA_A, A_AREA_B, A_DB_IN, A_DB_OUT, A_F_COULOMB, A_F_STATIC, A_F_VISCOUS, A_POS_NOISE,
-    A_POS_RES, A_SPOOL_ALPHA, A_STOP_MAX, A_STOP_MIN, C_P_NOISE, C_P_RES, C_VF_ALPHA, S_PA, S_PB,
-    S_SPOOL, S_V, S_X,
+    A_AREA_A,
+    A_AREA_B,
+    A_DB_IN,
+    A_DB_OUT,
+    A_F_COULOMB,
+    A_F_STATIC,
+    A_F_VISCOUS,
+    A_POS_NOISE,
+    A_POS_RES,
+    A_SPOOL_ALPHA,
+    A_STOP_MAX,
+    A_STOP_MIN,
+    C_P_NOISE,
+    C_P_RES,
+    C_VF_ALPHA,
+    S_PA,
+    S_PB,
+    S_SPOOL,
+    S_V,
+    S_X,
 )
 from kbcrane_sim.mechanics import actuator_dynamics
 from kbcrane_sim.valve import effective_opening

@@ -20,8 +20,26 @@ from numpy.typing import ArrayLike
 from kbcrane_sim.jit import jit
 from kbcrane_sim.kinematics import linkage_trig
 from kbcrane_sim.layout import (
-    C_C1, C_C2, C_G, C_I1, C_I2, C_I_COLUMN, C_KNUCKLE_A, C_KNUCKLE_B, C_KNUCKLE_COS0, C_KNUCKLE_SIN0, C_L1,
-    C_L2, C_M1, C_M2, C_MAIN_A, C_MAIN_B, C_MAIN_COS0, C_MAIN_SIN0, C_PAYLOAD, C_R0,
+    C_C1,
+    C_C2,
+    C_G,
+    C_I1,
+    C_I2,
+    C_I_COLUMN,
+    C_KNUCKLE_A,
+    C_KNUCKLE_B,
+    C_KNUCKLE_COS0,
+    C_KNUCKLE_SIN0,
+    C_L1,
+    C_L2,
+    C_M1,
+    C_M2,
+    C_MAIN_A,
+    C_MAIN_B,
+    C_MAIN_COS0,
+    C_MAIN_SIN0,
+    C_PAYLOAD,
+    C_R0,
 )
 
 if TYPE_CHECKING:

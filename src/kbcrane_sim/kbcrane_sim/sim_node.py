@@ -22,14 +22,20 @@ Start: ``kbcrane_sim_node --ros-args --params-file config/hmf2020k4.yaml``.
 from __future__ import annotations
 
 import gc
-import math
 import sys
 import threading
 import time
 from typing import Any
 
 import numpy as np
-from kbcrane_path.limits import ConfigError
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from kbcrane_msgs.msg import ValveCommand
+from kbcrane_path.param_values import integer
 from kbcrane_path.realtime import PeriodicLoop
 from kbcrane_path.ros_io import (
     ERROR,
@@ -42,13 +48,6 @@ from kbcrane_path.ros_io import (
     diagnostic_status,
     run_node,
 )
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
-
-from kbcrane_msgs.msg import ValveCommand
 from kbcrane_sim.command_gate import ERRORS, CommandGate, Fault, describe
 from kbcrane_sim.plant import CraneSim, SimParams
 
@@ -89,10 +88,7 @@ PARAMS: dict[str, str] = {
 
 
 def _int_param(params: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
-    v = params.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi) or v != int(v):
-        raise ConfigError(f"parameter '{key}' must be an integer in [{lo}, {hi}], got {v!r}")
-    return int(v)
+    return integer(params, key, default, lo, hi)
 
 
 class SimNode(Node):

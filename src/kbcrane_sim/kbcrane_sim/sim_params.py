@@ -19,62 +19,26 @@ Imports neither rclpy nor messages.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any, Mapping, Sequence
 
 from kbcrane_path.limits import ActuatorLimits, ConfigError
+from kbcrane_path.param_values import booleans, integer, number, numbers
 
 #: Number of actuators the model has (slew, main, knuckle).
 N_ACTUATORS = 3
 
 
 def _vec(params: Mapping[str, Any], key: str, default: Sequence[float] | None = None) -> tuple[float, ...]:
-    raw = params.get(key, default)
-    if raw is None:
-        raise ConfigError(f"parameter '{key}' is missing")
-    if isinstance(raw, (str, bytes)) or not isinstance(raw, Sequence):
-        raise ConfigError(f"parameter '{key}' must be a list of {N_ACTUATORS} numbers, got {raw!r}")
-    try:
-        values = tuple(float(v) for v in raw)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"parameter '{key}' must be a list of numbers, got {raw!r}") from exc
-    if len(values) != N_ACTUATORS:
-        raise ConfigError(f"parameter '{key}' has {len(values)} values, expected {N_ACTUATORS} (one per actuator)")
-    if not all(math.isfinite(v) for v in values):
-        raise ConfigError(f"parameter '{key}' has a NaN or infinite value: {values}")
-    return values
+    return numbers(params, key, N_ACTUATORS, default)
 
 
 def _bools(params: Mapping[str, Any], key: str, default: Sequence[bool]) -> tuple[bool, ...]:
-    raw = params.get(key, default)
-    if isinstance(raw, (str, bytes)) or not isinstance(raw, Sequence) or len(raw) != N_ACTUATORS:
-        raise ConfigError(f"parameter '{key}' must be a list of {N_ACTUATORS} booleans, got {raw!r}")
-    if not all(isinstance(v, bool) for v in raw):
-        raise ConfigError(f"parameter '{key}' must be a list of booleans (true/false), got {raw!r}")
-    return tuple(bool(v) for v in raw)
+    return booleans(params, key, N_ACTUATORS, default)
 
 
-def _num(params: Mapping[str, Any], key: str, default: float | None = None) -> float:
-    raw = params.get(key, default)
-    if raw is None:
-        raise ConfigError(f"parameter '{key}' is missing")
-    if isinstance(raw, bool):
-        raise ConfigError(f"parameter '{key}' must be a number, got {raw!r}")
-    try:
-        value = float(raw)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"parameter '{key}' must be a number, got {raw!r}") from exc
-    if not math.isfinite(value):
-        raise ConfigError(f"parameter '{key}' must be finite, got {raw!r}")
-    return value
-
-
-def _int(params: Mapping[str, Any], key: str, default: int) -> int:
-    raw = params.get(key, default)
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or float(raw) != int(raw):
-        raise ConfigError(f"parameter '{key}' must be an integer, got {raw!r}")
-    return int(raw)
+_num = number
+_int = integer
 
 
 @dataclass(frozen=True)
