@@ -21,6 +21,11 @@ def _flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
         for key, value in obj.items():
             out.update(_flatten(value, f"{prefix}{key}."))
         return out
+    if isinstance(obj, list) and obj and all(isinstance(v, dict) for v in obj):
+        out = {}
+        for i, value in enumerate(obj):
+            out.update(_flatten(value, f"{prefix[:-1]}[{i}]."))
+        return out
     return {prefix[:-1]: obj}
 
 

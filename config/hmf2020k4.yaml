@@ -40,9 +40,9 @@
     # Rate of the setpoint stream [Hz]. Measured (bench/bench_path.py, 2 cores, 1 kHz
     # actuator_state in, node following a goal): 250 Hz: node 8 % CPU, receive gaps p99
     # 5.6 ms; 500 Hz: 12 %, p99 3.4 ms; 1000 Hz: 19 %, p99 2.0 ms. The controller extrapolates a
-    # setpoint with its velocity for up to extrapolation_horizon = 5 ms; at 500 Hz the p99 gap
-    # stays inside it and the extrapolation error is a_max dt^2 / 2 < 1e-7 m, while 1 kHz would
-    # cost the 2-core graph 7 % more CPU for no accuracy; 250 Hz exceeds the horizon at p99.
+    # setpoint with its velocity for up to extrapolation_horizon (20 ms, see the controller's
+    # section); at 500 Hz the p99 gap (3.4 ms) is far inside it and the extrapolation error is
+    # a_max dt^2 / 2 < 1e-7 m, while 1 kHz would cost the 2-core graph 7 % more CPU for no accuracy.
     publish_rate_hz: 500.0
     # Goals with more waypoints are rejected.
     max_waypoints: 10000
@@ -100,8 +100,14 @@
     u_tilde: 0.01
     # Per actuator: false where the valve driver compensates its own deadband.
     deadband_compensation: [true, true, true]
-    # Extrapolate the setpoint with its velocity at most this far [s]; then hold.
-    extrapolation_horizon: 0.005
+    # Extrapolate the setpoint with its velocity at most this far [s]; beyond it x_ref is held
+    # with v_ref = 0. Measured on the sim demo (500 Hz setpoints): 16 setpoint gaps over 5 ms in
+    # 115 s, none over 10 ms; with a 5 ms horizon each dropped the feed-forward for a cycle and
+    # the valve command dipped from ~0.8 to ~0 and back (36 steps |du| > 0.1). 20 ms rides
+    # through them; extrapolating a trapezoid that far errs by a_max t^2 / 2 < 3 um, and a
+    # path node that dies mid-move is followed for at most v_max * 20 ms (1.6 mrad, 0.9 mm)
+    # before the hold.
+    extrapolation_horizon: 0.02
     # Setpoint older than this [s]: hold position (P only) and WARN.
     setpoint_timeout: 0.1
     # Actuator state older than this [s]: every valve exactly 0 and ERROR.

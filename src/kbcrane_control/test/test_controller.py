@@ -29,7 +29,8 @@ from kbcrane_path.limits import ConfigError
 from kbcrane_path.params_file import load_node_params
 
 X0 = np.array([0.0, 1.5, 1.4])
-CFG = default_config()
+# The tables below are written for a 5 ms horizon (the crane file has 20 ms).
+CFG = default_config().replace(extrapolation_horizon=0.005)
 
 
 def state(t: float, x: np.ndarray = X0) -> StateSample:
