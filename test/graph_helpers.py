@@ -19,6 +19,9 @@ BIN = Path(sys.executable).parent
 #: Plus sensor noise and quantization; see kbcrane_sim_node's sensor section in the config.
 CLOSED_VALVE_BAND = np.array([0.01 / 4.68, 0.01 / 4.72, 0.01 / 19.71])
 
+#: Sensor noise + quantization allowance on top of the closed-valve band [rad, m, m].
+SENSOR_ALLOWANCE = np.array([1.0e-3, 0.5e-3, 0.5e-3])
+
 #: A multi-waypoint path of the e2e tests (~25 s): every actuator both ways, one triangle segment.
 E2E_WAYPOINTS = [
     [0.4, 1.56, 1.34],
@@ -118,3 +121,30 @@ def wait_until(predicate, timeout: float, step: float = 0.05) -> bool:
             return True
         time.sleep(step)
     return bool(predicate())
+
+
+def assert_tracks_like_the_paper(mcap: Path, waypoints: list[list[float]], min_speed_u: float = 0.5) -> None:
+    """Check a recorded goal against the paper's simulation results (Section 5.2).
+
+    max |e| < 0.04 rad (slew) and < 0.01 m (cylinders) while moving (+1 s); max |u_raw| <= 0.85
+    (eq 29; u_threshold 0.8 plus the P term) and above ``min_speed_u`` (it moved at speed); at
+    rest within the closed-valve band of eq 34 (|e| < u~ / k_p) plus sensor noise.
+    """
+    from kbcrane_path.recording import load_run
+    from kbcrane_path.summary import summarize
+
+    run = load_run(mcap)
+    moving = run.sp_t[run.sp_moving.astype(bool)]
+    summary = summarize(run.names, run.sp_t, run.sp_x, run.state_t, run.state_x, run.cmd_t, run.cmd_u,
+                        run.cmd_u_raw, window=(float(moving[0]), float(moving[-1]) + 1.0))
+    print(summary.to_markdown())
+    a = {s.name: s for s in summary.actuators}
+    assert a["slew"].max_abs_e < 0.04, a["slew"]
+    assert a["main"].max_abs_e < 0.01, a["main"]
+    assert a["knuckle"].max_abs_e < 0.01, a["knuckle"]
+    for s in summary.actuators:
+        assert min_speed_u < s.max_abs_u_raw <= 0.85, s
+    rest = run.state_t > run.state_t[-1] - 0.5
+    final_error = np.abs(np.mean(run.state_x[rest], axis=0) - np.array(waypoints[-1]))
+    print("final |e|:", final_error, "band:", CLOSED_VALVE_BAND + SENSOR_ALLOWANCE)
+    assert np.all(final_error < CLOSED_VALVE_BAND + SENSOR_ALLOWANCE), final_error

@@ -15,17 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_helpers import CLOSED_VALVE_BAND, E2E_WAYPOINTS, Graph
+from graph_helpers import E2E_WAYPOINTS, Graph, assert_tracks_like_the_paper
 
 from kbcrane_path.client import CraneClient
 from kbcrane_path.recording import load_run
-from kbcrane_path.summary import summarize
 
 pytestmark = [pytest.mark.e2e]
-
-#: Sensor noise + quantization allowance on top of the closed-valve band [rad, m, m].
-SENSOR_ALLOWANCE = np.array([1.0e-3, 0.5e-3, 0.5e-3])
-
 
 def _client(ns: str, timeout: float = 10.0) -> CraneClient:
     return CraneClient(namespace=ns, timeout=timeout, node_name=f"e2e_client_{time.monotonic_ns() % 100000}")
@@ -71,23 +66,7 @@ def test_multi_waypoint_goal_tracks_like_the_paper(graph, tmp_path):
     rec.signal(signal.SIGINT)
     rec.proc.wait(15)
     assert graph.all_alive(), graph.logs()
-    run = load_run(tmp_path / "run.mcap")
-    moving = run.sp_t[run.sp_moving.astype(bool)]
-    summary = summarize(run.names, run.sp_t, run.sp_x, run.state_t, run.state_x, run.cmd_t, run.cmd_u, run.cmd_u_raw,
-                        window=(float(moving[0]), float(moving[-1]) + 1.0))
-    print(summary.to_markdown())
-    a = {s.name: s for s in summary.actuators}
-    assert a["slew"].max_abs_e < 0.04, a["slew"]
-    assert a["main"].max_abs_e < 0.01, a["main"]
-    assert a["knuckle"].max_abs_e < 0.01, a["knuckle"]
-    for s in summary.actuators:
-        assert s.max_abs_u_raw <= 0.85, s
-        assert s.max_abs_u_raw > 0.5, f"{s.name} never moved at speed: {s}"
-    # At rest at the last waypoint: inside the closed-valve band plus sensor noise.
-    rest = run.state_t > run.state_t[-1] - 0.5
-    final_error = np.abs(np.mean(run.state_x[rest], axis=0) - np.array(E2E_WAYPOINTS[-1]))
-    print("final |e|:", final_error, "band:", CLOSED_VALVE_BAND + SENSOR_ALLOWANCE)
-    assert np.all(final_error < CLOSED_VALVE_BAND + SENSOR_ALLOWANCE), final_error
+    assert_tracks_like_the_paper(tmp_path / "run.mcap", E2E_WAYPOINTS)
 
 
 BAD_GOALS = [
