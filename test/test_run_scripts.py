@@ -80,3 +80,25 @@ def test_bad_params_file_is_named(ros_isolated, tmp_path):
                             capture_output=True, text=True, timeout=30)
     assert result.returncode == 2
     assert "nope.yaml" in result.stderr
+
+
+def test_run_hw_with_the_emulator_streams_state_and_stops_cleanly(ros_isolated, tmp_path):
+    """run_hw.sh --emulator: path + control + hw nodes and the CAN I/O emulator over udp_multicast."""
+    run_dir = tmp_path / "hw"
+    log = open(tmp_path / "supervisor.log", "wb")
+    proc = subprocess.Popen([str(REPO / "scripts" / "run_hw.sh"), "--emulator", "--run-dir", str(run_dir), "--ns", "/rh"],
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        assert wait_until(lambda: len(_node_pids(tmp_path)) == 3, 30.0), (tmp_path / "supervisor.log").read_text()
+        echo = subprocess.run([str(REPO / ".venv" / "bin" / "kbcrane"), "--ns", "/rh", "echo", "state", "--count", "2",
+                               "--timeout", "30"], capture_output=True, text=True, timeout=60)
+        assert echo.returncode == 0, echo.stdout + echo.stderr + (tmp_path / "supervisor.log").read_text()
+        assert "slew" in echo.stdout or "position" in echo.stdout, echo.stdout
+        assert proc.poll() is None
+        pids = _node_pids(tmp_path)
+        os.kill(proc.pid, signal.SIGTERM)
+        assert proc.wait(15) == 0
+        assert not any(_alive(p) for p in pids.values())
+        assert (run_dir / "logs" / "emulator.log").exists() and (run_dir / "logs" / "hw.log").exists()
+    finally:
+        _stop(proc)
