@@ -28,7 +28,6 @@ from typing import Any
 
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import Codec, CodecConfig
@@ -44,6 +43,7 @@ from kbcrane_path.ros_io import (
     WARN,
     DiagnosticsPublisher,
     PolledSubscription,
+    add_estop_services,
     declare_params,
     diagnostic_status,
     run_node,
@@ -128,8 +128,7 @@ class HwNode(Node):
         self.core = HwCore(codec, cfg, self._bus_params.open)
         self._cmd_in = PolledSubscription(self, ValveCommand, "valve_command", STREAM_QOS)
         self._pub = self.create_publisher(JointState, "actuator_state", STREAM_QOS)
-        self.create_service(Trigger, "estop", self._on_estop)
-        self.create_service(Trigger, "reset_estop", self._on_reset_estop)
+        add_estop_services(self, self.core.estop, self.core.reset_estop)
         self._check_timer = self.create_timer(check, self._check_graph)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, diag)
         self._last_faults: Fault | None = None
@@ -187,18 +186,6 @@ class HwNode(Node):
             else:
                 self.get_logger().warn(f"conditions: {text}")
             self._last_faults = faults
-
-    def _on_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        resp.message = self.core.estop()
-        resp.success = True
-        self.get_logger().error(f"ESTOP: {resp.message}")
-        return resp
-
-    def _on_reset_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        resp.message = self.core.reset_estop()
-        resp.success = True
-        self.get_logger().warn(f"reset_estop: {resp.message}")
-        return resp
 
     def _diagnostics(self) -> list[Any]:
         snap = self.core.refresh_snapshot()

@@ -44,6 +44,7 @@ from kbcrane_path.ros_io import (
     WARN,
     DiagnosticsPublisher,
     PolledSubscription,
+    add_estop_services,
     declare_params,
     diagnostic_status,
     run_node,
@@ -110,8 +111,7 @@ class SimNode(Node):
         self.gate = CommandGate(p.n, p.command_timeout)
         self._cmd_in = PolledSubscription(self, ValveCommand, "valve_command", STREAM_QOS)
         self._pub = self.create_publisher(JointState, "actuator_state", STREAM_QOS)
-        self.create_service(Trigger, "estop", self._on_estop)
-        self.create_service(Trigger, "reset_estop", self._on_reset_estop)
+        add_estop_services(self, self.gate.estop, self.gate.reset_estop)
         self.create_service(Trigger, "reset_state", self._on_reset_state)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._check_timer = self.create_timer(0.05, self._check_graph)
@@ -179,18 +179,6 @@ class SimNode(Node):
             else:
                 self.get_logger().warn(f"valves neutral: {describe(faults)}")
             self._last_faults = faults
-
-    def _on_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        resp.message = self.gate.estop()
-        resp.success = True
-        self.get_logger().error(f"ESTOP: {resp.message}")
-        return resp
-
-    def _on_reset_estop(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        resp.message = self.gate.reset_estop()
-        resp.success = True
-        self.get_logger().warn(f"reset_estop: {resp.message}")
-        return resp
 
     def _on_reset_state(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         with self._sim_lock:
