@@ -7,8 +7,6 @@ ROS tests need the private network namespace that ``scripts/test.sh`` (or
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -20,6 +18,10 @@ REPO = Path(__file__).resolve().parent
 CONFIG = REPO / "config" / "hmf2020k4.yaml"
 VENV_BIN = Path(sys.executable).parent
 
+# One process wrapper for every test: the package tests' launch fixture and the graph tests.
+sys.path.insert(0, str(REPO / "test"))
+from graph_helpers import NodeProcess, override_params_file  # noqa: E402
+
 
 def _isolated() -> bool:
     return os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST" and "ROS_DOMAIN_ID" in os.environ
@@ -30,51 +32,6 @@ def ros_isolated() -> None:
     """Skip unless inside the private namespace (ROS traffic must not leave the machine)."""
     if not _isolated():
         pytest.skip("ROS test needs isolation: run it through scripts/test.sh or scripts/isolated.sh")
-
-
-class NodeProcess:
-    """A node (or any command) running as its own process, with its output in a log file."""
-
-    def __init__(self, name: str, cmd: list[str], log_dir: Path, env: dict[str, str] | None = None) -> None:
-        self.name = name
-        self.cmd = cmd
-        self.log_path = log_dir / f"{name}.log"
-        self._log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(
-            cmd, stdout=self._log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})},
-            start_new_session=True,
-        )
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    @property
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def log_text(self) -> str:
-        self._log.flush()
-        return self.log_path.read_text(errors="replace")
-
-    def kill9(self) -> None:
-        """SIGKILL this process only (the fault tests)."""
-        if self.alive:
-            os.kill(self.proc.pid, signal.SIGKILL)
-            self.proc.wait(5)
-
-    def stop(self, timeout: float = 5.0) -> int | None:
-        """SIGINT, then SIGTERM, then SIGKILL, each by this process's PID; returns the exit code."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if not self.alive:
-                break
-            os.kill(self.proc.pid, sig)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                continue
-        self._log.close()
-        return self.proc.returncode
 
 
 @pytest.fixture
@@ -102,14 +59,7 @@ def launch(ros_isolated: None, tmp_path: Path) -> Iterator[Callable[..., NodePro
             if params is not None:
                 cmd += ["--params-file", str(params)]
             if overrides:
-                # A node's own /**/<node> YAML section beats -p (measured with rcl); a later
-                # --params-file with the same key wins, so overrides go there.
-                import yaml
-
-                node = name or executable
-                path = tmp_path / f"{node}_{len(started)}_overrides.yaml"
-                path.write_text(yaml.safe_dump({f"/**/{executable}": {"ros__parameters": dict(overrides)}}))
-                cmd += ["--params-file", str(path)]
+                cmd += ["--params-file", str(override_params_file(executable, overrides, tmp_path))]
         proc = NodeProcess(name or f"{executable}_{len(started)}", cmd, tmp_path)
         started.append(proc)
         return proc

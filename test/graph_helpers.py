@@ -31,29 +31,41 @@ E2E_WAYPOINTS = [
 ]
 
 
+def override_params_file(executable: str, overrides: dict[str, object], directory: Path) -> Path:
+    """Write ``overrides`` as a parameters file keyed ``/**/<executable>``, to pass after the
+    crane file: rcl lets a node's own YAML section beat ``-p`` (measured), but a later
+    ``--params-file`` with the same key wins."""
+    import yaml
+
+    path = directory / f"{executable}_overrides.yaml"
+    n = 1
+    while path.exists():
+        path = directory / f"{executable}_overrides_{n}.yaml"
+        n += 1
+    path.write_text(yaml.safe_dump({f"/**/{executable}": {"ros__parameters": dict(overrides)}}))
+    return path
+
+
 def graph_cmd(executable: str, ns: str, overrides: dict[str, object] | None = None,
               override_dir: Path | None = None) -> list[str]:
-    """Command line of one node. ``overrides`` go into a second parameters file under the node's
-    own ``/**/<node>`` key: rcl lets a node's own YAML section beat ``-p`` (measured), but a later
-    ``--params-file`` with the same key wins."""
+    """Command line of one node with the crane file and optional overrides."""
     cmd = [str(BIN / executable), "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(CONFIG)]
     if overrides:
-        import yaml
-
-        path = (override_dir or Path("/tmp")) / f"{executable}_overrides.yaml"
-        path.write_text(yaml.safe_dump({f"/**/{executable}": {"ros__parameters": dict(overrides)}}))
-        cmd += ["--params-file", str(path)]
+        cmd += ["--params-file", str(override_params_file(executable, overrides, override_dir or Path("/tmp")))]
     return cmd
 
 
-class Proc:
-    """One process of the graph, its output in a log file; stopped by its own PID."""
+class NodeProcess:
+    """A node (or any command) running as its own process, its output in a log file; every
+    signal goes to this process's own PID only."""
 
-    def __init__(self, name: str, cmd: list[str], log_dir: Path) -> None:
+    def __init__(self, name: str, cmd: list[str], log_dir: Path, env: dict[str, str] | None = None) -> None:
         self.name = name
+        self.cmd = cmd
         self.log_path = log_dir / f"{name}.log"
         self._log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
+                                     env={**os.environ, **(env or {})}, start_new_session=True)
 
     @property
     def pid(self) -> int:
@@ -63,7 +75,7 @@ class Proc:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
-    def log(self) -> str:
+    def log_text(self) -> str:
         self._log.flush()
         return self.log_path.read_text(errors="replace")
 
@@ -71,7 +83,14 @@ class Proc:
         if self.alive:
             os.kill(self.proc.pid, sig)
 
+    def kill9(self) -> None:
+        """SIGKILL this process only (the fault tests)."""
+        if self.alive:
+            os.kill(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(5)
+
     def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if not self.alive:
                 break
@@ -82,6 +101,10 @@ class Proc:
                 continue
         self._log.close()
         return self.proc.returncode
+
+
+#: The graph tests' name for a process of the graph.
+Proc = NodeProcess
 
 
 class Graph:
@@ -108,7 +131,7 @@ class Graph:
         return all(p.alive for k, p in self.procs.items() if k != "record")
 
     def logs(self) -> str:
-        return "\n".join(f"----- {k} -----\n{p.log()[-3000:]}" for k, p in self.procs.items())
+        return "\n".join(f"----- {k} -----\n{p.log_text()[-3000:]}" for k, p in self.procs.items())
 
     def stop(self) -> dict[str, int | None]:
         return {name: proc.stop() for name, proc in reversed(list(self.procs.items()))}
