@@ -41,7 +41,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-from kbcrane_path.limits import ActuatorLimits, ConfigError
+from kbcrane_path.limits import LIMIT_PARAMS, ActuatorLimits, ConfigError
 from kbcrane_path.realtime import LoopStats, PeriodicLoop
 from kbcrane_path.ros_io import (
     STREAM_QOS,
@@ -72,14 +72,7 @@ _NS = 1_000_000_000
 
 #: Parameters and their descriptions (defaults and validation live in the cores).
 PARAMS: dict[str, str] = {
-    "actuator_names": "actuator names in configured order (JointState.name)",
-    "actuator_units": "unit per actuator",
-    "v_max_out": "Table 2 top speed extending per actuator [rad/s, m/s]; v_FF = 1 / v_max_out",
-    "v_max_in": "Table 2 top speed retracting per actuator [rad/s, m/s]; v_FF = 1 / v_max_in",
-    "u_threshold": "eq 9 derating (shared with the path generator)",
-    "omega_n": "Table 1 natural frequencies [rad/s] (shared)",
-    "position_min": "lower position limit per actuator [rad, m] (shared)",
-    "position_max": "upper position limit per actuator [rad, m] (shared)",
+    **LIMIT_PARAMS,
     "k_p": "eq 29 proportional gain per actuator [1/rad, 1/m]; runtime-changeable",
     "deadband_out": "eq 34 deadband u+ per actuator, [0, 1); runtime-changeable",
     "deadband_in": "eq 34 deadband u- per actuator, (-1, 0]; runtime-changeable",

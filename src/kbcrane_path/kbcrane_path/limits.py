@@ -14,7 +14,20 @@ import numpy as np
 
 from kbcrane_path.param_values import ConfigError, numbers
 
-__all__ = ["ActuatorLimits", "ConfigError"]
+__all__ = ["LIMIT_PARAMS", "ActuatorLimits", "ConfigError"]
+
+#: The shared crane limits (the ``/**`` section of the crane file) with their descriptions, for
+#: every node that declares them (units: rad or m, per second for speeds).
+LIMIT_PARAMS: dict[str, str] = {
+    "actuator_names": "actuator names in configured order (JointState.name)",
+    "actuator_units": "unit per actuator",
+    "v_max_out": "Table 2 top speed extending per actuator at full valve opening [rad/s, m/s]",
+    "v_max_in": "Table 2 top speed retracting per actuator at full valve opening [rad/s, m/s]",
+    "u_threshold": "eq 9 derating of the top speeds for the path generator, (0, 1]",
+    "omega_n": "Table 1 natural frequencies [rad/s]; a_max = omega_n v / 6 (eq 17)",
+    "position_min": "lower position limit per actuator [rad, m]; waypoints outside are rejected",
+    "position_max": "upper position limit per actuator [rad, m]; waypoints outside are rejected",
+}
 
 
 def _floats(params: Mapping[str, Any], key: str, n: int | None) -> tuple[float, ...]:

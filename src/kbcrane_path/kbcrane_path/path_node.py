@@ -50,6 +50,7 @@ from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
 from kbcrane_msgs.srv import MoveWaypoints
 from kbcrane_path.executive import AbortKind, Event, Goal, PathExecutive, PathState, Tolerances
+from kbcrane_path.limits import LIMIT_PARAMS
 from kbcrane_path.path_settings import NODE_NAME, STATE_POLL_RATE_HZ, STATUS_RATE_HZ, NodeSettings
 from kbcrane_path.planner import PlanError, PlannerConfig, plan_waypoints
 from kbcrane_path.realtime import PeriodicLoop
@@ -72,14 +73,7 @@ _NS = 1_000_000_000
 _STOP_REPLY_TIMEOUT = 0.25
 
 PARAMS: dict[str, str] = {
-    "actuator_names": "actuator names in configured order (JointState.name)",
-    "actuator_units": "unit per actuator",
-    "v_max_out": "Table 2 top speed extending per actuator [rad/s, m/s]",
-    "v_max_in": "Table 2 top speed retracting per actuator [rad/s, m/s]",
-    "u_threshold": "eq 9 derating of the top speeds, (0, 1]",
-    "omega_n": "Table 1 natural frequencies [rad/s]; a_max = omega_n v / 6 (eq 17)",
-    "position_min": "lower position limit per actuator [rad, m]; waypoints outside are rejected",
-    "position_max": "upper position limit per actuator [rad, m]; waypoints outside are rejected",
+    **LIMIT_PARAMS,
     "max_waypoints": "goals with more waypoints are rejected (default 10000)",
     "pump_flow_max": "pump flow budget [m^3/s]: segments are stretched so sum A|v| stays below; 0 = off",
     "area_out": "effective area extending per actuator [m^2; slew m^3/rad] (flow budget, reports)",

@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from kbcrane_msgs.msg import ValveCommand
+from kbcrane_path.limits import LIMIT_PARAMS
 from kbcrane_path.param_values import integer
 from kbcrane_path.realtime import PeriodicLoop
 from kbcrane_path.ros_io import (
@@ -69,7 +70,6 @@ _OWN = {
     "rt_priority": "SCHED_FIFO priority of the loop thread, 0 = normal scheduling",
     "cpu_affinity": "CPU to pin the loop thread to, -1 = none",
 }
-_SHARED = ("actuator_names", "actuator_units", "v_max_out", "v_max_in", "u_threshold", "omega_n", "position_min", "position_max")
 _MODEL = (
     "area_out", "area_in", "valve_deadband_out", "valve_deadband_in", "spool_time_constant", "compensator_pressure",
     "supply_pressure", "meter_out_pressure_drop", "neutral_vent_ratio", "orifice_transition_pressure", "bulk_modulus",
@@ -83,7 +83,7 @@ _MODEL = (
 )
 PARAMS: dict[str, str] = {
     **_OWN,
-    **{k: "shared crane limit (/** section)" for k in _SHARED},
+    **LIMIT_PARAMS,
     **{k: "simulation model parameter (see config/hmf2020k4.yaml)" for k in _MODEL},
 }
 
