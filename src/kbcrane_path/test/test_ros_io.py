@@ -49,7 +49,6 @@ def test_polled_subscription_returns_newest_and_executor_never_takes_it(test_nod
 
 def test_declare_params_returns_only_set_values(test_node):
     node = test_node.node
-    node.set_parameters  # noqa: B018 - the node exists
     values = declare_params(node, {"k_p": "gains", "unset_one": "not in any file"})
     assert values == {}
     node.set_parameters([Parameter("k_p", value=[1.0, 2.0])])
