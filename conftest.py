@@ -77,7 +77,10 @@ class RosTestNode:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
+        from kbcrane_path.ros_io import use_udp_user_traffic_by_default
+
         self.context = Context()
+        use_udp_user_traffic_by_default()  # the same transport as the nodes and tools (ros_io)
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(name, namespace=ns, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -133,7 +133,7 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
     from kbcrane_msgs.msg import ValveCommand
     from kbcrane_path.params_file import load_node_params
     from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS
+    from kbcrane_path.ros_io import STREAM_QOS, use_udp_user_traffic_by_default
 
     ensure_multicast_route()
     channel = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
@@ -176,6 +176,7 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
         ],
         log_dir,
     )
+    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_path.ros_io)
     rclpy.init()
     node = rclpy.create_node("bench_hw", namespace=NS)
     pub = node.create_publisher(ValveCommand, "valve_command", STREAM_QOS)

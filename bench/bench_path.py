@@ -99,7 +99,7 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
     from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
     from kbcrane_msgs.srv import MoveWaypoints
     from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS
+    from kbcrane_path.ros_io import STREAM_QOS, use_udp_user_traffic_by_default
 
     ns = f"/bench{os.getpid()}_{int(rate)}_{state_input}"
     exe = Path(sys.executable).parent / "kbcrane_path_node"
@@ -115,6 +115,7 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
            "--params-file", str(overlay)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True)
     ctx = Context()
+    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_path.ros_io)
     rclpy.init(context=ctx)
     client_node = rclpy.create_node("bench_client", namespace=ns, context=ctx)
     recv_node = rclpy.create_node("bench_receiver", namespace=ns, context=ctx)  # never spun: drained below

@@ -59,13 +59,15 @@ class NodeProcess:
     """A node (or any command) running as its own process, its output in a log file; every
     signal goes to this process's own PID only."""
 
-    def __init__(self, name: str, cmd: list[str], log_dir: Path, env: dict[str, str] | None = None) -> None:
+    def __init__(self, name: str, cmd: list[str], log_dir: Path, env: dict[str, str] | None = None,
+                 unset: tuple[str, ...] = ()) -> None:
         self.name = name
         self.cmd = cmd
         self.log_path = log_dir / f"{name}.log"
         self._log = open(self.log_path, "wb")
+        child_env = {k: v for k, v in os.environ.items() if k not in unset}
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
-                                     env={**os.environ, **(env or {})}, start_new_session=True)
+                                     env={**child_env, **(env or {})}, start_new_session=True)
 
     @property
     def pid(self) -> int:

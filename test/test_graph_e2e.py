@@ -9,13 +9,14 @@ means |e| < u~ / k_p) plus sensor noise.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_helpers import E2E_WAYPOINTS, Graph, assert_tracks_like_the_paper
+from graph_helpers import E2E_WAYPOINTS, Graph, NodeProcess, assert_tracks_like_the_paper, graph_cmd, wait_until
 
 from kbcrane_path.client import CraneClient
 from kbcrane_path.recording import load_run
@@ -95,16 +96,6 @@ def test_bad_goals_are_rejected_by_name_and_the_graph_still_works(graph):
         assert final.state_name == "DONE", final.describe()
 
 
-def _known_stall(gap: float, survivor: str, dead: str) -> None:
-    """A survivor's loop sometimes stalls 1-3 s right after a peer is SIGKILLed (measured here:
-    in about 1 of 4 runs, with Fast DDS over shared memory and over UDPv4 alike; cause not found;
-    the throwaway prototype saw it too). It is a known, open defect: report it as XFAIL with the
-    figure instead of hiding it. Every other assertion of the test still holds without a stall.
-    On the real crane the I/O module's own 100 ms command watchdog covers a stalled hw node."""
-    if gap >= 0.25:
-        pytest.xfail(f"known defect: the {survivor} stalled {gap:.3f} s after the {dead} was killed")
-
-
 def _max_gap(t: np.ndarray, after: float) -> float:
     t = t[t > after]
     return float(np.max(np.diff(t))) if len(t) > 1 else math.inf
@@ -160,10 +151,10 @@ def test_kill_controller_mid_move_sim_goes_neutral_and_stops(graph, tmp_path):
     creep = np.abs(np.mean(run.state_v[late], axis=0))
     print(f"valves neutral {neutral_after:.0f} ms after the last command; crane below 5 % speed after "
           f"{t_stop * 1e3:.0f} ms; creep afterwards {creep}; max actuator_state gap {gap * 1e3:.1f} ms")
-    _known_stall(gap, "sim", "controller")
     assert neutral_after < 100.0
     assert t_stop < 0.5
-    # The survivor did not stall (the prototype once stalled ~1 s after a peer died).
+    # The survivor did not stall. Over Fast DDS shared memory it sometimes did, 1-3 s inside
+    # publish() (see kbcrane_path.ros_io.use_udp_user_traffic_by_default and bench/bench_kill.py).
     assert gap < 0.25, f"sim stalled {gap:.3f} s after the controller died"
     assert np.all(creep < 0.05 * np.array([0.08, 0.0256, 0.0288])), creep
 
@@ -187,12 +178,51 @@ def test_kill_path_node_mid_move_controller_holds(graph, tmp_path):
     assert np.all(run.cmd_state[late_cmd] == 1), "controller is not in HOLD after the setpoint went stale"
     gap = _max_gap(run.cmd_t, t_last_sp - 0.5)
     print(f"max valve_command gap after the path node died: {gap * 1e3:.1f} ms")
-    _known_stall(gap, "controller", "path node")
     assert gap < 0.25, f"controller stalled {gap:.3f} s after the path node died"
     late = run.state_t > t_last_sp + 1.0
     drift = np.ptp(run.state_x[late], axis=0)
     print("position drift while holding:", drift)
     assert np.all(drift < np.array([0.01, 2e-3, 2e-3]))
+
+
+def _shm_ports_mapped(pid: int) -> list[str]:
+    """Fast DDS shared-memory port files this process has mapped (its own and its peers')."""
+    lines = Path(f"/proc/{pid}/maps").read_text().splitlines()
+    return sorted({ln.split()[-1] for ln in lines if "/dev/shm/fastrtps_port" in ln})
+
+
+def test_nodes_carry_user_data_over_udp_not_shared_memory(ros_isolated, tmp_path):
+    """The fix for the stalls after a kill (kbcrane_path.ros_io.use_udp_user_traffic_by_default):
+    a node started with no profile of the user's maps no shared-memory port. As a control, the
+    same node under a profile with Fast DDS's defaults does map one, so the check can fail."""
+    from kbcrane_path.ros_io import PROFILES_ENV
+
+    defaults = tmp_path / "fastdds_defaults.xml"
+    defaults.write_text('<?xml version="1.0" encoding="UTF-8"?><dds xmlns="http://www.eprosima.com/XMLSchemas/'
+                        'fastRTPS_Profiles"><profiles><participant profile_name="d" is_default_profile="true">'
+                        '<rtps/></participant></profiles></dds>')
+    procs = {
+        "ours": NodeProcess("sim_ours", graph_cmd("kbcrane_sim_node", "/kb_ours"), tmp_path, unset=(PROFILES_ENV,)),
+        # Another domain: the two must not see each other (a peer that announces a shared-memory
+        # locator is still reached over shared memory; see the README's limits).
+        "defaults": NodeProcess("sim_defaults", graph_cmd("kbcrane_sim_node", "/kb_defaults"), tmp_path,
+                                env={PROFILES_ENV: str(defaults),
+                                     "ROS_DOMAIN_ID": str((int(os.environ["ROS_DOMAIN_ID"]) + 50) % 100 + 1)}),
+    }
+    try:
+        # Both participants, readers and writers exist once the node logs that it simulates.
+        assert wait_until(lambda: all("simulating" in p.log_text() for p in procs.values()), 60.0), \
+            "\n".join(p.log_text() for p in procs.values())
+        time.sleep(2.0)
+        assert all(p.alive for p in procs.values()), "\n".join(p.log_text() for p in procs.values())
+        ours = _shm_ports_mapped(procs["ours"].pid)
+        defaults_ports = _shm_ports_mapped(procs["defaults"].pid)
+        print("shared-memory ports mapped: ours", ours, "; under Fast DDS defaults", defaults_ports)
+        assert defaults_ports, "control failed: under Fast DDS defaults the node should map a shared-memory port"
+        assert not ours, f"the node maps shared-memory ports: {ours}"
+    finally:
+        for p in procs.values():
+            p.stop()
 
 
 def _rss_kb(pid: int) -> int:

@@ -162,12 +162,13 @@ class CraneClient:
 
         from kbcrane_msgs.msg import PathStatus
         from kbcrane_msgs.srv import MoveWaypoints
-        from kbcrane_path.ros_io import STATUS_QOS
+        from kbcrane_path.ros_io import STATUS_QOS, use_udp_user_traffic_by_default
 
         self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else "/"
         self.timeout = timeout
         self.interrupt = interrupt or threading.Event()
         self._context = Context()
+        use_udp_user_traffic_by_default()  # like the nodes: no shared-memory lock with any peer (ros_io)
         # No rclpy signal handlers: Ctrl-C must not shut the context down before we call stop.
         rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         try:

@@ -12,14 +12,18 @@
 - :func:`declare_params`: declare parameters with descriptions, read them into a dict for
   the core's ``from_params`` (the cores hold the defaults and the validation).
 - Diagnostics helpers, and :func:`run_node` (init, spin, clean shutdown, clear exit on bad config).
+- :func:`use_udp_user_traffic_by_default`: Fast DDS user data over UDP, not shared memory (why:
+  a peer killed with SIGKILL can stall a survivor's publish for seconds over shared memory).
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any, Callable, Generic, Mapping, TypeVar
 
 import rclpy
@@ -237,6 +241,36 @@ class DiagnosticsPublisher:
         self._pub.publish(msg)
 
 
+#: Fast DDS reads its default XML profile from the file this environment variable names.
+PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+#: kbcrane's profile: user data over UDP only (see :func:`use_udp_user_traffic_by_default`).
+UDP_PROFILE = Path(__file__).with_name("fastdds_udp.xml")
+
+
+def use_udp_user_traffic_by_default() -> str:
+    """Make this process's DDS participant carry user data over UDP, never shared memory,
+    unless the user chose a Fast DDS profile file.
+
+    Why: over Fast DDS shared memory, a peer process killed (SIGKILL, a crash) while it holds
+    the inter-process mutex of its receive port leaves that mutex locked. Every writer that then
+    publishes to the dead peer blocks inside ``publish()`` on that lock, about 1 s per attempt
+    and 1-3 s in all. Caught here with py-spy: the sim's loop thread stood 1.9 s in
+    ``SharedMemManager::Port::try_push -> interprocess_mutex::lock`` after the path node was
+    killed. rclpy's ``publish()`` holds the GIL, so the whole survivor stalls, its watchdogs
+    too. Over UDP a dead peer only means datagrams nobody reads (``bench/bench_kill.py``).
+
+    How: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes rmw_fastrtps register a shared
+    memory and a UDP transport itself (so ``FASTDDS_BUILTIN_TRANSPORTS`` has no effect there);
+    the profile instead sets the participant's default unicast locators to UDPv4 on every
+    interface, so no reader announces a shared-memory locator and no writer pushes into one.
+    Must run before ``rclpy.init`` (the participant is made then). A profile file of your own
+    (``FASTRTPS_DEFAULT_PROFILES_FILE``) wins; copy the locator list of ``fastdds_udp.xml``.
+
+    :returns: the profile file in effect.
+    """
+    return os.environ.setdefault(PROFILES_ENV, str(UDP_PROFILE))
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin a SingleThreadedExecutor, shut down cleanly.
 
@@ -246,6 +280,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
 
     :returns: process exit code (0 clean, 2 configuration error).
     """
+    use_udp_user_traffic_by_default()
     rclpy.init(args=args)
     node: Node | None = None
     code = 0

@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger
 
 from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus, ValveCommand
 from kbcrane_msgs.srv import MoveWaypoints
+from kbcrane_path.ros_io import use_udp_user_traffic_by_default
 
 NAMES = ["slew", "main", "knuckle"]
 BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -239,6 +240,7 @@ class CliPeer(Node):
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
+    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_path.ros_io)
     rclpy.init(args=argv)
     parser = argparse.ArgumentParser()
     parser.add_argument("--streams", type=float, default=0.0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 from rclpy.parameter import Parameter
@@ -59,3 +60,30 @@ def test_diagnostic_status_formats_values():
     status = diagnostic_status("kbcrane/x", "hw1", ERROR, "state stale", {"rate_hz": 999.123456, "trips": 3})
     assert status.level == b"\x02"
     assert {kv.key: kv.value for kv in status.values} == {"rate_hz": "999.1", "trips": "3"}
+
+
+def test_udp_profile_is_the_default_and_a_users_profile_wins(monkeypatch, tmp_path):
+    from kbcrane_path.ros_io import PROFILES_ENV, UDP_PROFILE, use_udp_user_traffic_by_default
+
+    monkeypatch.delenv(PROFILES_ENV, raising=False)
+    assert use_udp_user_traffic_by_default() == str(UDP_PROFILE)
+    assert os.environ[PROFILES_ENV] == str(UDP_PROFILE)
+    mine = tmp_path / "mine.xml"
+    monkeypatch.setenv(PROFILES_ENV, str(mine))
+    assert use_udp_user_traffic_by_default() == str(mine)
+
+
+def test_udp_profile_sets_only_udp_default_unicast_locators():
+    """The packaged file (installed as package data) is the default participant profile and
+    gives UDPv4 default unicast locators on every interface, and no shared-memory locator."""
+    import xml.etree.ElementTree as ET
+
+    from kbcrane_path.ros_io import UDP_PROFILE
+
+    ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ET.parse(UDP_PROFILE).getroot()
+    participants = root.findall("d:profiles/d:participant", ns)
+    assert [p.get("is_default_profile") for p in participants] == ["true"]
+    locators = participants[0].findall("d:rtps/d:defaultUnicastLocatorList/d:locator", ns)
+    assert [child.tag.split("}")[1] for loc in locators for child in loc] == ["udpv4"]
+    assert locators[0].find("d:udpv4/d:address", ns).text == "0.0.0.0"
