@@ -6,12 +6,20 @@ sleeps to absolute deadlines keeps the period even when services or parameter ch
 Measured on this machine (docs ros-from-pypi): rclpy timer p99 1.32 ms, max 4.1 ms; a plain
 loop on absolute deadlines p99 1.07 ms, max 3.4 ms.
 
+The GIL: another thread of the process (the executor, a service) holding the GIL when the loop
+wakes keeps it until it blocks or until Python's switch interval asks it to let go, 5 ms by
+default, five periods. :class:`PeriodicLoop` sets the process's switch interval to half its period
+(never longer than it was). Measured with the sim graph on this machine (60 s runs): the
+controller took a new state on 96-98 % of its ticks in three runs with it, against 81 % in one
+without; its own period p99 and overruns varied more from run to run than between the two.
+
 This module imports no rclpy: nodes and the CAN emulator share it.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -166,9 +174,11 @@ class PeriodicLoop:
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
-        """Start the thread (daemon, so a dying process is never held up by it)."""
+        """Start the thread (daemon, so a dying process is never held up by it), with the
+        process's GIL switch interval at most half a period (see the module docstring)."""
         if self._thread is not None:
             return
+        sys.setswitchinterval(min(sys.getswitchinterval(), self.period_ns / _NS / 2))
         self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
         self._thread.start()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -102,3 +103,20 @@ def test_realtime_request_reports_instead_of_raising():
     assert "normal scheduling" in status
     status = apply_realtime(99, 0)  # may be refused without CAP_SYS_NICE: reported either way
     assert "SCHED_FIFO 99" in status or "SCHED_FIFO priority 99" in status
+
+
+def test_loop_start_lowers_the_gil_switch_interval_to_half_a_period_and_never_raises_it():
+    old = sys.getswitchinterval()
+    try:
+        sys.setswitchinterval(0.005)
+        loop = PeriodicLoop(0.001, lambda _t: None, name="gil")
+        loop.start()
+        loop.stop()
+        assert sys.getswitchinterval() == pytest.approx(0.0005, rel=0.05)
+        sys.setswitchinterval(0.0001)
+        slow = PeriodicLoop(0.01, lambda _t: None, name="gil_slow")
+        slow.start()
+        slow.stop()
+        assert sys.getswitchinterval() == pytest.approx(0.0001, rel=0.05)
+    finally:
+        sys.setswitchinterval(old)
