@@ -106,8 +106,9 @@ def fake_source() -> int:
 
     from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
     from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns
+    from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns, use_udp_user_traffic_by_default
 
+    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_path.ros_io)
     rclpy.init()
     node = rclpy.create_node("bench_fake_source", namespace=NS)
     cmd = PolledSubscription(node, ValveCommand, "valve_command")
@@ -173,9 +174,10 @@ class Listener:
 
         from kbcrane_msgs.msg import ValveCommand
         from kbcrane_path.realtime import PeriodicLoop
-        from kbcrane_path.ros_io import PolledSubscription
+        from kbcrane_path.ros_io import PolledSubscription, use_udp_user_traffic_by_default
 
         self.np = np
+        use_udp_user_traffic_by_default()
         rclpy.init()
         self.rclpy = rclpy
         self.node = rclpy.create_node("bench_control_listener", namespace=NS)
@@ -244,8 +246,9 @@ COMPARE = [
 
 
 def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, log_dir: Path,
-            listener: Listener, tag: str = "") -> dict[str, Any]:
-    """Run one configuration; returns its figures."""
+            listener: Listener, tag: str = "", rt_priority: int = 0) -> dict[str, Any]:
+    """Run one configuration; returns its figures. ``rt_priority`` > 0: every node's loop
+    thread asks for SCHED_FIFO at that priority (its ``rt_priority`` parameter)."""
     import numpy as np
 
     window = int(duration * 1000)
@@ -255,11 +258,14 @@ def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, lo
     loop_mode, input_mode = mode["loop_mode"], mode["input_mode"]
     try:
         name = f"control_{tag}{loop_mode}_{input_mode}_{mode['input_reliability']}"
-        params = params_with(log_dir, name, "kbcrane_control_node", {**mode, "stats_window": window})
+        rt = {"rt_priority": rt_priority} if rt_priority > 0 else {}
+        params = params_with(log_dir, name, "kbcrane_control_node", {**mode, "stats_window": window, **rt})
         procs["control"] = Proc(name, node_cmd("kbcrane_control_node", params), log_dir)
         if graph == "sim":
-            procs["sim"] = Proc("sim", node_cmd("kbcrane_sim_node"), log_dir)
-            procs["path"] = Proc("path", node_cmd("kbcrane_path_node"), log_dir)
+            for node in ("sim", "path"):
+                exe = f"kbcrane_{node}_node"
+                node_params = params_with(log_dir, f"{node}_{tag}", exe, rt) if rt else CONFIG
+                procs[node] = Proc(node, node_cmd(exe, node_params), log_dir)
             from kbcrane_control.demo_path import DEMO_WAYPOINTS
 
             note = listener.call_move([list(w) for w in DEMO_WAYPOINTS])
@@ -318,6 +324,7 @@ def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, lo
         "gc_collections_gen0_1_2": d.get("gc_collections_gen0_1_2", "?"),
         "gc_max_pause_ms": f("gc_max_pause_ms"),
         "controller_state_at_end": d.get("state", "?"),
+        "controller_realtime": d.get("realtime", "?"),
         "commands_received_per_s": round(len(rx) / elapsed, 1),
         "command_interarrival_p99_ms": float(np.percentile(gaps, 99)),
         "command_max_gap_ms": float(gaps.max()),
@@ -341,7 +348,8 @@ def print_result(r: dict[str, Any]) -> None:
           f"{r['gc_max_pause_ms']:.2f} ms")
     print(f"  valve_command received {r['commands_received_per_s']:.1f}/s, inter-arrival p99 "
           f"{r['command_interarrival_p99_ms']:.2f} ms, max gap {r['command_max_gap_ms']:.1f} ms, RUN {r['commands_in_run_pct']:.1f} %")
-    print(f"  new state on {r['state_taken_per_tick'] * 100:.1f} % of ticks; CPU % per process: {r['cpu_pct']}")
+    print(f"  new state on {r['state_taken_per_tick'] * 100:.1f} % of ticks; CPU % per process: {r['cpu_pct']}; "
+          f"controller loop scheduling: {r['controller_realtime']}")
 
 
 def summarize(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -372,12 +380,19 @@ def main() -> int:
     ap.add_argument("--compare", type=float, default=0.0, metavar="SECONDS",
                     help="also measure loop_mode x input_mode, SECONDS each")
     ap.add_argument("--rounds", type=int, default=2, help="rounds of --compare (default 2)")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="PRIO",
+                    help="also measure with every loop thread at SCHED_FIFO PRIO (a tuned robot PC); runs "
+                         "the graph in a network namespace that keeps root's CAP_SYS_NICE")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
     ap.add_argument("--_fake-source", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args._fake_source:
         return fake_source()
     if not _isolated():
+        if args.rt_priority > 0:
+            # SCHED_FIFO is refused inside a user namespace: as root, a network namespace only
+            # (scripts/isolated.sh). Started already isolated without it, the run reports refusal.
+            os.environ["KBCRANE_NETNS_KEEP_CAPS"] = "1"
         os.execv(str(REPO / "scripts" / "isolated.sh"), [str(REPO / "scripts" / "isolated.sh"), sys.executable, *sys.argv])
     graph = args.graph
     if graph == "sim" and not (VENV_BIN / "kbcrane_sim_node").exists():
@@ -396,6 +411,13 @@ def main() -> int:
         print_result(main_run)
         results["main"] = main_run
         results["targets"] = {"rate_hz": ">= 999", "period_p99_ms": "<= 1.2", "command_max_gap_ms": "<= 5"}
+        if args.rt_priority > 0:
+            print(f"bench_control: SCHED_FIFO run (every loop thread at priority {args.rt_priority}, "
+                  f"{args.duration:g} s)")
+            rt_run = measure(graph, args.duration, default, args.warmup, log_dir, listener, tag="rt_",
+                             rt_priority=args.rt_priority)
+            print_result(rt_run)
+            results["rt"] = rt_run
         if args.compare > 0:
             # Rounds of every configuration in turn, so a background load on this shared machine
             # hits all of them alike; medians per configuration.

@@ -5,7 +5,8 @@
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$here/scripts/setup.sh"
-if [ -z "${KBCRANE_NETNS:-}" ]; then exec "$here/scripts/isolated.sh" "$0" "$@"; fi
+# KEEP_CAPS (root only): bench_control's SCHED_FIFO run is granted, as on a tuned robot PC.
+if [ -z "${KBCRANE_NETNS:-}" ]; then KBCRANE_NETNS_KEEP_CAPS=1 exec "$here/scripts/isolated.sh" "$0" "$@"; fi
 cd "$here"
 out="$here/bench/out"; mkdir -p "$out"
 names=("$@")
@@ -15,7 +16,12 @@ fi
 failed=()
 for n in "${names[@]}"; do
   echo "=== bench $n ===" >&2
-  if ! "$here/.venv/bin/python" "bench/bench_$n.py" --json "$out/$n.json"; then failed+=("$n"); fi
+  extra=()
+  case "$n" in
+    control) extra=(--rt-priority 40) ;;           # also the SCHED_FIFO run (a tuned robot PC)
+    kill) extra=(--transport both --kills 30) ;;    # UDP (the default) against shared memory
+  esac
+  if ! "$here/.venv/bin/python" "bench/bench_$n.py" "${extra[@]}" --json "$out/$n.json"; then failed+=("$n"); fi
 done
 "$here/.venv/bin/python" "$here/bench/collect.py" "$out" "$here/bench/results.json" "$here/bench/results.md"
 if [ ${#failed[@]} -gt 0 ]; then echo "benchmarks that failed to run: ${failed[*]}" >&2; exit 1; fi

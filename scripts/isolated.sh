@@ -3,6 +3,10 @@
 # traffic leaves the machine: unshare -rn, lo up, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a
 # per-run ROS_DOMAIN_ID. Where the kernel refuses user namespaces it falls back to those two
 # settings alone and says so (set KBCRANE_REQUIRE_NETNS=1 to make that an error instead).
+# KBCRANE_NETNS_KEEP_CAPS=1, when run as root: a network namespace only (unshare -n, no user
+# namespace), the same loopback-only isolation, but the processes keep root's CAP_SYS_NICE, so a
+# node's rt_priority (SCHED_FIFO) is granted as on a tuned robot PC. Inside a user namespace
+# (unshare -rn) the kernel refuses SCHED_FIFO. Used by bench/bench_control.py --rt-priority.
 #   scripts/isolated.sh CMD [ARGS...]
 set -euo pipefail
 if [ $# -eq 0 ]; then echo "usage: $0 CMD [ARGS...]" >&2; exit 2; fi
@@ -12,6 +16,10 @@ export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 1 ))}"
 if [ "$(ip -o link 2>/dev/null | awk -F': ' '{print $2}' | tr '\n' ' ')" = "lo " ]; then
   export KBCRANE_NETNS=1
   exec "$@"
+fi
+if [ "${KBCRANE_NETNS_KEEP_CAPS:-0}" = "1" ] && [ "$(id -u)" = "0" ] && unshare -n true 2>/dev/null; then
+  export KBCRANE_NETNS=1
+  exec unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$@"' sh "$@"
 fi
 if unshare -rn true 2>/dev/null; then
   export KBCRANE_NETNS=1
