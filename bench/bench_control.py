@@ -410,7 +410,8 @@ def main() -> int:
             main_run = measure(graph, args.duration, default, args.warmup, log_dir, listener)
         print_result(main_run)
         results["main"] = main_run
-        results["targets"] = {"rate_hz": ">= 999", "period_p99_ms": "<= 1.2", "command_max_gap_ms": "<= 5"}
+        targets = {"rate_hz": ">= 999", "period_p99_ms": "<= 1.2", "period_max_ms": "<= 5"}
+        results["targets"] = {f"{run}.{k}": v for run in ("main", "rt") for k, v in targets.items()}
         if args.rt_priority > 0:
             print(f"bench_control: SCHED_FIFO run (every loop thread at priority {args.rt_priority}, "
                   f"{args.duration:g} s)")
