@@ -262,7 +262,9 @@ def use_udp_user_traffic_by_default() -> str:
     How: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes rmw_fastrtps register a shared
     memory and a UDP transport itself (so ``FASTDDS_BUILTIN_TRANSPORTS`` has no effect there);
     the profile instead sets the participant's default unicast locators to UDPv4 on every
-    interface, so no reader announces a shared-memory locator and no writer pushes into one.
+    interface, so no kbcrane reader announces a shared-memory locator and no kbcrane writer
+    pushes into a kbcrane peer's. A third-party node that announces one (a stock ``ros2`` tool)
+    is still reached over shared memory: give it the same profile.
     Must run before ``rclpy.init`` (the participant is made then). A profile file of your own
     (``FASTRTPS_DEFAULT_PROFILES_FILE``) wins; copy the locator list of ``fastdds_udp.xml``.
 
