@@ -30,7 +30,6 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import threading
@@ -38,45 +37,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[1]
-CONFIG = REPO / "config" / "hmf2020k4.yaml"
-VENV_BIN = Path(sys.executable).parent
+from benchlib import CONFIG, VENV_BIN, Proc, ensure_isolated
+
 NS = "/benchctl"
-
-
-def _isolated() -> bool:
-    return os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST" and "ROS_DOMAIN_ID" in os.environ
-
-
-# -- processes --------------------------------------------------------------------------------
-class Proc:
-    """A child process with its log in the run folder; stopped by its own PID only."""
-
-    def __init__(self, name: str, cmd: list[str], log_dir: Path) -> None:
-        self.name = name
-        self.log = open(log_dir / f"{name}.log", "wb")  # noqa: SIM115 - lives as long as the process
-        self.p = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
-
-    def cpu_s(self) -> float:
-        """User + system CPU seconds so far (from /proc)."""
-        try:
-            fields = Path(f"/proc/{self.p.pid}/stat").read_text().rsplit(")", 1)[1].split()
-            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-        except (OSError, IndexError, ValueError):
-            return math.nan
-
-    def stop(self) -> None:
-        import signal
-
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.p.poll() is not None:
-                break
-            os.kill(self.p.pid, sig)
-            try:
-                self.p.wait(5)
-            except subprocess.TimeoutExpired:
-                continue
-        self.log.close()
 
 
 def node_cmd(exe: str, params: Path = CONFIG) -> list[str]:
@@ -388,12 +351,7 @@ def main() -> int:
     args = ap.parse_args()
     if args._fake_source:
         return fake_source()
-    if not _isolated():
-        if args.rt_priority > 0:
-            # SCHED_FIFO is refused inside a user namespace: as root, a network namespace only
-            # (scripts/isolated.sh). Started already isolated without it, the run reports refusal.
-            os.environ["KBCRANE_NETNS_KEEP_CAPS"] = "1"
-        os.execv(str(REPO / "scripts" / "isolated.sh"), [str(REPO / "scripts" / "isolated.sh"), sys.executable, *sys.argv])
+    ensure_isolated(keep_caps=args.rt_priority > 0)  # SCHED_FIFO is refused in a user namespace
     graph = args.graph
     if graph == "sim" and not (VENV_BIN / "kbcrane_sim_node").exists():
         graph = "fake"

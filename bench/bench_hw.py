@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import random
-import subprocess
 import sys
 import tempfile
 import threading
@@ -31,41 +30,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[1]
-CONFIG = REPO / "config" / "hmf2020k4.yaml"
-VENV_BIN = Path(sys.executable).parent
+from benchlib import CONFIG, VENV_BIN, Proc, ensure_isolated
+
 NS = "/benchhw"
-
-
-def _isolated() -> bool:
-    return os.environ.get("KBCRANE_NETNS") == "1"
-
-
-class Proc:
-    """A child process with its log; stopped by its own PID only."""
-
-    def __init__(self, name: str, cmd: list[str], log_dir: Path) -> None:
-        self.name = name
-        self.log_path = log_dir / f"{name}.log"
-        self.log = open(self.log_path, "wb")
-        self.p = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
-
-    def cpu_s(self) -> float:
-        with open(f"/proc/{self.p.pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-    def stop(self) -> None:
-        import signal
-
-        for sig in (signal.SIGINT, signal.SIGKILL):
-            if self.p.poll() is None:
-                os.kill(self.p.pid, sig)
-                try:
-                    self.p.wait(5)
-                except subprocess.TimeoutExpired:
-                    continue
-        self.log.close()
 
 
 def in_process_costs() -> dict[str, float]:
@@ -295,10 +262,7 @@ def main() -> int:
     ap.add_argument("--bitrate", type=float, default=500_000.0)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    if not _isolated():
-        os.execv(
-            str(REPO / "scripts" / "isolated.sh"), [str(REPO / "scripts" / "isolated.sh"), sys.executable, *sys.argv]
-        )
+    ensure_isolated()
     figures: dict[str, Any] = {"machine_cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0]}
     figures.update(in_process_costs())
     g = run_graph(args.duration, args.warmup)

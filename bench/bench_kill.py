@@ -23,10 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import random
-import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -34,67 +31,49 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[1]
-CONFIG = REPO / "config" / "hmf2020k4.yaml"
-VENV_BIN = Path(sys.executable).parent
+from benchlib import CONFIG, VENV_BIN, Proc, ensure_isolated
+
 NS = "/benchkill"
 NODES = ("sim", "control", "path")
 VICTIMS = ("control", "path")
 STALL_S = 0.25
-EMPTY_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
-<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>
-<participant profile_name="fastdds_defaults" is_default_profile="true"><rtps/></participant>
-</profiles></dds>
-"""
 
 
 def profile_file(transport: str, folder: Path) -> str:
-    """The Fast DDS profile file for ``transport`` (what FASTRTPS_DEFAULT_PROFILES_FILE names)."""
-    from kbcrane_path.ros_io import UDP_PROFILE
+    """The Fast DDS profile file the nodes get for ``transport`` (FASTRTPS_DEFAULT_PROFILES_FILE)."""
+    from kbcrane_path.ros_io import FASTDDS_DEFAULTS_PROFILE_XML, UDP_PROFILE
 
     if transport == "udp":
         return str(UDP_PROFILE)
     path = folder / "fastdds_defaults.xml"
-    path.write_text(EMPTY_PROFILE)
+    path.write_text(FASTDDS_DEFAULTS_PROFILE_XML)
     return str(path)
 
 
-def _isolated() -> bool:
-    return os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST" and "ROS_DOMAIN_ID" in os.environ
-
-
 class Graph:
-    """The three node processes; each signal goes to its own PID only."""
+    """The three node processes, all under one Fast DDS profile; a victim restarts with a new log."""
 
     def __init__(self, log_dir: Path, profile: str) -> None:
+        from kbcrane_path.ros_io import PROFILES_ENV
+
         self.log_dir = log_dir
-        self.env = {**os.environ, "FASTRTPS_DEFAULT_PROFILES_FILE": profile}
-        self.procs: dict[str, subprocess.Popen] = {}
+        self.env = {PROFILES_ENV: profile}
+        self.procs: dict[str, Proc] = {}
         self.starts = 0
         for name in NODES:
             self.start(name)
 
     def start(self, name: str) -> None:
         self.starts += 1
-        log = open(self.log_dir / f"{name}_{self.starts}.log", "wb")  # noqa: SIM115 - closed with the process
         cmd = [str(VENV_BIN / f"kbcrane_{name}_node"), "--ros-args", "-r", f"__ns:={NS}", "--params-file", str(CONFIG)]
-        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                            start_new_session=True)
+        self.procs[name] = Proc(f"{name}_{self.starts}", cmd, self.log_dir, env=self.env)
 
     def kill(self, name: str) -> None:
-        self.procs[name].send_signal(signal.SIGKILL)
-        self.procs[name].wait()
+        self.procs[name].kill9()
 
     def stop(self) -> None:
         for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in self.procs.values():
-            try:
-                p.wait(5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+            p.stop()
 
 
 def run(kills: int, transport: str, settle_s: float = 3.0) -> dict[str, Any]:
@@ -104,12 +83,13 @@ def run(kills: int, transport: str, settle_s: float = 3.0) -> dict[str, Any]:
     from sensor_msgs.msg import JointState
 
     from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-    from kbcrane_path.ros_io import LISTEN_QOS
+    from kbcrane_path.ros_io import LISTEN_QOS, use_udp_user_traffic_by_default
 
     log_dir = Path(tempfile.mkdtemp(prefix=f"bench_kill_{transport}_"))
-    profile = profile_file(transport, log_dir)
-    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = profile  # this listener too
-    graph = Graph(log_dir, profile)
+    graph = Graph(log_dir, profile_file(transport, log_dir))
+    # The listener is never killed, so its own transport does not change what the survivors do;
+    # Fast DDS reads a profile file once per process, so it keeps the UDP one for every run.
+    use_udp_user_traffic_by_default()
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node("bench_kill_listener", context=context)
@@ -188,8 +168,7 @@ def main() -> int:
     ap.add_argument("--transport", choices=("udp", "shm", "both"), default="udp")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
     args = ap.parse_args()
-    if not _isolated():
-        os.execv(str(REPO / "scripts" / "isolated.sh"), [str(REPO / "scripts" / "isolated.sh"), sys.executable, *sys.argv])
+    ensure_isolated()
     transports = ("udp", "shm") if args.transport == "both" else (args.transport,)
     results = [run(args.kills, t) for t in transports]
     figures: dict[str, Any] = {r["transport"]: {k: v for k, v in r.items() if k != "transport"} for r in results}

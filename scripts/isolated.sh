@@ -17,15 +17,15 @@ if [ "$(ip -o link 2>/dev/null | awk -F': ' '{print $2}' | tr '\n' ' ')" = "lo "
   export KBCRANE_NETNS=1
   exec "$@"
 fi
+unshare_flags="-rn"
 if [ "${KBCRANE_NETNS_KEEP_CAPS:-0}" = "1" ] && [ "$(id -u)" = "0" ] && unshare -n true 2>/dev/null; then
-  export KBCRANE_NETNS=1
-  exec unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$@"' sh "$@"
+  unshare_flags="-n"
 fi
-if unshare -rn true 2>/dev/null; then
+if unshare "$unshare_flags" true 2>/dev/null; then
   export KBCRANE_NETNS=1
   # The multicast route lets python-can's udp_multicast buses (CAN between processes) join their
   # group on loopback; DDS needs only lo up.
-  exec unshare -rn sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$@"' sh "$@"
+  exec unshare "$unshare_flags" sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$@"' sh "$@"
 fi
 if [ "${KBCRANE_REQUIRE_NETNS:-0}" = "1" ]; then
   echo "[isolated] this kernel refuses network namespaces (unshare -rn) and KBCRANE_REQUIRE_NETNS=1" >&2

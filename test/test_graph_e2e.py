@@ -195,12 +195,10 @@ def test_nodes_carry_user_data_over_udp_not_shared_memory(ros_isolated, tmp_path
     """The fix for the stalls after a kill (kbcrane_path.ros_io.use_udp_user_traffic_by_default):
     a node started with no profile of the user's maps no shared-memory port. As a control, the
     same node under a profile with Fast DDS's defaults does map one, so the check can fail."""
-    from kbcrane_path.ros_io import PROFILES_ENV
+    from kbcrane_path.ros_io import FASTDDS_DEFAULTS_PROFILE_XML, PROFILES_ENV
 
     defaults = tmp_path / "fastdds_defaults.xml"
-    defaults.write_text('<?xml version="1.0" encoding="UTF-8"?><dds xmlns="http://www.eprosima.com/XMLSchemas/'
-                        'fastRTPS_Profiles"><profiles><participant profile_name="d" is_default_profile="true">'
-                        '<rtps/></participant></profiles></dds>')
+    defaults.write_text(FASTDDS_DEFAULTS_PROFILE_XML)
     procs = {
         "ours": NodeProcess("sim_ours", graph_cmd("kbcrane_sim_node", "/kb_ours"), tmp_path, unset=(PROFILES_ENV,)),
         # Another domain: the two must not see each other (a peer that announces a shared-memory

@@ -245,6 +245,14 @@ class DiagnosticsPublisher:
 PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 #: kbcrane's profile: user data over UDP only (see :func:`use_udp_user_traffic_by_default`).
 UDP_PROFILE = Path(__file__).with_name("fastdds_udp.xml")
+#: A profile file that sets nothing (Fast DDS's and rmw_fastrtps's own choice: shared memory
+#: between processes on one host); to measure against :data:`UDP_PROFILE`.
+FASTDDS_DEFAULTS_PROFILE_XML = (
+    '<?xml version="1.0" encoding="UTF-8"?>\n'
+    '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>'
+    '<participant profile_name="fastdds_defaults" is_default_profile="true"><rtps/></participant>'
+    "</profiles></dds>\n"
+)
 
 
 def use_udp_user_traffic_by_default() -> str:
