@@ -29,6 +29,13 @@ def _node_pids(tmp_path: Path) -> dict[str, int]:
     return {m.group(1): int(m.group(2)) for m in re.finditer(r"started (\w+) \(pid (\d+)\)", text)}
 
 
+def _all_three_started(tmp_path: Path) -> dict[str, int]:
+    """Wait until the supervisor has started sim, control and path, let them run 3 s; their PIDs."""
+    assert wait_until(lambda: len(_node_pids(tmp_path)) == 3, 30.0), (tmp_path / "supervisor.log").read_text()
+    time.sleep(3.0)
+    return _node_pids(tmp_path)
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -48,9 +55,7 @@ def _stop(proc: subprocess.Popen) -> None:
 def test_sigterm_stops_every_node_cleanly(ros_isolated, tmp_path):
     proc, run_dir = _start(tmp_path)
     try:
-        assert wait_until(lambda: len(_node_pids(tmp_path)) == 3, 30.0), (tmp_path / "supervisor.log").read_text()
-        pids = _node_pids(tmp_path)
-        time.sleep(3.0)
+        pids = _all_three_started(tmp_path)
         assert proc.poll() is None and all(_alive(p) for p in pids.values())
         for name in ("sim", "control", "path"):
             assert (run_dir / "logs" / f"{name}.log").exists()
@@ -64,9 +69,7 @@ def test_sigterm_stops_every_node_cleanly(ros_isolated, tmp_path):
 def test_one_node_dying_stops_the_rest_and_exits_nonzero(ros_isolated, tmp_path):
     proc, _run_dir = _start(tmp_path)
     try:
-        assert wait_until(lambda: len(_node_pids(tmp_path)) == 3, 30.0), (tmp_path / "supervisor.log").read_text()
-        pids = _node_pids(tmp_path)
-        time.sleep(3.0)
+        pids = _all_three_started(tmp_path)
         os.kill(pids["control"], signal.SIGKILL)
         assert proc.wait(15) == 1
         assert not any(_alive(p) for p in pids.values())

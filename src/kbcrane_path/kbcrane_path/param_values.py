@@ -28,12 +28,16 @@ def _get(params: Mapping[str, Any], key: str, default: Any) -> Any:
     return raw
 
 
+def _expected(noun: str, lo: float, hi: float) -> str:
+    """What a bounded or unbounded scalar must be, for the error message."""
+    return f"{noun} in [{lo:g}, {hi:g}]" if lo > -math.inf or hi < math.inf else noun
+
+
 def number(params: Mapping[str, Any], key: str, default: float | None = None,
            lo: float = -math.inf, hi: float = math.inf) -> float:
     """``params[key]`` (or ``default``) as a finite float in [lo, hi]; booleans are refused."""
     raw = _get(params, key, default)
-    ranged = lo > -math.inf or hi < math.inf
-    what = f"a number in [{lo:g}, {hi:g}]" if ranged else "a number"
+    what = _expected("a number", lo, hi)
     if isinstance(raw, (bool, np.bool_)):
         raise ConfigError(f"parameter '{key}' must be {what}, got {raw!r}")
     try:
@@ -51,8 +55,7 @@ def integer(params: Mapping[str, Any], key: str, default: int | None = None,
             lo: float = -math.inf, hi: float = math.inf) -> int:
     """``params[key]`` (or ``default``) as an integer in [lo, hi] (1000.0 is accepted as 1000)."""
     raw = _get(params, key, default)
-    ranged = lo > -math.inf or hi < math.inf
-    what = f"an integer in [{lo:g}, {hi:g}]" if ranged else "an integer"
+    what = _expected("an integer", lo, hi)
     if isinstance(raw, (bool, np.bool_)) or not isinstance(raw, (int, float, np.integer, np.floating)):
         raise ConfigError(f"parameter '{key}' must be {what}, got {raw!r}")
     if not math.isfinite(float(raw)) or float(raw) != int(raw) or not lo <= raw <= hi:

@@ -10,7 +10,7 @@ The GIL: another thread of the process (the executor, a service) holding the GIL
 wakes keeps it until it blocks or until Python's switch interval asks it to let go, 5 ms by
 default, five periods. :class:`PeriodicLoop` sets the process's switch interval to half its period
 (never longer than it was). Measured with the sim graph on this machine (60 s runs): the
-controller took a new state on 96-98 % of its ticks in three runs with it, against 81 % in one
+controller took a new state on 96-98 % of its ticks in four runs with it, against 81 % in one
 without; its own period p99 and overruns varied more from run to run than between the two.
 
 This module imports no rclpy: nodes and the CAN emulator share it.
