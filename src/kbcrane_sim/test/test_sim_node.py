@@ -89,10 +89,14 @@ def test_stream_motion_watchdog_and_reset(sim: Probe) -> None:
     status = sim.wait_level(2, "command timeout")
     # At least one trip (a loaded machine can starve the test's own publishing past 50 ms).
     assert int({kv.key: kv.value for kv in status.values}["watchdog_trips"]) >= 1
-    sim.t.spin_for(0.5)
+    # Closing the valves at speed rings the boom on its oil columns until stiction locks it: in the
+    # plant core the true position last moves 0.66 s after neutral (0.27 mm between 0.55 and 1.05 s).
+    # The 1 Hz diagnostics can report the trip as soon as it happens (50 ms after the last command),
+    # so wait out the whole ring-down; then what is left is sensor noise (5 um) and quantization (10 um).
+    sim.t.spin_for(1.0)
     xa = sim.last_position()
     sim.t.spin_for(0.5)
-    assert abs(sim.last_position()[1] - xa[1]) < 2e-4, "neutral valves: the boom stays"
+    assert abs(sim.last_position()[1] - xa[1]) < 1e-4, "neutral valves: the boom stays"
 
     # reset_state, to a position set at run time.
     req = SetParameters.Request()
