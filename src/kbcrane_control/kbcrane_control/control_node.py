@@ -8,7 +8,8 @@ Thin shell around :class:`kbcrane_control.controller.Controller`:
   ~18 us per take instead of ~90 us for a message object). ``take`` uses
   :class:`kbcrane_path.ros_io.PolledSubscription` (message objects) and ``callback`` executor
   callbacks into a one-slot hand-off; both kept for the measurement in the README;
-- publishes ``valve_command`` (kbcrane_msgs/ValveCommand: u, u_raw, state) every cycle;
+- publishes ``valve_command`` (kbcrane_msgs/ValveCommand: u, u_raw, state, and the reference
+  and error the cycle used) every cycle;
 - runs the loop on a dedicated thread on absolute deadlines
   (:class:`kbcrane_path.realtime.PeriodicLoop`, optional SCHED_FIFO + affinity; ``loop_mode:
   timer`` switches to an rclpy timer, kept for the measurement);
@@ -312,6 +313,9 @@ class ControlNode(Node):
         msg.u = out.u.tolist()
         msg.u_raw = out.u_raw.tolist()
         msg.state = int(out.status)
+        msg.position_reference = out.x_ref.tolist()
+        msg.velocity_reference = out.v_ref.tolist()
+        msg.position_error = out.error.tolist()
         self._pub.publish(msg)
         self.commands += 1
         self._last_status = out.status
@@ -464,6 +468,8 @@ class ControlNode(Node):
             msg.u = [0.0] * self._n
             msg.u_raw = [0.0] * self._n
             msg.state = int(Status.NEUTRAL)
+            msg.position_reference = msg.position_error = [math.nan] * self._n
+            msg.velocity_reference = [0.0] * self._n
             self._pub.publish(msg)
         except Exception as exc:  # noqa: BLE001 - shutting down: the context may already be gone
             print(f"[kbcrane_control_node] final neutral command not sent: {exc}", flush=True)

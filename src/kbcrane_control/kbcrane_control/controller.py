@@ -237,13 +237,15 @@ class ControlOutput:
     u_raw: NDArray[np.float64]
     x_ref: NDArray[np.float64]  #: reference used [rad, m]; NaN in NEUTRAL
     v_ref: NDArray[np.float64]  #: velocity reference used (0 in HOLD / NEUTRAL)
+    #: e = x_ref - x of eq 29 on the measured position used [rad, m]; NaN in NEUTRAL
+    error: NDArray[np.float64]
     status: Status = Status.NEUTRAL
     reason: Reason = Reason.NO_STATE
 
     @classmethod
     def zeros(cls, n: int) -> ControlOutput:
         """An output for ``n`` actuators, for :meth:`Controller.step`'s ``out``."""
-        return cls(np.zeros(n), np.zeros(n), np.full(n, np.nan), np.zeros(n))
+        return cls(np.zeros(n), np.zeros(n), np.full(n, np.nan), np.zeros(n), np.full(n, np.nan))
 
 
 @dataclass
@@ -434,6 +436,7 @@ class Controller:
         out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.comp)
         out.x_ref[:] = x_ref
         out.v_ref[:] = v_ref
+        np.subtract(x_ref, x, out=out.error)
         out.status = Status.RUN
         out.reason = reason
         return out
@@ -448,6 +451,7 @@ class Controller:
         out.u_raw[:] = 0.0
         out.x_ref[:] = np.nan
         out.v_ref[:] = 0.0
+        out.error[:] = np.nan
         out.status = Status.NEUTRAL
         out.reason = reason
         return out
@@ -461,6 +465,7 @@ class Controller:
         out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.comp)
         out.x_ref[:] = self._x_hold
         out.v_ref[:] = 0.0
+        np.subtract(self._x_hold, x, out=out.error)
         out.status = Status.HOLD
         out.reason = reason
         return out

@@ -9,10 +9,11 @@ cannot break by being slow, and the measured delay is printed.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pytest
@@ -41,6 +42,18 @@ K_P = np.array([4.68, 4.72, 19.71])
 RUN, HOLD, NEUTRAL = 0, 1, 2
 
 
+class Command(NamedTuple):
+    """One valve_command sample as the test saw it."""
+
+    stamp: int  #: header stamp [ns]
+    u: list[float]
+    u_raw: list[float]
+    state: int
+    x_ref: list[float]  #: position_reference
+    v_ref: list[float]  #: velocity_reference
+    error: list[float]  #: position_error
+
+
 class FakeGraph:
     """Publishes actuator_state and setpoint from a thread; collects valve_command samples."""
 
@@ -57,7 +70,7 @@ class FakeGraph:
         self.last_setpoint_ns = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
-        self.commands: list[tuple[int, list[float], list[float], int]] = []  # (stamp_ns, u, u_raw, state)
+        self.commands: list[Command] = []
 
     def start(self) -> None:
         self._thread.start()
@@ -93,7 +106,9 @@ class FakeGraph:
             got = self.cmd.take_latest()
             if got is not None:
                 m = got[0]
-                self.commands.append((stamp_to_ns(m.header.stamp), list(m.u), list(m.u_raw), int(m.state)))
+                self.commands.append(Command(stamp_to_ns(m.header.stamp), list(m.u), list(m.u_raw), int(m.state),
+                                             list(m.position_reference), list(m.velocity_reference),
+                                             list(m.position_error)))
             time.sleep(0.0005)
 
     def poll_until(self, pred: Any, timeout: float) -> bool:
@@ -111,7 +126,7 @@ def graph(launch: Any, test_node: Any) -> Any:
     proc = launch("kbcrane_control_node", ns=NS)
     g = FakeGraph(test_node.node)
     g.start()
-    ok = g.poll_until(lambda c: c[3] == RUN, 20.0)
+    ok = g.poll_until(lambda c: c.state == RUN, 20.0)
     if not ok:
         g.stop()
         pytest.fail("controller never reached RUN; its log:\n" + proc.log_text()[-3000:])
@@ -123,11 +138,15 @@ def test_runs_on_fresh_inputs_with_eq29(graph: Any) -> None:
     g, _, _ = graph
     g.commands.clear()
     g.poll(0.2)
-    runs = [c for c in g.commands if c[3] == RUN]
+    runs = [c for c in g.commands if c.state == RUN]
     assert runs, "no RUN commands"
     expected = K_P * (np.array(g.setpoint) - np.array(g.position))  # v_ref = 0: P only
-    np.testing.assert_allclose(runs[-1][2], expected, atol=1e-9)
-    assert runs[-1][0] > 0, "valve_command is stamped"
+    np.testing.assert_allclose(runs[-1].u_raw, expected, atol=1e-9)
+    assert runs[-1].stamp > 0, "valve_command is stamped"
+    # What the cycle used: the setpoint (v = 0, so extrapolation changes nothing), e = x_ref - x.
+    np.testing.assert_allclose(runs[-1].x_ref, g.setpoint, atol=1e-12)
+    assert runs[-1].v_ref == [0.0, 0.0, 0.0]
+    np.testing.assert_allclose(runs[-1].error, np.array(g.setpoint) - np.array(g.position), atol=1e-12)
 
 
 def test_stale_state_gives_zero_commands_within_50ms(graph: Any) -> None:
@@ -137,17 +156,18 @@ def test_stale_state_gives_zero_commands_within_50ms(graph: Any) -> None:
     time.sleep(0.003)
     last_state = g.last_state_ns
     g.commands.clear()
-    assert g.poll_until(lambda c: c[3] == NEUTRAL, 5.0), "no NEUTRAL command after the state stopped"
+    assert g.poll_until(lambda c: c.state == NEUTRAL, 5.0), "no NEUTRAL command after the state stopped"
     g.poll(0.1)
-    late = [c for c in g.commands if c[0] > last_state + 50_000_000]
+    late = [c for c in g.commands if c.stamp > last_state + 50_000_000]
     assert late, "no command observed more than 50 ms after the last state"
-    for stamp, u, u_raw, state in late:
-        assert state == NEUTRAL and u == [0.0, 0.0, 0.0] and u_raw == [0.0, 0.0, 0.0], (stamp - last_state) / 1e6
-    first = min(c[0] for c in g.commands if c[3] == NEUTRAL)
+    for c in late:
+        assert c.state == NEUTRAL and c.u == [0.0, 0.0, 0.0] and c.u_raw == [0.0, 0.0, 0.0], (c.stamp - last_state) / 1e6
+        assert all(math.isnan(v) for v in c.x_ref + c.error), "NEUTRAL: no reference, no error"
+    first = min(c.stamp for c in g.commands if c.state == NEUTRAL)
     print(f"\nfirst zero command {(first - last_state) / 1e6:.1f} ms after the last state (state_timeout 20 ms)")
     # Resume: fresh state and the (still fresh, near) setpoint.
     g.send_state = True
-    assert g.poll_until(lambda c: c[3] == RUN, 5.0)
+    assert g.poll_until(lambda c: c.state == RUN, 5.0)
 
 
 def test_stale_setpoint_gives_hold_on_last_commanded(graph: Any) -> None:
@@ -155,17 +175,19 @@ def test_stale_setpoint_gives_hold_on_last_commanded(graph: Any) -> None:
     g.poll(0.05)
     anchor = list(g.setpoint)
     g.send_setpoint = False
-    assert g.poll_until(lambda c: c[3] == HOLD, 5.0), "no HOLD after the setpoint stopped"
+    assert g.poll_until(lambda c: c.state == HOLD, 5.0), "no HOLD after the setpoint stopped"
     g.commands.clear()
     g.position = [X0[0] + 0.005, X0[1] + 0.001, X0[2]]  # the crane moves; the hold stays anchored
     g.poll(0.2)
-    hold = [c for c in g.commands if c[3] == HOLD]
-    assert hold and all(c[3] != NEUTRAL for c in g.commands)
+    hold = [c for c in g.commands if c.state == HOLD]
+    assert hold and all(c.state != NEUTRAL for c in g.commands)
     expected = K_P * (np.array(anchor) - np.array(g.position))
-    np.testing.assert_allclose(hold[-1][2], expected, atol=1e-9)
+    np.testing.assert_allclose(hold[-1].u_raw, expected, atol=1e-9)
+    np.testing.assert_allclose(hold[-1].x_ref, anchor, atol=1e-12)  # the anchor, not the crane
+    np.testing.assert_allclose(hold[-1].error, np.array(anchor) - np.array(g.position), atol=1e-12)
     # A fresh setpoint near the anchor: back to RUN.
     g.send_setpoint = True
-    assert g.poll_until(lambda c: c[3] == RUN, 5.0)
+    assert g.poll_until(lambda c: c.state == RUN, 5.0)
 
 
 def _set_params(test_node: Any, **values: list[float]) -> Any:
@@ -185,7 +207,7 @@ def test_runtime_gain_change_takes_effect(graph: Any) -> None:
     assert results[0].successful, results[0].reason
     target = np.array([1.0, 10.0, 30.0]) * err
     g.commands.clear()
-    assert g.poll_until(lambda c: c[3] == RUN and np.allclose(c[2], target, atol=1e-9), 5.0)
+    assert g.poll_until(lambda c: c.state == RUN and np.allclose(c.u_raw, target, atol=1e-9), 5.0)
     # Invalid: refused with a reason naming it, and the old gains stay.
     results = _set_params(test_node, k_p=[1.0, -10.0, 30.0])
     assert not results[0].successful and "k_p" in results[0].reason
@@ -193,7 +215,7 @@ def test_runtime_gain_change_takes_effect(graph: Any) -> None:
     assert not results[0].successful and "fixed while running" in results[0].reason
     g.commands.clear()
     g.poll(0.1)
-    np.testing.assert_allclose(g.commands[-1][2], target, atol=1e-9)
+    np.testing.assert_allclose(g.commands[-1].u_raw, target, atol=1e-9)
 
 
 def params_file_with(tmp_path: Path, **values: Any) -> Path:

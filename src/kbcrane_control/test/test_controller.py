@@ -104,6 +104,7 @@ def test_run_applies_eq29_then_eq34() -> None:
     u_raw = control_law(x_sp, a(v), X0, a(CFG.k_p), a(CFG.v_ff_out), a(CFG.v_ff_in))
     np.testing.assert_allclose(out.u_raw, u_raw)
     np.testing.assert_allclose(out.u, compensate(u_raw, a(CFG.deadband_out), a(CFG.deadband_in), 0.01))
+    np.testing.assert_array_equal(out.error, x_sp - X0)  # stamp = now: x_ref is the setpoint
 
 
 def test_deadband_compensation_off_passes_u_raw() -> None:
@@ -256,6 +257,7 @@ def test_run_to_hold_on_stale_setpoint_anchored_to_last_command() -> None:
     np.testing.assert_allclose(out.x_ref, commanded)
     np.testing.assert_allclose(out.v_ref, 0.0)
     np.testing.assert_allclose(out.u_raw, (commanded - x_meas) * np.array(CFG.k_p))
+    np.testing.assert_allclose(out.error, commanded - x_meas)
     np.testing.assert_allclose(c.hold_anchor, commanded)
     # Anchor stays while holding
     out = c.step(0.5, state(0.5, X0), None)
@@ -337,5 +339,9 @@ def test_invariants_random_sequences(events: list[tuple[float, bool, bool, float
             assert out.status == Status.NEUTRAL
         if out.status == Status.NEUTRAL:
             assert np.all(out.u == 0.0) and np.all(out.u_raw == 0.0)
+            assert np.all(np.isnan(out.x_ref)) and np.all(np.isnan(out.error))
+        else:  # the published error is eq 29's e on the reference and the state this cycle used
+            assert st_s is not None
+            np.testing.assert_array_equal(out.error, out.x_ref - st_s.position)
         if out.status == Status.RUN:
             assert sp_s is not None and t - sp_s.received <= CFG.setpoint_timeout

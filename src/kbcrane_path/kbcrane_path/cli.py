@@ -288,7 +288,7 @@ _CMD_STATES = {0: "RUN", 1: "HOLD", 2: "NEUTRAL"}
 def _format_command(msg: Any) -> str:
     return (
         f"t={_stamp(msg):.3f} state={_CMD_STATES.get(msg.state, msg.state)} u={_fmt_vec(msg.u, 3)}"
-        f" u_raw={_fmt_vec(msg.u_raw, 3)}"
+        f" u_raw={_fmt_vec(msg.u_raw, 3)} e={_fmt_vec(msg.position_error, 4)}"
     )
 
 

@@ -66,7 +66,9 @@ def expected(kind: str, k: int) -> dict:
             "moving": k % 2 == 0,
         }
     if kind == "command":
-        return {"stamp": stamp, "u": [0.25, -0.5, 0.0], "u_raw": [0.01 * (k % 50), -0.3, 0.0], "state": k % 3}
+        return {"stamp": stamp, "u": [0.25, -0.5, 0.0], "u_raw": [0.01 * (k % 50), -0.3, 0.0], "state": k % 3,
+                "position_reference": [0.1, 1.5 + 1e-4 * (k % 50), 1.4], "velocity_reference": [0.0, 0.02, -0.01],
+                "position_error": [0.002, -0.0125, 0.0]}
     if kind == "diagnostics":
         return {
             "stamp": stamp,
@@ -215,7 +217,8 @@ class CliPeer(Node):
         _stamp(sp, e)
         self.sp_pub.publish(sp)
         e = expected("command", k)
-        c = ValveCommand(u=e["u"], u_raw=e["u_raw"], state=e["state"])
+        c = ValveCommand(u=e["u"], u_raw=e["u_raw"], state=e["state"], position_reference=e["position_reference"],
+                         velocity_reference=e["velocity_reference"], position_error=e["position_error"])
         _stamp(c, e)
         self.cmd_pub.publish(c)
         self.k["state"] = k + 1

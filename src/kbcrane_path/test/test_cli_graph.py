@@ -167,6 +167,7 @@ def test_echo_rate_limited_count(peer: subprocess.Popen) -> None:
     assert len(lines) == 3 and all(" slew=" in line and " knuckle=" in line for line in lines)
     assert time.monotonic() - started > 0.4  # 3 lines at 5 Hz take at least 0.4 s
     assert cmd.returncode == 0 and "u=[0.250, -0.500, 0.000]" in cmd.stdout
+    assert "e=[0.0020, -0.0125, 0.0000]" in cmd.stdout, cmd.stdout
 
 
 def test_record_until_sigterm_decodes_to_what_was_published(peer: subprocess.Popen, tmp_path: Path) -> None:
