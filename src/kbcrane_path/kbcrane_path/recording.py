@@ -1,8 +1,9 @@
 """Read a kbcrane MCAP recording (``kbcrane record``, the sim's or the real crane's) into arrays.
 
-Decoding uses ``mcap_ros2``'s decoder with the schemas stored in the file, so no ROS message
-packages are needed (measured here: about 28 us per 1 kHz-stream message, as fast as
-``rclpy.serialization.deserialize_message``). Imports neither rclpy nor message packages.
+Decoding needs no ROS message packages: the three 1 kHz streams go through the CDR decoders of
+:mod:`kbcrane_path.recording_decode` when the file's schema qualifies (checked once per channel
+against the generic decoder), everything else through ``mcap_ros2``'s decoder with the schemas
+stored in the file. Imports neither rclpy nor message packages.
 
 Times: each sample's ``header.stamp`` (the time the value refers to; the path node stamps the
 setpoint with the time it is for, the sim/hw node the measurement time), or the log (receive)
@@ -11,12 +12,17 @@ time when a publisher left the stamp zero. All times are returned in seconds fro
 
 from __future__ import annotations
 
+import math
 import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from .cdr import CdrError
+from .recording_decode import decoder_for, safe_decode
 
 #: Topic names relative to the crane namespace, by role.
 TOPICS = {
@@ -87,13 +93,75 @@ def find_namespace(topics: list[str], ns: str | None = None) -> str:
     return found.pop()
 
 
-def _stamp_ns(msg: object, log_time: int) -> int:
-    header = getattr(msg, "header", None)
-    if header is not None:
-        ns = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-        if ns > 0:
-            return ns
-    return log_time
+def _stamp_ns(msg: object) -> int:
+    """The header stamp of a decoded message [ns], 0 when it has none."""
+    stamp = getattr(getattr(msg, "header", None), "stamp", None)
+    sec, nanosec = getattr(stamp, "sec", None), getattr(stamp, "nanosec", None)
+    if not isinstance(sec, int) or not isinstance(nanosec, int):
+        return 0  # no header, or not the standard one: the caller uses the log time
+    return sec * 1_000_000_000 + nanosec
+
+
+def _generic_values(role: str, msg: Any) -> tuple[Any, ...]:
+    """The values load_run keeps, from a message object: the same tuple the fast decoders give."""
+    stamp = _stamp_ns(msg)
+    if role == "state":
+        return stamp, list(msg.name), tuple(msg.position), tuple(msg.velocity)
+    if role == "setpoint":
+        return stamp, tuple(msg.position), tuple(msg.velocity), bool(msg.moving), int(msg.goal_id)
+    if role == "command":
+        return stamp, tuple(msg.u), tuple(msg.u_raw), int(msg.state)
+    return stamp, int(msg.state), int(msg.goal_id), str(msg.message)
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal, with NaN equal to NaN (valve_command and setpoints carry NaN on purpose)."""
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return bool(a == b)
+
+
+class _ChannelDecoder:
+    """Bytes of one channel -> the tuple load_run keeps (stamp [ns] first, 0 when unstamped).
+
+    The fast CDR decoder of :mod:`kbcrane_path.recording_decode` where the schema qualifies,
+    checked once against the generic decoder on the channel's first message; mcap_ros2's
+    generic decoder otherwise, and for any message the fast one cannot read.
+    """
+
+    def __init__(self, role: str, schema: Any, channel: Any) -> None:
+        from mcap_ros2.decoder import DecoderFactory
+
+        self.role = role
+        self._topic = channel.topic
+        self._generic = DecoderFactory().decoder_for(channel.message_encoding, schema)
+        self._fast = None
+        if schema is not None and channel.message_encoding == "cdr":
+            self._fast = decoder_for(schema.name, schema.encoding, schema.data.decode(errors="replace"))
+        self._checked = False
+
+    def _slow(self, data: bytes) -> tuple[Any, ...]:
+        if self._generic is None:
+            raise RecordingError(f"{self._topic}: no ros2msg schema to decode it with")
+        return _generic_values(self.role, self._generic(data))
+
+    def __call__(self, data: bytes) -> tuple[Any, ...]:
+        if self._fast is not None:
+            try:
+                fast = safe_decode(self._fast, data)
+            except CdrError:
+                return self._slow(data)
+            if self._checked:
+                return fast
+            self._checked = False
+            slow = self._slow(data)
+            if _same(fast, slow):
+                return fast
+            self._fast = None  # the schema said yes, the bytes say no: trust the generic decoder
+            return slow
+        return self._slow(data)
 
 
 def load_run(path: str | Path, ns: str | None = None) -> RunData:
@@ -104,7 +172,6 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
     """
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
 
     p = Path(path)
     try:
@@ -113,7 +180,7 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
         raise RecordingError(f"{p}: cannot open ({exc.strerror or exc})") from None
     with f:
         try:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            reader = make_reader(f)
             summary = reader.get_summary()
             if summary is None:
                 raise RecordingError(f"{p}: no summary section (an unfinished recording?)")
@@ -125,19 +192,21 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
             want = {f"{namespace}/{rel}": role for role, rel in TOPICS.items()}
             rows: dict[str, list] = defaultdict(list)
             names: tuple[str, ...] = ()
-            for _schema, channel, message, msg in reader.iter_decoded_messages(topics=list(want)):
-                role = want[channel.topic]
-                t = _stamp_ns(msg, message.log_time)
-                if role == "state":
-                    if not names and msg.name:
-                        names = tuple(msg.name)
-                    rows[role].append((t, tuple(msg.position), tuple(msg.velocity)))
-                elif role == "setpoint":
-                    rows[role].append((t, tuple(msg.position), tuple(msg.velocity), bool(msg.moving), int(msg.goal_id)))
-                elif role == "command":
-                    rows[role].append((t, tuple(msg.u), tuple(msg.u_raw), int(msg.state)))
+            decoders: dict[int, _ChannelDecoder] = {}
+            # File order, not log-time order: the rows are sorted by stamp below anyway, and the
+            # reader's time-ordered merge cost a fifth of the load time (profiled).
+            for schema, channel, message in reader.iter_messages(topics=list(want), log_time_order=False):
+                dec = decoders.get(channel.id)
+                if dec is None:
+                    dec = decoders[channel.id] = _ChannelDecoder(want[channel.topic], schema, channel)
+                values = dec(message.data)
+                t = values[0] if values[0] > 0 else message.log_time
+                if dec.role == "state":
+                    if not names and values[1]:
+                        names = tuple(values[1])
+                    rows["state"].append((t, values[2], values[3]))
                 else:
-                    rows[role].append((t, int(msg.state), int(msg.goal_id), str(msg.message)))
+                    rows[dec.role].append((t, *values[1:]))
         except McapError as exc:
             raise RecordingError(f"{p}: not a readable MCAP file ({exc})") from None
         except (ValueError, EOFError, OSError, struct.error, KeyError, IndexError) as exc:
@@ -158,7 +227,10 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
         data = rows[role]
         if width is None:
             return np.array([r[idx] for r in data])
-        out = np.full((len(data), width), np.nan)
+        column = [r[idx] for r in data]
+        if all(len(c) == width for c in column):
+            return np.array(column, dtype=float).reshape(len(data), width)
+        out = np.full((len(data), width), np.nan)  # some rows left an optional field empty
         for i, r in enumerate(data):
             if len(r[idx]) == width:
                 out[i] = r[idx]
