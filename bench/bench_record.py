@@ -13,7 +13,9 @@ path_status and /diagnostics. For each mode a recorder runs as its own process f
 Reported per mode: recorder CPU while recording [% of one core] and per message [us] (the
 process start-up, measured by a 0.05 s recording, subtracted), messages per second per stream,
 messages lost (numbers missing between the first and the last received), largest gap between
-receive times [ms]. Needs ROS, so run it inside the private network namespace:
+receive times [ms]. For the shipped recorder's file it also times reading it back with
+``load_run``, with and without its fast decoders; ``--read RUN.mcap`` times only that, on any
+recording (a demo's: ``runs/*-demo/demo.mcap``), and needs no ROS. The rest needs ROS, so run it inside the private network namespace:
     scripts/isolated.sh .venv/bin/python bench/bench_record.py [--json out.json]
 """
 
@@ -100,6 +102,37 @@ def analyse(path: str, ns: str, duration: float) -> dict[str, float]:
     return out
 
 
+def read_figures(path: str, ns: str) -> dict[str, float]:
+    """How long :func:`kbcrane_path.recording.load_run` (``kbcrane plot``, the e2e tests) takes
+    on the file: with the schema-gated fast decoders it ships with, and with mcap_ros2's generic
+    decoder alone (the fast ones switched off), both on the same file, best of three."""
+    import kbcrane_path.recording as recording
+
+    def best(repeats: int = 3) -> tuple[float, int]:
+        times, n = [], 0
+        for _ in range(repeats):
+            start = time.perf_counter()
+            run = recording.load_run(path, ns)
+            times.append(time.perf_counter() - start)
+            n = len(run.state_t) + len(run.sp_t) + len(run.cmd_t) + len(run.status)
+        return min(times), n
+
+    fast_s, n = best()
+    shipped = recording.decoder_for
+    recording.decoder_for = lambda *_args: None
+    try:
+        generic_s, _ = best()
+    finally:
+        recording.decoder_for = shipped
+    return {
+        "load_run.messages": float(n),
+        "load_run.s": fast_s,
+        "load_run.us_per_message": 1e6 * fast_s / n if n else float("nan"),
+        "load_run.generic_decoder_s": generic_s,
+        "load_run.generic_us_per_message": 1e6 * generic_s / n if n else float("nan"),
+    }
+
+
 def run_mode(mode: str, duration: float, startup_cpu: float = 0.0) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         path = str(Path(tmp) / f"{mode}.mcap")
@@ -116,6 +149,8 @@ def run_mode(mode: str, duration: float, startup_cpu: float = 0.0) -> dict[str, 
         cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
         result = {"cpu_s": cpu, "wall_s": wall}
         result.update(analyse(path, NS, duration))
+        if mode == "poll" and startup_cpu > 0:
+            result.update(read_figures(path, NS))
         if startup_cpu > 0:
             # Recording cost without the process start-up (imports, discovery, file finish).
             n = sum(result.get(f"{s}.rate_hz", 0.0) for s in STREAMS) * duration
@@ -133,7 +168,20 @@ def main() -> int:
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
     ap.add_argument("--ns", default=NS, help=argparse.SUPPRESS)
+    ap.add_argument("--read", metavar="RUN.mcap", help="only time load_run on this recording (no ROS), e.g. a demo's")
     args = ap.parse_args()
+    if args.read:
+        from kbcrane_path.recording import find_namespace
+        from mcap.reader import make_reader
+
+        with open(args.read, "rb") as f:
+            summary = make_reader(f).get_summary()
+        ns = find_namespace([ch.topic for ch in summary.channels.values()] if summary else [])
+        text = json.dumps({"file": args.read, **read_figures(args.read, ns)}, indent=2)
+        print(text)
+        if args.json:
+            Path(args.json).write_text(text + "\n")
+        return 0
     if args.child:
         return child(args.child, args.out, args.duration, args.ns)
     if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST":

@@ -42,12 +42,36 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, {mem:.0f} GiB, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
+def _utc(seconds: float) -> str:
+    return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(seconds))
+
+
 def main(src: str, json_out: str, md_out: str) -> int:
-    results: dict[str, Any] = {"machine": machine(), "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "benches": {}}
-    rows = []
+    """Merge ``src/*.json`` into ``json_out`` and ``md_out``.
+
+    A bench not re-run this time (``bench/run_all.sh control``, or a fresh clone with no
+    ``bench/out``) keeps its figures from the existing ``json_out`` with the date and machine
+    they were measured on: each bench has its own, so a partial re-run never dates old figures
+    anew nor moves them to another machine.
+    """
+    old: dict[str, Any] = {}
+    if Path(json_out).exists():
+        old = json.loads(Path(json_out).read_text())
+    before = {"date": old.get("date", "unknown date"), "machine": old.get("machine", "unknown machine")}
+    benches: dict[str, Any] = dict(old.get("benches", {}))
+    measured = {name: dict(old.get("measured", {}).get(name, before)) for name in benches}
+    here = machine()
     for path in sorted(Path(src).glob("*.json")):
-        data = json.loads(path.read_text())
-        results["benches"][path.stem] = data
+        benches[path.stem] = json.loads(path.read_text())
+        measured[path.stem] = {"date": _utc(path.stat().st_mtime), "machine": here}
+    results: dict[str, Any] = {
+        "machine": here,
+        "date": max((m["date"] for m in measured.values()), default=_utc(time.time())),
+        "measured": dict(sorted(measured.items())),
+        "benches": dict(sorted(benches.items())),
+    }
+    rows = []
+    for name, data in results["benches"].items():
         flat = _flatten(data)
         targets = {k[: -len("_target")]: v for k, v in flat.items() if k.endswith("_target")}
         targets.update({k.split("targets.", 1)[1]: v for k, v in flat.items() if "targets." in k})
@@ -56,9 +80,12 @@ def main(src: str, json_out: str, md_out: str) -> int:
                 continue
             if isinstance(value, float):
                 value = f"{value:.4g}"
-            rows.append(f"| {path.stem} | {key} | {value} | {targets.get(key, '')} |")
+            rows.append(f"| {name} | {key} | {value} | {targets.get(key, '')} |")
     Path(json_out).write_text(json.dumps(results, indent=2) + "\n")
-    md = [f"Measured {results['date']} on {results['machine']}.", "",
+    on: dict[str, list[str]] = {}
+    for name, m in results["measured"].items():
+        on.setdefault(m["machine"], []).append(f"{name} {m['date']}")
+    md = [*(f"Measured on {m}: {'; '.join(entries)}." for m, entries in on.items()), "",
           "| bench | figure | value | target |", "| --- | --- | --- | --- |", *rows, ""]
     Path(md_out).write_text("\n".join(md))
     print("\n".join(md))
