@@ -155,7 +155,7 @@ class _ChannelDecoder:
                 return self._slow(data)
             if self._checked:
                 return fast
-            self._checked = False
+            self._checked = True
             slow = self._slow(data)
             if _same(fast, slow):
                 return fast

@@ -4,6 +4,7 @@ load_run's fallback to the generic decoder when a schema that looks right decode
 from __future__ import annotations
 
 import math
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -237,7 +238,17 @@ def test_load_run_is_the_same_with_and_without_the_fast_decoders(tmp_path: Path,
             sink.put(ch["status"], log, log, serialize_message(PathStatus(state=1, goal_id=i, message=f"m{i}")))
     sink.close()
 
+    slow_calls: dict[str, int] = defaultdict(int)
+    slow = recording._ChannelDecoder._slow
+
+    def counted(self, data: bytes) -> tuple:
+        slow_calls[self.role] += 1
+        return slow(self, data)
+
+    monkeypatch.setattr(recording._ChannelDecoder, "_slow", counted)
     fast = recording.load_run(path)
+    # The generic decoder checks each fast channel's first message only; path_status has no fast one.
+    assert dict(slow_calls) == {"state": 1, "setpoint": 1, "command": 1, "status": 12}
     monkeypatch.setattr(recording, "decoder_for", lambda *_args: None)
     generic = recording.load_run(path)
     assert fast.malformed == generic.malformed == 1
