@@ -171,8 +171,9 @@ def main() -> int:
     ap.add_argument("--read", metavar="RUN.mcap", help="only time load_run on this recording (no ROS), e.g. a demo's")
     args = ap.parse_args()
     if args.read:
-        from kbcrane_path.recording import find_namespace
         from mcap.reader import make_reader
+
+        from kbcrane_path.recording import find_namespace
 
         with open(args.read, "rb") as f:
             summary = make_reader(f).get_summary()
