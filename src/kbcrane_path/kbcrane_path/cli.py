@@ -10,6 +10,7 @@ Subcommands (names relative to ``--ns``, default ``$KBCRANE_NS`` or ``/kbcrane``
     kbcrane echo state|setpoint|command|status [--count N] [--rate HZ]
     kbcrane record OUT.mcap [--duration S]
     kbcrane plot RUN.mcap [--out DIR] [--window moving|all] [--tool-point MODULE:FUNC]
+    kbcrane plan --from X,Y,Z 0.5,1.5,1.4 ... | --file F [--params FILE] [--json]   (offline)
     kbcrane tune ...        (kbcrane_control.tuning_cli, when installed)
 
 Exit codes (scripts may rely on them):
@@ -17,8 +18,10 @@ Exit codes (scripts may rely on them):
 =====  ==========================================================================================
 code   meaning
 =====  ==========================================================================================
-0      ok: goal accepted (``--no-wait``) or DONE; service succeeded; echo/record/plot finished
-1      refused: goal rejected, aborted, stopped or preempted; a Trigger service said success=false
+0      ok: goal accepted (``--no-wait``) or DONE; service succeeded; echo/record/plot finished;
+       ``plan`` planned the waypoints
+1      refused: goal rejected, aborted, stopped or preempted; a Trigger service said success=false;
+       ``plan``: the path node would reject the waypoints (the reason is printed)
 2      usage: bad arguments, bad waypoint file (message names the line/row), unreadable recording
 3      graph not reachable: a service not available or not answering within ``--timeout``,
        path_status silent, no message on an echoed topic, nothing recorded from the namespace
@@ -535,6 +538,44 @@ def cmd_plot(args: argparse.Namespace, interrupt: threading.Event) -> int:
 
 
 # ----------------------------------------------------------------------------------------
+# plan (offline: no ROS)
+# ----------------------------------------------------------------------------------------
+def cmd_plan(args: argparse.Namespace, interrupt: threading.Event) -> int:
+    """Plan the waypoints as the path node would, from the same parameters file, and print
+    what the crane would do; nothing is sent anywhere."""
+    from kbcrane_path.limits import ConfigError
+    from kbcrane_path.params_file import ParamsFileError, load_node_params
+    from kbcrane_path.plan_report import format_plan, plan_report
+    from kbcrane_path.planner import PlannerConfig, plan_waypoints
+    from kbcrane_path.validation import PlanError, check_start
+    from kbcrane_path.waypoints_file import WaypointsFileError, parse_inline
+
+    waypoints, speed = _load_goal(args)
+    try:
+        start = parse_inline([args.start.strip()]).waypoints[0]
+    except WaypointsFileError as exc:
+        raise UsageError(f"--from {str(exc).removeprefix('waypoint 1 ')}") from None
+    try:
+        cfg = PlannerConfig.from_params(load_node_params("kbcrane_path_node", args.params))
+    except (ParamsFileError, ConfigError) as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        check_start(start, cfg.limits)
+    except PlanError as exc:  # the user's --from, not the goal: a usage error
+        raise UsageError(f"--from: {exc}") from None
+    try:
+        plan = plan_waypoints(start, waypoints, cfg, speed_scale=speed)
+    except PlanError as exc:
+        print(f"rejected: {exc}", flush=True)
+        return EXIT_FAILED
+    report = plan_report(
+        plan, cfg.limits.names, cfg.limits.units, cfg.pump_flow_max if cfg.budget_enabled else None
+    )
+    print(json.dumps(report, indent=2) if args.json else format_plan(report), end="\n" if args.json else "", flush=True)
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------------------------------
 # the parser and the dispatch table
 # ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -547,7 +588,8 @@ class Command:
     uses_graph: bool = True
 
 
-def _args_move(p: argparse.ArgumentParser) -> None:
+def _args_waypoints(p: argparse.ArgumentParser) -> None:
+    """The goal, as ``move`` and ``plan`` take it."""
     p.add_argument(
         "waypoints",
         nargs="*",
@@ -562,6 +604,10 @@ def _args_move(p: argparse.ArgumentParser) -> None:
         default=None,
         help="scale of the velocity limits in (0, 1] (default: the file's, else 1)",
     )
+
+
+def _args_move(p: argparse.ArgumentParser) -> None:
+    _args_waypoints(p)
     p.add_argument("--no-wait", action="store_true", help="return once the goal is accepted")
     p.add_argument(
         "--wait-timeout",
@@ -570,6 +616,16 @@ def _args_move(p: argparse.ArgumentParser) -> None:
         help="seconds to wait for the goal to finish (default 2 x planned + 10)",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+
+
+def _args_plan(p: argparse.ArgumentParser) -> None:
+    _args_waypoints(p)
+    p.add_argument(
+        "--from", dest="start", required=True, metavar="X,Y,Z",
+        help="the crane's position when the goal would start (kbcrane echo state shows it)",
+    )
+    p.add_argument("--params", help="the crane's parameters file (default config/hmf2020k4.yaml)")
+    p.add_argument("--json", action="store_true", help="the plan as JSON (per segment: time, limiting actuator, ...)")
 
 
 def _args_none(p: argparse.ArgumentParser) -> None:
@@ -631,6 +687,7 @@ COMMANDS: dict[str, Command] = {
     "echo": Command("print a topic, rate limited", _args_echo, cmd_echo),
     "record": Command("record every kbcrane topic to MCAP (Foxglove, rosbag2)", _args_record, cmd_record),
     "plot": Command("paper-like figures and a summary table from a recording", _args_plot, cmd_plot, False),
+    "plan": Command("offline: what a goal would do (segment times, limiting actuator, speeds)", _args_plan, cmd_plan, False),
 }
 
 

@@ -228,6 +228,7 @@ class Plan:
         "duration",
         "end",
         "kind",
+        "min_times",
         "n",
         "ramp_times",
         "segment_peak_flow",
@@ -249,6 +250,7 @@ class Plan:
         segment_peak_flow: np.ndarray | None = None,
         ramp_times: np.ndarray | None = None,
         stopped_in_segment: int | None = None,
+        min_times: np.ndarray | None = None,
     ) -> None:
         self.kind = kind
         self._table = _frozen(table)
@@ -269,6 +271,9 @@ class Plan:
         self.segment_peak_flow = None if segment_peak_flow is None else _frozen(segment_peak_flow)
         #: Corrected ramp times T^_r of eq 23 (M, N) [s] (path plans; None otherwise).
         self.ramp_times = None if ramp_times is None else _frozen(ramp_times)
+        #: Each actuator's own minimum time T^ of eq 22 (M, N) [s] (path plans; None otherwise);
+        #: the common time T~ of eq 24 is their maximum unless the pump budget stretched it.
+        self.min_times = None if min_times is None else _frozen(min_times)
         #: For a stop: the segment of the original plan it started in.
         self.stopped_in_segment = stopped_in_segment
         self._starts_list: list[float] | None = None
@@ -306,6 +311,18 @@ class Plan:
     def segment_acceleration(self) -> np.ndarray:
         """Magnitude of the largest acceleration per segment and actuator (M, N)."""
         return np.maximum(self._table[:, :, _A1], self._table[:, :, _A3])
+
+    @property
+    def limiting_actuator(self) -> np.ndarray | None:
+        """Per segment (M,), the index of the actuator whose T^ sets the segment time (eq 24),
+        or -1 where the pump-flow budget (:mod:`kbcrane_path.flow`, not in the paper) stretched
+        it beyond every T^; None for a stop or
+        hold. An all-still segment (T~ = 0) names actuator 0."""
+        if self.min_times is None:
+            return None
+        slowest = self.min_times.max(axis=1)
+        stretched = self.segment_times > slowest * (1.0 + 1e-9) + 1e-12
+        return np.where(stretched, -1, self.min_times.argmax(axis=1))
 
     @property
     def peak_flow(self) -> float | None:
@@ -511,7 +528,7 @@ def plan_waypoints(
     dx = np.abs(d)  # eq 19
     v = cfg.v_limit(positive) * scale  # eq 9 and the speed scale
     a = cfg.a_limit(positive) * scale  # eq 17 on the scaled speed
-    _, tr_hat, t_common = segment_timing(dx, v, a)
+    t_hat, tr_hat, t_common = segment_timing(dx, v, a)
     area = cfg.areas(positive)
     if cfg.budget_enabled and area is not None:
         t_common = stretch_for_budget(t_common, dx, tr_hat, area, cfg.pump_flow_max)
@@ -539,5 +556,5 @@ def plan_waypoints(
     flow = None if area is None else peak_flow(v_hat, area)
     return Plan(
         "path", table, t_common, cfg._a_pos, cfg._a_neg, speed_scale=scale,
-        segment_peak_flow=flow, ramp_times=ramp,
+        segment_peak_flow=flow, ramp_times=ramp, min_times=t_hat,
     )

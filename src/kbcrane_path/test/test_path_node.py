@@ -11,6 +11,7 @@ ending the process with a clear error and exit code 2.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from pathlib import Path
@@ -128,7 +129,7 @@ def crane_node(launch, test_node, tmp_path):
     return _start
 
 
-def test_goals_over_the_service(crane_node) -> None:
+def test_goals_over_the_service(crane_node, capsys) -> None:
     proc, crane = crane_node()
     # 1. no actuator_state yet: rejected with the reason, no setpoint published
     resp = crane.request([[0.1, 1.5, 1.4]])
@@ -162,6 +163,11 @@ def test_goals_over_the_service(crane_node) -> None:
     assert resp.accepted and resp.goal_id == 1, resp.message
     assert resp.duration == pytest.approx(expected.duration, rel=1e-12)
     assert "goal 1: 2 waypoints" in resp.message
+    # `kbcrane plan` (offline, the same parameters file) predicts what the node answered.
+    from kbcrane_path.cli import main as kbcrane
+
+    assert kbcrane(["plan", "--from", ",".join(map(str, START)), "--json", *(",".join(map(str, w)) for w in wps)]) == 0
+    assert json.loads(capsys.readouterr().out)["duration"] == pytest.approx(resp.duration, rel=1e-12)
     crane.wait_status(1, 1, 5.0)  # MOVING
     done = crane.wait_status(3, 1, expected.duration + 5.0)  # DONE
     assert done[3] == 1 and done[4] == 2
