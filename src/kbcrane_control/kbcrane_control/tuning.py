@@ -359,15 +359,49 @@ def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[flo
     return lower, upper
 
 
+# -- an optional tracking constraint (beyond the paper) -------------------------------------------
+#: Fitness of a gain set beyond a ``max_error`` limit, plus its violation. Eq 30 never gets near
+#: it: u_raw is clamped to [-1, 1], so |du| <= 2 per 1 ms step and RMS(du/dt) <= 2000 1/s per
+#: actuator; RMS(e) is at most the position range (a few rad or m); C1 = C2 = 1. So every gain
+#: set within the limits ranks before every one beyond them, and among those the smaller
+#: violation ranks first (Deb's feasibility rule, as one sortable number).
+INFEASIBLE = 1.0e5
+
+
+def error_violation(max_abs_e: ArrayLike, max_error: ArrayLike) -> NDArray[np.float64]:
+    """How far each copy's max |x_ref - x| (K, N) goes beyond ``max_error`` (N,) [rad, m]:
+    sum_i max(0, max|e_i| / limit_i - 1), 0 when within every limit (K,)."""
+    ratio = np.asarray(max_abs_e, dtype=float) / np.asarray(max_error, dtype=float)
+    return np.maximum(ratio - 1.0, 0.0).sum(axis=-1)
+
+
+def constrained_objective(objective: ArrayLike, violation: ArrayLike) -> NDArray[np.float64]:
+    """Eq 30 where the copy is within the limits, :data:`INFEASIBLE` + violation elsewhere."""
+    f = np.asarray(objective, dtype=float)
+    v = np.asarray(violation, dtype=float)
+    return np.where(v > 0.0, INFEASIBLE + v, f)
+
+
+def check_max_error(max_error: ArrayLike, n: int) -> tuple[float, ...]:
+    """``max_error`` as n finite numbers > 0. :raises ValueError: naming the problem."""
+    values = tuple(float(v) for v in np.atleast_1d(np.asarray(max_error, dtype=float)))
+    if len(values) != n:
+        raise ValueError(f"max_error has {len(values)} values, expected {n} (one per actuator)")
+    if not all(math.isfinite(v) and v > 0.0 for v in values):
+        raise ValueError(f"max_error must be finite and > 0, got {list(values)}")
+    return values
+
+
 @dataclass
 class GenerationLog:
     """One line of the per-generation log."""
 
     generation: int
-    best: float
-    mean: float
+    best: float  #: eq 30 of the best set; >= INFEASIBLE when none is within ``max_error`` yet
+    mean: float  #: mean eq 30 over the sets within ``max_error`` (all sets without one)
     best_gains: NDArray[np.float64]
     elapsed: float  #: since the start of the GA [s]
+    feasible: int | None = None  #: sets within ``max_error`` (None: no constraint)
 
 
 @dataclass
@@ -380,6 +414,8 @@ class TuneResult:
     seed: int
     wall_time: float  #: [s]
     log: list[GenerationLog] = field(default_factory=list)
+    #: The tracking constraint [rad, m] per actuator the GA ran with, () for eq 30 alone.
+    max_error: tuple[float, ...] = ()
 
     @property
     def best(self) -> NDArray[np.float64]:
@@ -394,34 +430,42 @@ def tune(
     threads: int | None = None,
     on_generation: Callable[[GenerationLog, int], None] | None = None,
     initial: ArrayLike | None = None,
+    max_error: ArrayLike | None = None,
 ) -> TuneResult:
     """Run the GA of Section 5.1 on the closed loop of ``problem``.
 
     :param seed: seeds the GA's ``numpy.random.Generator`` (the sim's noise seed is the crane
         file's); the same seed gives the same gains.
     :param on_generation: called with each generation's log line and the total count.
+    :param max_error: optional limits on max |x_ref - x| per actuator [rad, m] (beyond the
+        paper, whose eq 30 has no such constraint): the GA minimizes eq 30 over the gain sets
+        within them (:func:`constrained_objective`). None: eq 30 alone, as the paper.
     """
     cfg.checked()
     if len(cfg.lower) != problem.n:
         raise ValueError(f"{len(cfg.lower)} bounds for {problem.n} actuators")
+    limits = () if max_error is None else check_max_error(max_error, problem.n)
     rng = np.random.default_rng(seed)
     log: list[GenerationLog] = []
     t0 = time.perf_counter()
 
     def evaluate(pop: NDArray[np.float64]) -> NDArray[np.float64]:
-        return evaluate_population(problem, pop, threads=threads).objective
+        res = evaluate_population(problem, pop, threads=threads)
+        if not limits:
+            return res.objective
+        return constrained_objective(res.objective, error_violation(res.max_abs_e, limits))
 
     def record(g: int, pop: NDArray[np.float64], f: NDArray[np.float64]) -> None:
-        finite = f[np.isfinite(f)]
-        line = GenerationLog(g, float(f[0]), float(finite.mean()) if finite.size else math.nan,
-                             pop[0].copy(), time.perf_counter() - t0)
+        ok = np.isfinite(f) & (f < INFEASIBLE)
+        line = GenerationLog(g, float(f[0]), float(f[ok].mean()) if ok.any() else math.nan,
+                             pop[0].copy(), time.perf_counter() - t0, int(ok.sum()) if limits else None)
         log.append(line)
         if on_generation is not None:
             on_generation(line, generations)
 
     res = run_ga(evaluate, cfg, generations, rng, on_generation=record, initial=initial)
     return TuneResult(ga=res, config=cfg, generations=generations, seed=seed,
-                      wall_time=time.perf_counter() - t0, log=log)
+                      wall_time=time.perf_counter() - t0, log=log, max_error=limits)
 
 
 def compare_gains(
@@ -478,6 +522,8 @@ def write_run(
         f"k_m {cfg.mutation_factor}, bounds {list(zip(cfg.lower, cfg.upper))}"),
         (f"eq 30 objective: tuned {tuned_tr.objective:.6g}, Table 4 {base_tr.objective:.6g} "
         f"({100 * (1 - tuned_tr.objective / base_tr.objective):.1f} % lower)"),
+        *([f"constrained: max |e| within {list(result.max_error)} [rad, m] (--max-error), "
+           f"tuned max |e| {[float(f'{v:.4g}') for v in tuned_tr.max_abs_e]}"] if result.max_error else []),
         "Load after the crane file: --params-file config/hmf2020k4.yaml --params-file THIS_FILE",
     ]
     gains_path = write_gains_fragment(d / GAINS_FILE, result.best.tolist(), header)
@@ -495,14 +541,21 @@ def write_run(
         "eq 33": ("symmetric, y + r_m R - r_m/2" if cfg.symmetric_mutation else "as printed, y + r_m R + r_m/2")
         + (", R per gene" if cfg.mutation_per_gene else ", R per individual"),
     }
+    if result.max_error:
+        info["max error (constraint, beyond the paper)"] = ", ".join(
+            f"{lim:g} {u}" for lim, u in zip(result.max_error, problem.units))
     info.update(settings or {})
     data = ReportData(
         names=problem.names, units=problem.units, tuned=tuned_tr, baseline=base_tr,
-        history_best=list(result.ga.history_best), history_mean=list(result.ga.history_mean),
+        # From the log, not the GA's raw history: with --max-error a generation whose best set is
+        # beyond the limits has no eq 30 best (NaN), and the mean counts only the sets within.
+        history_best=[line.best if line.best < INFEASIBLE else math.nan for line in result.log],
+        history_mean=[line.mean for line in result.log],
         history_best_genes=[g.tolist() for g in result.ga.history_best_genes], settings=info,
         lower=tuple(cfg.lower), upper=tuple(cfg.upper), wall_time=result.wall_time,
         evaluations=result.ga.evaluations, u_tilde=problem.controller.u_tilde,
-        error_limits=tuple(ERROR_LIMIT.get(unit, math.nan) for unit in problem.units),
+        error_limits=result.max_error or tuple(ERROR_LIMIT.get(unit, math.nan) for unit in problem.units),
+        constrained=bool(result.max_error),
     )
     if problem.path_label != "demo path":
         demo = make_problem(problem.params_file, settle=problem.settle)
@@ -517,6 +570,8 @@ def write_run(
         "objective_tuned": tuned_tr.objective,
         "objective_table4": base_tr.objective,
         "reduction": data.reduction,
+        "max_error": list(result.max_error) or None,
+        "within_max_error": bool(np.all(tuned_tr.max_abs_e <= np.asarray(result.max_error))) if result.max_error else None,
         "demo_check": data.demo_check,
         "wall_time": result.wall_time,
         "evaluations": result.ga.evaluations,

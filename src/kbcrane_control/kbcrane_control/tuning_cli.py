@@ -14,7 +14,7 @@ Examples::
 
 Progress on stderr: a plain-text bar and one log line per generation (best, mean, gains).
 The last stdout line is ``tuned k_p=[...] objective=... table4=... lower_by=...%
-report=...`` for scripts. Exit codes: 0 done, 2 usage or bad input file, 130 interrupted.
+[within_max_error=true|false] gains_file=... report=...`` for scripts. Exit codes: 0 done, 2 usage or bad input file, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -59,6 +59,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ga.add_argument("--mutation-factor", type=float, default=0.2, metavar="K_M",
                     help="k_m of eq 32 in [0, 1]: the mutation range is k_m * (HI - LO) (default 0.2, "
                     "chosen by measurement: see kbcrane_control.ga.GaConfig)")
+    ga.add_argument(
+        "--max-error", type=float, nargs="*", metavar="E", default=None,
+        help="beyond the paper: minimize eq 30 only over gain sets whose max |x_ref - x| stays within E "
+        "per actuator [rad, m, m]; with no value, the paper's simulated limits (0.04 rad, 0.01 m, Fig 15)",
+    )
     sim = parser.add_argument_group("closed loop")
     sim.add_argument("--params", metavar="FILE", default=None,
                      help="crane parameters file (default config/hmf2020k4.yaml)")
@@ -98,10 +103,17 @@ class Progress:
         bar = "#" * filled + "." * (self.width - filled)
         return f"[{bar}] {done}/{total} generations, {elapsed:.0f} s, ETA {eta:.0f} s"
 
-    def generation(self, g: int, total: int, best: float, mean: float, gains: Sequence[float], elapsed: float) -> None:
+    def generation(
+        self, g: int, total: int, best: float, mean: float, gains: Sequence[float], elapsed: float,
+        feasible: int | None = None, population: int | None = None,
+    ) -> None:
         if self.quiet:
             return
-        line = (f"generation {g + 1}/{total}: best {best:.6g} mean {mean:.6g} "
+        from .tuning import INFEASIBLE
+
+        best_text = f"{best:.6g}" if best < INFEASIBLE else f"none within --max-error (closest {best - INFEASIBLE:.3g} beyond)"
+        within = "" if feasible is None else f" within --max-error {feasible}/{population}"
+        line = (f"generation {g + 1}/{total}: best {best_text} mean {mean:.6g}{within} "
                 f"k_p [{', '.join(f'{v:.4g}' for v in gains)}] ({elapsed:.1f} s)")
         bar = self.bar(g + 1, total, elapsed)
         if self.tty:
@@ -127,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     from kbcrane_path.params_file import ParamsFileError
 
     from .ga import GaConfig
-    from .tuning import default_bounds, make_problem, tune, write_run
+    from .tuning import ERROR_LIMIT, check_max_error, default_bounds, make_problem, tune, write_run
 
     if args.population < 2:
         _err(f"--population must be >= 2, got {args.population}")
@@ -173,6 +185,14 @@ def run(args: argparse.Namespace) -> int:
             return EXIT_USAGE
         lower = tuple(b[0] for b in args.bounds)
         upper = tuple(b[1] for b in args.bounds)
+    max_error = None
+    if args.max_error is not None:
+        values = args.max_error or [ERROR_LIMIT.get(unit, 0.01) for unit in problem.units]
+        try:
+            max_error = check_max_error(values, problem.n)
+        except ValueError as exc:
+            _err(f"--max-error: {exc} ({', '.join(problem.names)})")
+            return EXIT_USAGE
     cfg = GaConfig(lower=lower, upper=upper, population=args.population, mutation_factor=args.mutation_factor)
     reason = cfg.validate()
     if reason is not None:
@@ -183,13 +203,15 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"kbcrane tune: {problem.path_label}, {problem.duration:.1f} s simulated per individual, "
               f"population {cfg.population} x {args.generations} generations, seed {args.seed}, "
-              f"bounds {[list(b) for b in zip(lower, upper)]}, k_m {cfg.mutation_factor} -> {run_dir}",
+              f"bounds {[list(b) for b in zip(lower, upper)]}, k_m {cfg.mutation_factor}"
+              + (f", max |e| within {list(max_error)}" if max_error else "") + f" -> {run_dir}",
               file=sys.stderr, flush=True)
     try:
         result = tune(
-            problem, cfg, args.generations, seed=args.seed, threads=args.threads,
+            problem, cfg, args.generations, seed=args.seed, threads=args.threads, max_error=max_error,
             on_generation=lambda line, total: progress.generation(
-                line.generation, total, line.best, line.mean, line.best_gains.tolist(), line.elapsed),
+                line.generation, total, line.best, line.mean, line.best_gains.tolist(), line.elapsed,
+                line.feasible, cfg.population),
         )
         progress.close()
         summary = write_run(run_dir, problem, result, threads=args.threads)
@@ -200,10 +222,14 @@ def run(args: argparse.Namespace) -> int:
     if summary["reduction"] < 0.0:
         print(f"kbcrane tune: warning: the tuned gains score {-100 * summary['reduction']:.1f} % worse than "
               "Table 4's on this path: too small a run to find better ones", file=sys.stderr, flush=True)
+    if summary["within_max_error"] is False:
+        print("kbcrane tune: warning: no gain set within --max-error was found; the tuned gains are the closest "
+              "(see the report)", file=sys.stderr, flush=True)
     gains = ", ".join(f"{v:.6g}" for v in summary["tuned_k_p"])
     print(f"tuned k_p=[{gains}] objective={summary['objective_tuned']:.6g} "
           f"table4={summary['objective_table4']:.6g} lower_by={100 * summary['reduction']:.1f}% "
-          f"gains_file={summary['gains_file']} report={summary['report']}", flush=True)
+          + (f"within_max_error={str(summary['within_max_error']).lower()} " if summary["max_error"] else "")
+          + f"gains_file={summary['gains_file']} report={summary['report']}", flush=True)
     return EXIT_OK
 
 

@@ -18,6 +18,7 @@ matplotlib with the Agg backend (no display needed). Imports neither rclpy nor m
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -109,6 +110,8 @@ class ReportData:
     #: pass/fail column; empty: no column.
     error_limits: tuple[float, ...] = ()
     u_tilde: float = 0.01  #: eq 34 small deadband, for the closed-valve band u~ / k_p
+    #: True when the GA ran with ``--max-error``; ``error_limits`` then holds those limits.
+    constrained: bool = False
 
     @property
     def reduction(self) -> float:
@@ -127,13 +130,16 @@ def _pyplot() -> Any:
 
 
 def plot_convergence(path: Path, best: Sequence[float], mean: Sequence[float]) -> None:
-    """Best and mean eq 30 objective per generation (log scale when positive)."""
+    """Best and mean eq 30 objective per generation (log scale when positive). NaN entries (no
+    gain set within ``--max-error`` in that generation yet) are left out."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     g = np.arange(len(best))
     ax.plot(g, best, "o-", label="best", ms=3)
     ax.plot(g, mean, "s--", label="mean", ms=3)
-    if min(min(best), min(mean)) > 0:
+    values = np.asarray([*best, *mean], dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size and values.min() > 0:
         ax.set_yscale("log")
     ax.set_xlabel("generation")
     ax.set_ylabel("eq 30 objective f [-]")
@@ -191,6 +197,13 @@ def report_markdown(data: ReportData) -> str:
         "Jensen, Ebbesen, Hansen (2020): the genetic algorithm of Section 5.1 minimizing the eq 30",
         "objective f = sum_i (C1_i RMS(e_i) + C2_i RMS(du_i/dt)) of the closed loop (path generator",
         "+ eq 29 / eq 34 controller + crane simulation at 1 kHz), u = u_raw of eq 29.",
+        *([
+            "",
+            "Constrained (beyond the paper): only gain sets with max |e| within "
+            + ", ".join(f"{lim:g} {u}" for lim, u in zip(data.error_limits, data.units))
+            + " (`--max-error`) compete on eq 30; a set beyond them ranks after every set within, by how far"
+            " beyond it is.",
+        ] if data.constrained else []),
         "",
         "## Settings",
         "",
@@ -225,7 +238,8 @@ def report_markdown(data: ReportData) -> str:
         "with the same sensor-noise seed."),
         "",
         _row(["actuator", "gains", "RMS e (measured)", "RMS du_raw/dt [1/s]", "C1 RMS e + C2 RMS du/dt",
-              "max \\|e\\| (true position)", "within the paper's limit", "max \\|u_raw\\|"]),
+              "max \\|e\\| (true position)", "within --max-error" if data.constrained else "within the paper's limit",
+              "max \\|u_raw\\|"]),
         _row(["---"] * 8),
     ]
     for i, name in enumerate(data.names):
@@ -259,7 +273,8 @@ def report_markdown(data: ReportData) -> str:
         _row(["---", "---", "---", "---"]),
     ]
     for g, (b, m, genes) in enumerate(zip(data.history_best, data.history_mean, data.history_best_genes)):
-        out.append(_row([g, f"{b:.6g}", f"{m:.6g}", ", ".join(f"{v:.4g}" for v in genes)]))
+        best = f"{b:.6g}" if math.isfinite(b) else "none within --max-error yet"
+        out.append(_row([g, best, f"{m:.6g}", ", ".join(f"{v:.4g}" for v in genes)]))
     out += [
         "",
         "## Figures 13-15 analogs (tuned and Table 4 gains)",
@@ -287,7 +302,11 @@ def findings(data: ReportData) -> list[str]:
             elif data.upper[i] - tu.k_p[i] <= 0.01 * span:
                 notes.append(f"- k_p of {name} ended at its **upper bound** ({data.upper[i]:g}): "
                              "eq 30 may fall further above it.")
-        if data.error_limits and tu.max_abs_e[i] > data.error_limits[i]:
+        if data.constrained and tu.max_abs_e[i] > data.error_limits[i]:
+            notes.append(f"- **No gain set within --max-error was found**: with the tuned gains max |e| of {name} is "
+                         f"{tu.max_abs_e[i]:.4g}, beyond {data.error_limits[i]:g}; they are the set closest to the "
+                         "limits. More generations, other bounds or looser limits may find one.")
+        elif not data.constrained and data.error_limits and tu.max_abs_e[i] > data.error_limits[i]:
             notes.append(f"- With the tuned gains max |e| of {name} is {tu.max_abs_e[i]:.4g}, beyond the paper's "
                          f"{data.error_limits[i]:g} (Table 4: {bl.max_abs_e[i]:.4g}); eq 30 does not constrain it.")
     share_du = float(np.sum(bl.rms_du) / bl.objective) if bl.objective > 0 else 0.0

@@ -20,8 +20,12 @@ from kbcrane_control.controller import NODE_NAME, ControllerConfig
 from kbcrane_control.ga import GaConfig
 from kbcrane_control.objective import objective_terms
 from kbcrane_control.tuning import (
+    INFEASIBLE,
+    check_max_error,
     compare_gains,
+    constrained_objective,
     default_bounds,
+    error_violation,
     evaluate_population,
     make_problem,
     table4_gains,
@@ -192,6 +196,8 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
         (["--segments", "0"], "--segments"),
         (["--waypoints", "/nonexistent/w.yaml"], "cannot read"),
         (["--params", "/nonexistent/p.yaml"], "cannot read"),
+        (["--max-error", "0.04", "0.01"], "--max-error: max_error has 2 values, expected 3"),
+        (["--max-error", "0.04", "0", "0.01"], "--max-error: max_error must be finite and > 0"),
     ],
 )
 def test_cli_usage_errors(args: list[str], word: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -222,3 +228,69 @@ def test_kbcrane_cli_dispatches_tune(capsys: pytest.CaptureFixture[str]) -> None
         cli.main(["tune", "--help"])
     assert exc.value.code == 0
     assert "--mutation-factor" in capsys.readouterr().out
+
+
+# -- --max-error: eq 30 over the gain sets within a tracking limit (beyond the paper) ----------------
+def test_violation_and_the_constrained_ranking() -> None:
+    max_e = np.array([[0.01, 0.005, 0.002], [0.05, 0.005, 0.002], [0.05, 0.02, 0.002]])
+    limit = [0.04, 0.01, 0.01]
+    v = error_violation(max_e, limit)
+    np.testing.assert_allclose(v, [0.0, 0.25, 0.25 + 1.0])
+    f = constrained_objective([9.0, 0.1, 0.05], v)
+    # The set within the limits ranks first whatever its eq 30; then by violation, not by eq 30.
+    np.testing.assert_allclose(f, [9.0, INFEASIBLE + 0.25, INFEASIBLE + 1.25])
+    assert list(np.argsort(f)) == [0, 1, 2]
+    # eq 30 cannot reach INFEASIBLE: u_raw in [-1, 1] bounds RMS(du/dt) by 2 / dt per actuator.
+    assert 3 * 2.0 / 1e-3 + 3 * 10.0 < INFEASIBLE
+    assert check_max_error([0.04, 0.01, 0.01], 3) == (0.04, 0.01, 0.01)
+
+
+def test_max_error_keeps_the_ga_within_the_limit(short_problem) -> None:
+    """On the short move the lowest gains leave the knuckle 3.1 mm behind, Table 4 2.4 mm, high
+    gains 1.6 mm (measured): a 2 mm knuckle limit cuts the search space in two."""
+    limit = (1.0, 1.0, 0.002)
+    lower, upper = default_bounds(short_problem)
+    cfg = GaConfig(lower, upper, population=8).checked()
+    # Generation 0 holds the lowest gains, eq 30's optimum here, and Table 4's neighbourhood.
+    initial = np.random.default_rng(5).uniform(lower, upper, (8, 3))
+    initial[0] = lower
+    free = tune(short_problem, cfg, 3, seed=3, initial=initial)
+    np.testing.assert_allclose(free.best, lower)  # eq 30 alone keeps the lowest gains
+    res = tune(short_problem, cfg, 3, seed=3, initial=initial, max_error=limit)
+    assert res.max_error == limit and not np.allclose(res.best, lower)
+    best = evaluate_population(short_problem, [res.best])
+    assert best.max_abs_e[0, 2] <= 0.002
+    assert res.ga.best_objective == pytest.approx(best.objective[0], rel=1e-12)  # plain eq 30 when within
+    final = evaluate_population(short_problem, res.ga.population)
+    within = error_violation(final.max_abs_e, limit) == 0.0
+    assert res.log[-1].feasible == int(within.sum()) and all(line.feasible is not None for line in res.log)
+    np.testing.assert_allclose(res.ga.objective, constrained_objective(
+        final.objective, error_violation(final.max_abs_e, limit)), rtol=1e-12)
+    # The lowest gains, the eq-30-only optimum here, break the limit: a real constraint.
+    lowest = evaluate_population(short_problem, [default_bounds(short_problem)[0]])
+    assert lowest.max_abs_e[0, 2] > 0.002 and lowest.objective[0] < best.objective[0]
+
+
+def test_no_gain_set_within_the_limit_is_reported(short_problem, tmp_path: Path) -> None:
+    cfg = GaConfig(*default_bounds(short_problem), population=4).checked()
+    res = tune(short_problem, cfg, 2, seed=1, max_error=(1e-6, 1e-6, 1e-6))
+    assert all(line.feasible == 0 and line.best >= INFEASIBLE for line in res.log)
+    summary = write_run(tmp_path, short_problem, res)
+    assert summary["within_max_error"] is False and summary["max_error"] == [1e-6, 1e-6, 1e-6]
+    report = (tmp_path / "report.md").read_text()
+    assert "No gain set within --max-error was found" in report and "none within --max-error yet" in report
+    assert "within --max-error" in report.split("## Findings")[0]
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert all(b != b for b in data["history_best"])  # NaN: no eq 30 best in any generation
+
+
+def test_cli_max_error_defaults_to_the_papers_limits(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out_dir = tmp_path / "run"
+    code, out, err = _run_cli(
+        ["--population", "4", "--generations", "2", "--segments", "1", "--settle", "0.5", "--max-error",
+         "--out", str(out_dir)], capsys)
+    assert code == 0, err
+    assert "max |e| within [0.04, 0.01, 0.01]" in err and "within --max-error " in err
+    last = out.strip().splitlines()[-1]
+    assert "within_max_error=true" in last or "within_max_error=false" in last
+    assert "max error (constraint, beyond the paper) | 0.04 rad, 0.01 m, 0.01 m" in (out_dir / "report.md").read_text()
