@@ -109,6 +109,19 @@ class RosTestNode:
             pytest.fail(f"service {client.srv_name} did not answer within {timeout} s")
         return future.result()
 
+    def set_parameter(self, node: str, name: str, value: object, timeout: float = 10.0):
+        """Set one parameter of the node named ``node`` (full name) by its set_parameters
+        service; returns the node's rcl_interfaces/SetParametersResult."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(SetParameters, f"{node}/set_parameters")
+        try:
+            req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+            return self.call(client, req, timeout).results[0]
+        finally:
+            self.node.destroy_client(client)
+
     def close(self) -> None:
         import rclpy
 

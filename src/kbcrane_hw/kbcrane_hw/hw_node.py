@@ -46,6 +46,7 @@ from kbcrane_path.ros_io import (
     add_estop_services,
     declare_params,
     diagnostic_status,
+    refuse_parameter_changes,
     run_node,
 )
 
@@ -113,6 +114,7 @@ class HwNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         params = declare_params(self, PARAMS)
+        refuse_parameter_changes(self, PARAMS)  # read once here; a change would not take effect
         codec = Codec(CodecConfig.from_params(params))
         cfg = HwConfig.from_params(params)
         self._bus_params = bus_params_from(params)

@@ -223,7 +223,12 @@ def _scenario(g: dict) -> None:
     _wait_diag(g, lambda s: s.level != b"\x02")
     _wait_run(g)
 
-    # 6. The node stops cleanly and leaves a neutral frame last.
+    # 6. Parameters are read at start: a change is refused by name (not accepted and ignored).
+    res = tn.set_parameter("/kbcrane/kbcrane_hw_node", "command_timeout", 1.0)
+    assert not res.successful and "'command_timeout' is read at start only" in res.reason, res.reason
+    _wait_run(g)
+
+    # 7. The node stops cleanly and leaves a neutral frame last.
     t0 = time.monotonic()
     assert g["hw"].stop() == 0
     tn.spin_for(0.2)

@@ -63,6 +63,7 @@ from kbcrane_path.ros_io import (
     PolledSubscription,
     declare_params,
     diagnostic_status,
+    refuse_parameter_changes,
     run_node,
     stamp_from_ns,
 )
@@ -217,6 +218,7 @@ class PathNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         params = declare_params(self, PARAMS)
+        refuse_parameter_changes(self, PARAMS)  # read once here; a change would not take effect
         self._cfg = PlannerConfig.from_params(params)
         self._names = list(self._cfg.limits.names)
         self._n = len(self._names)

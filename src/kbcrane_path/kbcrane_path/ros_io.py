@@ -24,11 +24,11 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, Generic, Mapping, TypeVar
+from typing import Any, Callable, Generic, Iterable, Mapping, TypeVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -164,6 +164,26 @@ def declare_params(node: Node, descriptions: Mapping[str, str]) -> dict[str, Any
         if param.type_ != param.Type.NOT_SET:
             values[name] = param.value
     return values
+
+
+def refuse_parameter_changes(node: Node, names: Iterable[str]) -> None:
+    """Refuse a change to any of ``names`` while the node runs, naming the parameter.
+
+    For nodes that read their parameters once at start (path, hw): without this rcl would
+    accept ``kbcrane param set`` / ``ros2 param set`` and report success for a value the node
+    never uses, which on a crane is worse than a refusal.
+    """
+    fixed = frozenset(names)
+
+    def on_set(params: list[Any]) -> SetParametersResult:
+        for p in params:
+            if p.name in fixed:
+                return SetParametersResult(
+                    successful=False, reason=f"'{p.name}' is read at start only; restart the node to change it"
+                )
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
 
 
 def add_estop_services(node: Node, estop: Callable[[], str], reset_estop: Callable[[], str]) -> None:

@@ -185,6 +185,9 @@ def test_goals_over_the_service(crane_node, capsys) -> None:
     resp = crane.request([[0.10, 1.52, 1.41]], speed_scale=0.5)
     assert resp.accepted
     assert resp.duration == pytest.approx(plan_waypoints(wps[-1], [[0.10, 1.52, 1.41]], CFG, 0.5).duration, rel=1e-9)
+    # parameters are read at start: a change is refused by name, not accepted and ignored
+    res = crane.tn.set_parameter("/kbcrane/kbcrane_path_node", "publish_rate_hz", 250.0)
+    assert not res.successful and res.reason == "'publish_rate_hz' is read at start only; restart the node to change it"
     assert proc.alive
 
 
