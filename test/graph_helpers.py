@@ -140,6 +140,12 @@ class Graph:
         return {name: proc.stop() for name, proc in reversed(list(self.procs.items()))}
 
 
+def kbcrane_cli(ns: str, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    """Run the ``kbcrane`` command line (a process of its own, as a user would) in namespace ``ns``."""
+    return subprocess.run([str(BIN / "kbcrane"), "--ns", ns, *args], capture_output=True, text=True,
+                          timeout=timeout, check=False)
+
+
 def wait_until(predicate, timeout: float, step: float = 0.05) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:

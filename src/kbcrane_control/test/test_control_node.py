@@ -10,6 +10,7 @@ cannot break by being slow, and the measured delay is printed.
 from __future__ import annotations
 
 import math
+import subprocess
 import threading
 import time
 from pathlib import Path
@@ -21,6 +22,7 @@ import yaml
 
 pytest.importorskip("rclpy")
 
+from graph_helpers import kbcrane_cli
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -216,6 +218,54 @@ def test_runtime_gain_change_takes_effect(graph: Any) -> None:
     g.commands.clear()
     g.poll(0.1)
     np.testing.assert_allclose(g.commands[-1].u_raw, target, atol=1e-9)
+
+
+def kbcrane(*args: str) -> subprocess.CompletedProcess:
+    return kbcrane_cli(NS, *args)
+
+
+def test_kbcrane_param_changes_gains_and_names_refusals(graph: Any, tmp_path: Path) -> None:
+    """``kbcrane param`` (standing in for ros2 param) against the running controller."""
+    from kbcrane_control.tuning_report import write_gains_fragment
+
+    g, _, _ = graph
+    err = np.array(g.setpoint) - np.array(g.position)
+    listed = kbcrane("param", "list", "control")
+    assert listed.returncode == 0, listed.stdout + listed.stderr
+    assert {"k_p", "deadband_out", "u_tilde", "control_rate_hz"} <= set(listed.stdout.split())
+    got = kbcrane("param", "get", "control", "k_p", "u_tilde")
+    assert got.returncode == 0, got.stderr
+    assert got.stdout.splitlines() == ["k_p=[4.68, 4.72, 19.71]", "u_tilde=0.01"]
+
+    # YAML integers where k_p is a double array: converted, set, printed back, applied.
+    done = kbcrane("param", "set", "control", "k_p=[1, 10, 30]")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.splitlines() == ["set success=true", "k_p=[1.0, 10.0, 30.0]"]
+    target = np.array([1.0, 10.0, 30.0]) * err
+    g.commands.clear()
+    assert g.poll_until(lambda c: c.state == RUN and np.allclose(c.u_raw, target, atol=1e-9), 5.0)
+
+    # The node refuses, naming why (exit 1); the client refuses text that cannot be the type (exit 2).
+    short = kbcrane("param", "set", "control", "k_p=[1, 2]")
+    assert short.returncode == 1 and "set success=false" in short.stdout and "k_p" in short.stdout, short.stdout
+    fixed = kbcrane("param", "set", "control", "control_rate_hz=500")
+    assert fixed.returncode == 1 and "'control_rate_hz' is fixed while running" in fixed.stdout, fixed.stdout
+    typo = kbcrane("param", "set", "control", "k_pp=[1, 2, 3]")
+    assert typo.returncode == 2 and "/ctltest/kbcrane_control_node declares no parameter 'k_pp'" in typo.stderr, typo.stderr
+    text = kbcrane("param", "set", "control", "k_p=[1, x, 3]")
+    assert text.returncode == 2 and "/ctltest/kbcrane_control_node: parameter 'k_p' (double array) element 1: expected a double, got 'x'" in text.stderr, text.stderr
+    unknown = kbcrane("param", "get", "control", "k_p", "nope")
+    assert unknown.returncode == 1 and unknown.stdout.splitlines() == ["k_p=[1.0, 10.0, 30.0]"]
+    assert "declares no parameter 'nope'" in unknown.stderr
+
+    # kbcrane tune's gains file, loaded into the running node: the tuned gains take effect.
+    gains = write_gains_fragment(tmp_path / "kbcrane_control_gains.yaml", [2.0, 3.0, 4.0])
+    loaded = kbcrane("param", "set", "control", "--file", str(gains))
+    assert loaded.returncode == 0, loaded.stdout + loaded.stderr
+    assert loaded.stdout.splitlines() == ["set success=true", "k_p=[2.0, 3.0, 4.0]"]
+    target = np.array([2.0, 3.0, 4.0]) * err
+    g.commands.clear()
+    assert g.poll_until(lambda c: c.state == RUN and np.allclose(c.u_raw, target, atol=1e-9), 5.0)
 
 
 def params_file_with(tmp_path: Path, **values: Any) -> Path:

@@ -11,6 +11,7 @@ Subcommands (names relative to ``--ns``, default ``$KBCRANE_NS`` or ``/kbcrane``
     kbcrane record OUT.mcap [--duration S]
     kbcrane plot RUN.mcap [--out DIR] [--window moving|all] [--tool-point MODULE:FUNC]
     kbcrane plan --from X,Y,Z 0.5,1.5,1.4 ... | --file F [--params FILE] [--json]   (offline)
+    kbcrane param list|get|set control|path|sim|hw|NODE [NAME ...] [NAME=VALUE ...] [--file F]
     kbcrane tune ...        (kbcrane_control.tuning_cli, when installed)
 
 Exit codes (scripts may rely on them):
@@ -538,6 +539,62 @@ def cmd_plot(args: argparse.Namespace, interrupt: threading.Event) -> int:
 
 
 # ----------------------------------------------------------------------------------------
+# param (stands in for ros2 param list / get / set / load)
+# ----------------------------------------------------------------------------------------
+def cmd_param(args: argparse.Namespace, interrupt: threading.Event) -> int:
+    from kbcrane_path.client import NODE_SHORT_NAMES, node_path
+    from kbcrane_path.param_text import ParamTextError, format_value, split_assignment
+    from kbcrane_path.params_file import ParamsFileError, load_node_params
+
+    if args.action != "set" and args.file:
+        raise UsageError("--file is for 'kbcrane param set'")
+    values: dict[str, Any] = {}
+    if args.action == "set":
+        try:
+            if args.file and args.items:
+                raise UsageError("give NAME=VALUE pairs or --file, not both")
+            if args.file:
+                node_name = NODE_SHORT_NAMES.get(args.node, args.node).rsplit("/", 1)[-1]
+                values = load_node_params(node_name, args.file, include_shared=False)
+                if not values:
+                    raise UsageError(f"{args.file} has no parameters for {node_name} (a '/**/{node_name}' section)")
+            elif args.items:
+                values = dict(split_assignment(item) for item in args.items)
+            else:
+                raise UsageError("nothing to set: give NAME=VALUE pairs or --file FILE")
+        except (ParamTextError, ParamsFileError) as exc:
+            raise UsageError(str(exc)) from None
+    with _client(args, interrupt) as crane:
+        full = node_path(crane.namespace, args.node)
+        if args.action == "list":
+            for name in crane.list_parameters(args.node):
+                print(name, flush=True)
+            return EXIT_OK
+        if args.action == "set":
+            try:
+                res = crane.set_parameters(args.node, values)
+            except ParamTextError as exc:
+                raise UsageError(str(exc)) from None
+            print(f"set success={str(res.success).lower()}" + (f": {res.message}" if not res.success else ""), flush=True)
+            if not res.success:
+                return EXIT_FAILED
+            names = list(values)
+        else:
+            names = args.items or crane.list_parameters(args.node)
+        got = crane.get_parameters(args.node, names)
+        missing = [n for n, v in got.items() if v is None]
+        for name, v in got.items():
+            if v is not None:
+                kind, value = v
+                print(f"{name}={format_value(value)}" if kind else f"{name}: not set (the node's built-in default applies)",
+                      flush=True)
+        if missing:
+            _err(f"{full} declares no parameter {', '.join(repr(m) for m in missing)} (kbcrane param list {args.node})")
+            return EXIT_FAILED
+        return EXIT_OK
+
+
+# ----------------------------------------------------------------------------------------
 # plan (offline: no ROS)
 # ----------------------------------------------------------------------------------------
 def cmd_plan(args: argparse.Namespace, interrupt: threading.Event) -> int:
@@ -628,6 +685,15 @@ def _args_plan(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="the plan as JSON (per segment: time, limiting actuator, ...)")
 
 
+def _args_param(p: argparse.ArgumentParser) -> None:
+    p.add_argument("action", choices=("list", "get", "set"), help="list names, get values, set values (atomically)")
+    p.add_argument("node", help="control, path, sim, hw, or a node name (relative to --ns unless it starts with /)")
+    p.add_argument("items", nargs="*", metavar="NAME | NAME=VALUE",
+                   help="get: names (default all); set: NAME=VALUE, VALUE in YAML (0.02, true, [5.0, 5.0, 20.0])")
+    p.add_argument("--file", help="set: every parameter of the node's section of a parameters file "
+                   "(e.g. kbcrane tune's kbcrane_control_gains.yaml)")
+
+
 def _args_none(p: argparse.ArgumentParser) -> None:
     pass
 
@@ -687,6 +753,7 @@ COMMANDS: dict[str, Command] = {
     "echo": Command("print a topic, rate limited", _args_echo, cmd_echo),
     "record": Command("record every kbcrane topic to MCAP (Foxglove, rosbag2)", _args_record, cmd_record),
     "plot": Command("paper-like figures and a summary table from a recording", _args_plot, cmd_plot, False),
+    "param": Command("list, get or set a node's parameters (k_p while running, ...)", _args_param, cmd_param),
     "plan": Command("offline: what a goal would do (segment times, limiting actuator, speeds)", _args_plan, cmd_plan, False),
 }
 

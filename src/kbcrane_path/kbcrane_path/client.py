@@ -128,6 +128,21 @@ class PathStatusInfo:
         return text + (f": {self.message}" if self.message and with_message else "")
 
 
+#: Short names of the graph's nodes, for ``kbcrane param``.
+NODE_SHORT_NAMES = {
+    "control": "kbcrane_control_node",
+    "path": "kbcrane_path_node",
+    "sim": "kbcrane_sim_node",
+    "hw": "kbcrane_hw_node",
+}
+
+
+def node_path(namespace: str, node: str) -> str:
+    """The full name of a graph node: a short name (``control``) or a node name, relative to
+    the crane namespace unless it starts with ``/``."""
+    return join_name(namespace, NODE_SHORT_NAMES.get(node, node))
+
+
 def join_name(namespace: str, name: str) -> str:
     """``("/kbcrane", "stop")`` -> ``"/kbcrane/stop"``; absolute names stay as they are."""
     if name.startswith("/"):
@@ -182,6 +197,7 @@ class CraneClient:
             self._latest: PathStatusInfo | None = None
             self._by_goal: dict[int, PathStatusInfo] = {}
             self._newest_goal = 0
+            self._param_clients: dict[str, Any] = {}
             self._status_sub = self.node.create_subscription(PathStatus, "path_status", self._on_status, STATUS_QOS)
         except BaseException:
             rclpy.try_shutdown(context=self._context)
@@ -343,6 +359,77 @@ class CraneClient:
     def reset_estop(self, timeout: float | None = None) -> TriggerResult:
         """Clear the emergency stop (``reset_estop`` on the sim or hw node)."""
         return self._trigger("reset_estop", timeout)
+
+    # -- parameters of the graph's nodes (rclpy's parameter services; no ros2 CLI on PyPI) ---
+    def _param_client(self, srv_type: Any, node: str, service: str) -> Any:
+        name = f"{node_path(self.namespace, node)}/{service}"
+        client = self._param_clients.get(name)
+        if client is None:
+            client = self._param_clients[name] = self.node.create_client(srv_type, name)
+        return client
+
+    def list_parameters(self, node: str, timeout: float | None = None) -> list[str]:
+        """Names of every parameter ``node`` declares (``control``, ``path``, ``sim``, ``hw`` or a
+        node name), sorted."""
+        from rcl_interfaces.srv import ListParameters
+
+        res = self._call(self._param_client(ListParameters, node, "list_parameters"), ListParameters.Request(), timeout)
+        return sorted(res.result.names)
+
+    def get_parameters(
+        self, node: str, names: Sequence[str], timeout: float | None = None
+    ) -> dict[str, tuple[int, Any] | None]:
+        """``{name: (type code, value)}`` for ``names`` of ``node``; type 0 (``NOT_SET``, value
+        None) = declared but holding no value (the node uses its built-in default); None = the
+        node declares no such parameter."""
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        req = GetParameters.Request(names=list(names))
+        res = self._call(self._param_client(GetParameters, node, "get_parameters"), req, timeout)
+        if len(res.values) != len(names):
+            # rclpy answers no values at all when one name is undeclared: ask for the declared ones.
+            declared = set(self.list_parameters(node, timeout))
+            known = [n for n in names if n in declared]
+            got = self.get_parameters(node, known, timeout) if known else {}
+            return {n: got.get(n) for n in names}
+        return {
+            n: (int(v.type), parameter_value_to_python(v) if v.type else None) for n, v in zip(names, res.values)
+        }
+
+    def set_parameters(self, node: str, values: dict[str, Any], timeout: float | None = None) -> TriggerResult:
+        """Set ``values`` on ``node`` all at once (SetParametersAtomically: all or none).
+
+        Each value is converted to the type the node reports for it now (integers to floats
+        for doubles), or for a parameter holding no value yet given the type its YAML implies
+        (see :mod:`kbcrane_path.param_text`); text is parsed as YAML.
+        :raises ParamTextError: a value that does not fit, or a name the node does not declare.
+        """
+        from rcl_interfaces.msg import Parameter, ParameterValue
+        from rcl_interfaces.srv import SetParametersAtomically
+
+        from kbcrane_path.param_text import NOT_SET, VALUE_FIELD, ParamTextError, coerce, infer_kind, parse_value
+
+        current = self.get_parameters(node, list(values), timeout)
+        params = []
+        for name, value in values.items():
+            full = node_path(self.namespace, node)
+            now = current[name]
+            if now is None:
+                raise ParamTextError(f"{full} declares no parameter '{name}' (kbcrane param list {node})")
+            kind = now[0]
+            try:
+                typed = parse_value(value, kind, name) if isinstance(value, str) else coerce(value, kind, name)
+                if kind == NOT_SET:
+                    kind = infer_kind(typed, name)
+            except ParamTextError as exc:
+                raise ParamTextError(f"{full}: {exc}") from None
+            pv = ParameterValue(type=kind)
+            setattr(pv, VALUE_FIELD[kind], typed)
+            params.append(Parameter(name=name, value=pv))
+        req = SetParametersAtomically.Request(parameters=params)
+        res = self._call(self._param_client(SetParametersAtomically, node, "set_parameters_atomically"), req, timeout)
+        return TriggerResult(bool(res.result.successful), str(res.result.reason))
 
     def latest_status(self, timeout: float | None = 0.0) -> PathStatusInfo | None:
         """The newest path_status received, waiting up to ``timeout`` s for a first one.

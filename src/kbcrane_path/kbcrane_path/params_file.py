@@ -30,12 +30,14 @@ def _section(doc: dict[str, Any], key: str, path: Path) -> dict[str, Any]:
     return dict(params)
 
 
-def load_node_params(node_name: str, path: str | Path | None = None) -> dict[str, Any]:
+def load_node_params(node_name: str, path: str | Path | None = None, include_shared: bool = True) -> dict[str, Any]:
     """Return the parameters node ``node_name`` gets from a ROS 2 parameters file.
 
     :param node_name: bare node name, e.g. ``"kbcrane_control_node"``; a section keyed
         ``/**/<name>`` or ``/<ns>/<name>`` also matches.
     :param path: the file; the default crane's file when None.
+    :param include_shared: merge the ``/**`` section in (what the node sees at start); False
+        gives the node's own sections only (what ``kbcrane param set --file`` sends).
     :raises ParamsFileError: naming the file and the problem.
     """
     file = Path(path) if path is not None else DEFAULT_PARAMS_FILE
@@ -47,7 +49,7 @@ def load_node_params(node_name: str, path: str | Path | None = None) -> dict[str
         raise ParamsFileError(f"parameters file {file} is not valid YAML: {exc}") from exc
     if not isinstance(doc, dict):
         raise ParamsFileError(f"parameters file {file} is not a mapping of node sections")
-    params = _section(doc, "/**", file)
+    params = _section(doc, "/**", file) if include_shared else {}
     for key in doc:
         if key == node_name or (isinstance(key, str) and key.endswith("/" + node_name)):
             params.update(_section(doc, key, file))

@@ -17,6 +17,9 @@ def test_node_section_merges_over_shared(tmp_path):
                  "/crane2/node_x:\n  ros__parameters:\n    c: 4\nother:\n  ros__parameters:\n    a: 9\n")
     assert load_node_params("node_x", f) == {"a": 1, "b": 3, "c": 4}
     assert load_node_params("nobody", f) == {"a": 1, "b": 2}
+    # What ``kbcrane param set --file`` sends: the node's own sections only.
+    assert load_node_params("node_x", f, include_shared=False) == {"b": 3, "c": 4}
+    assert load_node_params("nobody", f, include_shared=False) == {}
 
 
 @pytest.mark.parametrize("text, match", [

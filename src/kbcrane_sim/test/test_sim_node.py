@@ -3,13 +3,12 @@ commander, latched estop, reset_state. Needs the private namespace (scripts/test
 
 from __future__ import annotations
 
+import subprocess
 from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from graph_helpers import kbcrane_cli
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -33,7 +32,6 @@ class Probe:
         self.clients = {
             name: node.create_client(Trigger, f"{NS}/{name}") for name in ("estop", "reset_estop", "reset_state")
         }
-        self.set_params = node.create_client(SetParameters, f"{NS}/kbcrane_sim_node/set_parameters")
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -98,19 +96,27 @@ def test_stream_motion_watchdog_and_reset(sim: Probe) -> None:
     sim.t.spin_for(0.5)
     assert abs(sim.last_position()[1] - xa[1]) < 1e-4, "neutral valves: the boom stays"
 
-    # reset_state, to a position set at run time.
-    req = SetParameters.Request()
-    req.parameters = [
-        ParameterMsg(
-            name="initial_position",
-            value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.5, 1.4, 1.3]),
-        )
-    ]
-    assert sim.t.call(sim.set_params, req).results[0].successful
+    # reset_state, to a position set at run time with `kbcrane param` (a process of its own).
+    # The crane file leaves initial_position unset (mid-stroke by default): the value's YAML
+    # gives it its type.
+    before = kbcrane("param", "get", "sim", "initial_position")
+    assert before.returncode == 0 and before.stdout.strip() == (
+        "initial_position: not set (the node's built-in default applies)"), before.stdout + before.stderr
+    outside = kbcrane("param", "set", "sim", "initial_position=[0.5, 9.0, 1.3]")
+    assert outside.returncode == 1 and "initial_position must be 3 values within the end stops" in outside.stdout
+    done = kbcrane("param", "set", "sim", "initial_position=[0.5, 1.4, 1.3]")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.splitlines() == ["set success=true", "initial_position=[0.5, 1.4, 1.3]"]
+    fixed = kbcrane("param", "set", "sim", "dt=0.002")
+    assert fixed.returncode == 1 and "'dt' is read at start only" in fixed.stdout, fixed.stdout
     assert sim.trigger("reset_state").success
     sim.states.clear()
     sim.t.spin_until(lambda: len(sim.states) > 20, 5.0)
     assert sim.last_position() == pytest.approx([0.5, 1.4, 1.3], abs=1e-3)
+
+
+def kbcrane(*args: str) -> subprocess.CompletedProcess:
+    return kbcrane_cli(NS, *args)
 
 
 def test_estop_latches_and_a_second_commander_is_a_fault(sim: Probe) -> None:
