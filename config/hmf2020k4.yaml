@@ -75,6 +75,15 @@
     # an end error up to ~1.6 x goal_tolerance; the measured end errors are inside at once, and
     # a crane that cannot get there is reported after 3 s rather than never.
     goal_time: 3.0
+    # stopped_velocity_tolerance [rad/s, m/s]: DONE also needs every |measured velocity| below
+    # it (joint_trajectory_controller's stopped_velocity_tolerance, one sample as there); 0 = off.
+    # Off here because the sim's velocity (the 20 Hz filtered 1 kHz difference, as the I/O
+    # module's) is noise at standstill: 3-20 s into a hold, valves closed and the slew within
+    # 0.5 mrad, |v| p50 8.3 / p99 31 mrad/s on slew, p99 1.6 mm/s on main and knuckle (measured,
+    # sim graph, 2026-12-17). A tolerance below that passes on a lucky sample, and a ringing boom
+    # passes at its zero crossings. With a cleaner velocity (an encoder, a flow-based estimate) set
+    # it above that sensor's noise.
+    stopped_velocity_tolerance: [0.0, 0.0, 0.0]
     # Optional pump-flow budget (beyond the paper): 0 disables it.
     # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.
     pump_flow_max: 0.0

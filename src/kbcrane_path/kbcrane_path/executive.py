@@ -37,9 +37,12 @@ passes the newest measured position and its age into every :meth:`tick`:
   re-anchored to the measured position (the controller went neutral meanwhile, the crane is
   wherever it stopped).
 - Goal tolerance: when the plan's time is over the goal stays MOVING ("settling") until every
-  actuator is within ``goal`` of the last waypoint (DONE), or ends ABORTED after ``goal_time``
-  naming the actuator; either way the last waypoint stays held (standard JTC behaviour: the
-  crane is near it and the controller keeps closing the error).
+  actuator is within ``goal`` of the last waypoint and, where ``stopped_velocity`` is set, moves
+  slower than it (DONE: the crane is there *and* stopped, as JTC's stopped_velocity_tolerance; a
+  boom still ringing on its oil columns is not done, and the next goal is planned from rest at
+  the measured position), or ends ABORTED after ``goal_time`` naming the actuator; either way
+  the last waypoint stays held (standard JTC behaviour: the crane is near it and the controller
+  keeps closing the error).
 - A tolerance of 0 turns that check off for that actuator; ``goal_time`` 0 waits without limit.
 
 Thread safety: requests are put by one thread (the executor); the slot is lock-protected;
@@ -99,6 +102,8 @@ class Tolerances:
     #: The measured position is fresh up to this age; older while a goal runs: ABORTED.
     #: inf = never stale.
     state_timeout: float = math.inf
+    #: Per actuator: max |measured velocity| for DONE [rad/s, m/s]; 0 = off; () = all off.
+    stopped_velocity: tuple[float, ...] = ()
 
 
 @dataclass
@@ -222,13 +227,17 @@ class PathExecutive:
         self._units = cfg.limits.units
         self._path_tol = self._tolerance_array(tol.path, n, "path")
         self._goal_tol = self._tolerance_array(tol.goal, n, "goal")
+        self._stop_tol = self._tolerance_array(tol.stopped_velocity, n, "stopped velocity")
         self._path_on = bool(np.isfinite(self._path_tol).any())
-        self._goal_on = bool(np.isfinite(self._goal_tol).any())
+        self._stop_on = bool(np.isfinite(self._stop_tol).any())
+        self._goal_on = bool(np.isfinite(self._goal_tol).any()) or self._stop_on
         if not (tol.goal_time >= 0.0 and tol.state_timeout > 0.0):
             raise ValueError(f"goal_time must be >= 0 and state_timeout > 0, got {tol.goal_time}, {tol.state_timeout}")
         self._goal_time_ns = round(tol.goal_time * _NS) if math.isfinite(tol.goal_time) else 0
         self._err = np.zeros(n)  # preallocated: the per-tick check allocates no array
         self._over = np.zeros(n, dtype=bool)
+        self._speed = np.zeros(n)  # |measured velocity|, settling only
+        self._fast = np.zeros(n, dtype=bool)
         self._settling = False
         self._settle_start_ns = 0
         self._settle_announced = False
@@ -272,6 +281,7 @@ class PathExecutive:
         vel_out: np.ndarray,
         measured: np.ndarray | None = None,
         state_age: float = math.inf,
+        measured_velocity: np.ndarray | None = None,
     ) -> bool:
         """Handle a pending request, advance the schedule, sample the setpoint at ``now_ns``,
         and supervise a running goal against ``measured``.
@@ -281,6 +291,8 @@ class PathExecutive:
             pass it on every tick (a goal handed over by a request is supervised from the
             tick that starts it).
         :param state_age: its age at ``now_ns`` [s] (inf when none).
+        :param measured_velocity: the velocity (N,) [rad/s, m/s] of the same actuator_state, or
+            None when it carries none (then a stopped-velocity check cannot pass).
         :returns: False while there is nothing to publish (no state yet), else True with
             ``pos_out`` / ``vel_out`` filled in; :attr:`segment`, :attr:`goal_id` and
             :attr:`moving` describe the sample.
@@ -304,7 +316,7 @@ class PathExecutive:
                 assert plan is not None
         self._sample(plan, now_ns, pos_out, vel_out)
         if self._state != PathState.IDLE:
-            self._supervise(now_ns, pos_out, vel_out, measured, state_age)
+            self._supervise(now_ns, pos_out, vel_out, measured, state_age, measured_velocity)
         elif self._reanchor and measured is not None and state_age <= self.tolerances.state_timeout:
             # State is back after a stale-state abort: hold where the crane actually is.
             self._reanchor = False
@@ -339,9 +351,11 @@ class PathExecutive:
         self._segment = k
 
     def _supervise(
-        self, now_ns: int, pos_out: np.ndarray, vel_out: np.ndarray, measured: np.ndarray | None, age: float
+        self, now_ns: int, pos_out: np.ndarray, vel_out: np.ndarray, measured: np.ndarray | None, age: float,
+        velocity: np.ndarray | None = None,
     ) -> None:
-        """Path tolerance, stale state and (past the plan's end) goal tolerance of the running goal."""
+        """Path tolerance, stale state and (past the plan's end) goal tolerance and standstill of
+        the running goal."""
         tol = self.tolerances
         goal = self._goal
         assert goal is not None
@@ -372,19 +386,45 @@ class PathExecutive:
         if not self._settling:
             return
         np.greater(err, self._goal_tol, out=over)
+        still = self._still(velocity)
         settle = (now_ns - self._settle_start_ns) / _NS
-        if not over.any():
-            self._finish(now_ns, f" (within goal_tolerance {settle:.3f} s after the plan's end)")
+        if not over.any() and still:
+            what = "within goal_tolerance and stopped" if self._stop_on else "within goal_tolerance"
+            self._finish(now_ns, f" ({what} {settle:.3f} s after the plan's end)")
         elif self._goal_time_ns and now_ns - self._settle_start_ns >= self._goal_time_ns:
-            i = self._worst(self._goal_tol)
-            self._abort(AbortKind.GOAL_TOLERANCE, now_ns, f"goal {goal.goal_id}: goal tolerance not reached within "
-                        f"goal_time {tol.goal_time:g} s on {self._describe(i, self._goal_tol)}; holding the last waypoint")
+            if over.any():
+                i = self._worst(self._goal_tol)
+                why = f"goal tolerance not reached within goal_time {tol.goal_time:g} s on {self._describe(i, self._goal_tol)}"
+            else:
+                why = f"not stopped within goal_time {tol.goal_time:g} s: {self._describe_motion(velocity)}"
+            self._abort(AbortKind.GOAL_TOLERANCE, now_ns, f"goal {goal.goal_id}: {why}; holding the last waypoint")
         elif not self._settle_announced:
             self._settle_announced = True
-            i = self._worst(self._goal_tol)
-            self._event(PathState.MOVING, goal, f"goal {goal.goal_id}: settling, {self._describe(i, self._goal_tol)}",
-                        now_ns)
+            if over.any():
+                why = self._describe(self._worst(self._goal_tol), self._goal_tol)
+            else:
+                why = f"within goal_tolerance, {self._describe_motion(velocity)}"
+            self._event(PathState.MOVING, goal, f"goal {goal.goal_id}: settling, {why}", now_ns)
             self._notify()
+
+    def _still(self, velocity: np.ndarray | None) -> bool:
+        """Every checked actuator slower than its stopped-velocity tolerance (True when off)."""
+        if not self._stop_on:
+            return True
+        if velocity is None:
+            return False
+        np.abs(velocity, out=self._speed)
+        np.greater(self._speed, self._stop_tol, out=self._fast)
+        return not self._fast.any()
+
+    def _describe_motion(self, velocity: np.ndarray | None) -> str:
+        if velocity is None:
+            return "no measured velocity in actuator_state to check stopped_velocity_tolerance"
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(np.isfinite(self._stop_tol), self._speed / self._stop_tol, -1.0)
+        i = int(np.argmax(ratio))
+        unit = f"{self._units[i]}/s" if i < len(self._units) else ""
+        return f"{self._names[i]} still moving: |v| = {self._speed[i]:.4g} {unit} > {self._stop_tol[i]:.4g} {unit}"
 
     def _worst(self, tolerance: np.ndarray) -> int:
         """The actuator furthest beyond its tolerance (by ratio), from the last check's errors."""

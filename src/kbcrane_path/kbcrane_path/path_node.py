@@ -10,7 +10,7 @@ state machine (:mod:`kbcrane_path.executive`). All names are relative, so
   ``STATE_POLL_RATE_HZ`` while a goal runs), so the 1 kHz state stream costs this node no
   Python callback per message; ``callback`` is kept for the measurement (README).
 - Goal supervision (:class:`~kbcrane_path.executive.Tolerances`): ``path_tolerance``,
-  ``goal_tolerance``, ``goal_time`` and ``state_timeout``; an abort holds the measured
+  ``goal_tolerance``, ``stopped_velocity_tolerance``, ``goal_time`` and ``state_timeout``; an abort holds the measured
   position so the controller can resume (see :mod:`kbcrane_path.executive`).
 - ``move_waypoints`` (kbcrane_msgs/srv/MoveWaypoints) and ``follow_waypoints``
   (kbcrane_msgs/action/FollowWaypoints, feedback at 10 Hz, cancel = controlled stop).
@@ -85,6 +85,8 @@ PARAMS: dict[str, str] = {
                       "measured position [rad, m]; 0 = off",
     "goal_tolerance": "per actuator: max |last waypoint - measured| for DONE [rad, m]; 0 = off",
     "goal_time": "time after the plan's end to get within goal_tolerance, else ABORTED [s]; 0 = no limit",
+    "stopped_velocity_tolerance": "per actuator: max |measured velocity| for DONE, checked with goal_tolerance "
+                                  "[rad/s, m/s]; 0 = off",
     "rt_priority": "SCHED_FIFO priority of the setpoint loop thread, 0 = normal scheduling",
     "cpu_affinity": "CPU to pin the setpoint loop thread to, -1 = none",
     "state_input": "'poll' (take the newest actuator_state on demand; default) or 'callback'",
@@ -109,8 +111,9 @@ class StateInput:
         self._index: np.ndarray | None = None
         self._index_for: list[str] | None = None
         self._raw: tuple[JointState, int] | None = None
-        #: Newest valid (position (N,), receive time [ns, system clock]); None before the first.
-        self.latest: tuple[np.ndarray, int] | None = None
+        #: Newest valid (position (N,), receive time [ns, system clock], velocity (N,) or None
+        #: when the message carries no usable one); None before the first.
+        self.latest: tuple[np.ndarray, int, np.ndarray | None] | None = None
         self.problem = "no actuator_state received"  #: why the newest message was unusable
         self.messages = 0
         if mode == "poll":
@@ -152,6 +155,7 @@ class StateInput:
         msg, received = got
         names = list(msg.name)
         pos = np.asarray(msg.position, dtype=float)
+        vel = np.asarray(msg.velocity, dtype=float)
         if names and names != self._names:
             if names != self._index_for:
                 try:
@@ -164,13 +168,16 @@ class StateInput:
                 self.problem = f"actuator_state lacks {missing}" if missing else "actuator_state is malformed"
                 return
             pos = pos[self._index]
+            vel = vel[self._index] if vel.size == len(names) else vel[:0]
         elif pos.size != self._n:
             self.problem = f"actuator_state has {pos.size} positions, expected {self._n}"
             return
         if not np.all(np.isfinite(pos)):
             self.problem = "actuator_state has NaN or inf positions"
             return
-        self.latest = (pos, received)
+        # Velocity is optional in a JointState: without one (or a broken one) only the
+        # stopped-velocity check cannot pass; position supervision goes on.
+        self.latest = (pos, received, vel if vel.size == self._n and np.all(np.isfinite(vel)) else None)
         self.problem = ""
 
     def age(self, now_sys_ns: int) -> float:
@@ -238,7 +245,8 @@ class PathNode(Node):
         self._state = StateInput(self, self._names, self._settings.state_input)
         self._events_gc = self.create_guard_condition(self._on_events)
         self._exec = PathExecutive(self._cfg, notify=self._events_gc.trigger, tolerances=Tolerances(
-            path=s.path_tolerance, goal=s.goal_tolerance, goal_time=s.goal_time, state_timeout=s.state_timeout))
+            path=s.path_tolerance, goal=s.goal_tolerance, goal_time=s.goal_time, state_timeout=s.state_timeout,
+            stopped_velocity=s.stopped_velocity_tolerance))
         self._poll_period_ns = round(_NS / STATE_POLL_RATE_HZ)
         self._next_poll_ns = 0
         self._sp_pub = self.create_publisher(ActuatorSetpoint, "setpoint", STREAM_QOS)
@@ -272,17 +280,19 @@ class PathNode(Node):
             f"max_waypoints {self._cfg.max_waypoints}, pump budget "
             f"{self._cfg.pump_flow_max if self._cfg.budget_enabled else 'off'}, state input {s.state_input}; "
             f"path_tolerance {self._tolerance_text(s.path_tolerance)}, goal_tolerance "
-            f"{self._tolerance_text(s.goal_tolerance)}, goal_time {s.goal_time:g} s, state_timeout {s.state_timeout:g} s"
+            f"{self._tolerance_text(s.goal_tolerance)}, stopped_velocity_tolerance "
+            f"{self._tolerance_text(s.stopped_velocity_tolerance, '/s')}, goal_time {s.goal_time:g} s, "
+            f"state_timeout {s.state_timeout:g} s"
         )
         if not any(v > 0.0 for v in s.path_tolerance):
             self.get_logger().warning("path_tolerance is off: a crane that stops following the setpoint "
                                       "(controller watchdog, e-stop) is not detected")
 
-    def _tolerance_text(self, values: tuple[float, ...]) -> str:
+    def _tolerance_text(self, values: tuple[float, ...], per: str = "") -> str:
         if not any(v > 0.0 for v in values):
             return "off"
         units = self._cfg.limits.units
-        return "[" + ", ".join(f"{v:g} {u}" if v > 0.0 else "off" for v, u in zip(values, units)) + "]"
+        return "[" + ", ".join(f"{v:g} {u}{per}" if v > 0.0 else "off" for v, u in zip(values, units)) + "]"
 
     # -- setpoint loop (its own thread) ---------------------------------------------------
     def _tick(self, now_ns: int) -> None:
@@ -298,12 +308,12 @@ class PathNode(Node):
         # Passed on every tick, also idle: a goal handed over in this very tick is supervised
         # from its first sample (with the state its acceptance was checked against).
         latest = self._state.latest
-        measured = None
+        measured = velocity = None
         age = math.inf
         if latest is not None:
-            measured = latest[0]
-            age = (clock.system_ns(now_ns) - latest[1]) / _NS
-        if not ex.tick(now_ns, self._pos, self._vel, measured, age):
+            measured, received, velocity = latest
+            age = (clock.system_ns(now_ns) - received) / _NS
+        if not ex.tick(now_ns, self._pos, self._vel, measured, age, velocity):
             return  # no actuator_state yet: nothing to hold
         msg = self._sp_msg
         # Stamp = the instant the plan was sampled at, on the system clock.

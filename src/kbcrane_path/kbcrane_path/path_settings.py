@@ -37,7 +37,7 @@ def _number(params: Mapping[str, Any], key: str, default: float) -> float:
 
 
 def _tolerance(params: Mapping[str, Any], key: str, n: int | None) -> tuple[float, ...]:
-    """A per-actuator tolerance list [rad, m]: n finite numbers >= 0 (0 = that check off).
+    """A per-actuator tolerance list [rad, m or rad/s, m/s]: n finite numbers >= 0 (0 = that check off).
     Missing or empty: () = off for every actuator (as joint_trajectory_controller's default)."""
     raw = params.get(key)
     if raw is None:
@@ -77,6 +77,8 @@ class NodeSettings:
     #: Per actuator: max |last waypoint - measured| for DONE [rad, m]; 0 = off; () = all off.
     goal_tolerance: tuple[float, ...] = ()
     goal_time: float = 0.0  #: time after the plan's end to reach goal_tolerance [s]; 0 = no limit
+    #: Per actuator: max |measured velocity| for DONE [rad/s, m/s]; 0 = off; () = all off.
+    stopped_velocity_tolerance: tuple[float, ...] = ()
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any], n: int | None = None) -> NodeSettings:
@@ -104,4 +106,5 @@ class NodeSettings:
         goal_time = _number(params, "goal_time", 0.0)
         if goal_time < 0.0:
             raise ConfigError(f"parameter 'goal_time' must be >= 0 s (0 = no limit), got {goal_time:g}")
-        return cls(rate, timeout, prio, cpu, mode, path_tol, goal_tol, goal_time)
+        stopped = _tolerance(params, "stopped_velocity_tolerance", n)
+        return cls(rate, timeout, prio, cpu, mode, path_tol, goal_tol, goal_time, stopped)

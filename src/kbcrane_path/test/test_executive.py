@@ -24,6 +24,8 @@ class Crane:
     def __init__(self, start: np.ndarray) -> None:
         self.x = np.array(start, dtype=float)
         self.offset = np.zeros(3)
+        #: measured velocity [rad/s, m/s] passed with the position; None = the state carries none
+        self.velocity: np.ndarray | None = np.zeros(3)
         self.follow = True
         self.publishing = True
         self.last_ns = 0
@@ -53,7 +55,8 @@ class Clock:
             else:
                 if crane.publishing:
                     crane.last_ns = self.t - MS  # one tick of transport
-                ok = self.ex.tick(self.t, self.pos, self.vel, crane.measured, (self.t - crane.last_ns) / 1e9)
+                ok = self.ex.tick(self.t, self.pos, self.vel, crane.measured, (self.t - crane.last_ns) / 1e9,
+                                  crane.velocity)
             if ok:
                 self.log.append((self.t, self.pos.copy(), self.vel.copy(), self.ex.goal_id, self.ex.segment, self.ex.moving))
                 if crane is not None and crane.follow:
@@ -428,3 +431,89 @@ def test_bad_tolerances_are_refused(tol: Tolerances, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         PathExecutive(CFG, tolerances=tol)
 
+
+
+STOPPED = Tolerances(TOL.path, TOL.goal, TOL.goal_time, TOL.state_timeout, stopped_velocity=(0.01, 0.002, 0.002))
+
+
+def test_done_waits_for_standstill_as_jtcs_stopped_velocity_tolerance() -> None:
+    clock, crane = supervised(STOPPED)
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.velocity = np.array([0.0, 0.0, -0.003])  # at the waypoint, the knuckle still swinging
+    clock.run(round(plan.duration * 1000) + 1)
+    assert not ended(clock) and clock.ex.snapshot.settling
+    settling = [e for e in clock.ex.events if e.state == PathState.MOVING][-1]
+    assert settling.message == ("goal 1: settling, within goal_tolerance, knuckle still moving: |v| = 0.003 m/s > "
+                                "0.002 m/s")
+    clock.run(400)
+    crane.velocity = np.array([0.009, -0.0019, 0.0019])  # each below its tolerance
+    clock.run(1)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.DONE
+    assert ev.message.startswith("goal 1: done, reached waypoint 0 (within goal_tolerance and stopped 0.40")
+
+
+def test_not_stopped_within_goal_time_aborts_and_holds_the_last_waypoint() -> None:
+    clock, crane = supervised(STOPPED)
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.velocity = np.array([-0.02, 0.001, 0.0])
+    clock.run(round(plan.duration * 1000))
+    took = clock.run_until(lambda: bool(ended(clock)), 5000)
+    assert took == pytest.approx(3000, abs=3)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.ABORTED
+    assert ev.message == ("goal 1: not stopped within goal_time 3 s: slew still moving: |v| = 0.02 rad/s > "
+                          "0.01 rad/s; holding the last waypoint")
+    assert clock.ex.aborts[AbortKind.GOAL_TOLERANCE] == 1
+    clock.run(10)
+    np.testing.assert_array_equal(clock.log[-1][1], plan.end)
+
+
+def test_position_is_reported_before_motion_when_both_miss() -> None:
+    clock, crane = supervised(STOPPED)
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.offset = np.array([0.0, 0.005, 0.0])
+    crane.velocity = np.array([0.0, 0.01, 0.0])
+    clock.run(round(plan.duration * 1000) + 3005)
+    (ev,) = ended(clock)
+    assert "goal tolerance not reached within goal_time 3 s on main: |e| = 0.005 m > 0.003 m" in ev.message
+
+
+def test_without_a_measured_velocity_a_standstill_check_cannot_pass() -> None:
+    clock, crane = supervised(STOPPED)
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.velocity = None
+    clock.run(round(plan.duration * 1000) + 3005)
+    (ev,) = ended(clock)
+    assert ev.message == ("goal 1: not stopped within goal_time 3 s: no measured velocity in actuator_state to "
+                          "check stopped_velocity_tolerance; holding the last waypoint")
+    # Off (the default): the velocity is not looked at, present or not.
+    clock, crane = supervised(TOL)
+    clock.ex.start(Goal(1, plan))
+    crane.velocity = None
+    clock.run(round(plan.duration * 1000) + 2)
+    assert [e.state for e in ended(clock)] == [PathState.DONE]
+
+
+def test_stopped_velocity_alone_settles_and_zero_entries_are_off() -> None:
+    tol = Tolerances(TOL.path, (), 3.0, 0.5, stopped_velocity=(0.0, 0.002, 0.0))
+    clock, crane = supervised(tol)
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    crane.velocity = np.array([5.0, 0.003, 5.0])  # slew and knuckle unchecked
+    clock.run(round(plan.duration * 1000) + 100)
+    assert not ended(clock) and clock.ex.snapshot.settling
+    crane.velocity = np.array([5.0, 0.0, 5.0])
+    clock.run(1)
+    assert [e.state for e in ended(clock)] == [PathState.DONE]
+
+
+def test_stopped_velocity_tolerance_is_checked() -> None:
+    with pytest.raises(ValueError, match="stopped velocity tolerance has 2 values, expected 3"):
+        PathExecutive(CFG, tolerances=Tolerances(stopped_velocity=(0.1, 0.1)))
+    with pytest.raises(ValueError, match="stopped velocity tolerance must be >= 0"):
+        PathExecutive(CFG, tolerances=Tolerances(stopped_velocity=(0.1, -0.1, 0.1)))

@@ -95,9 +95,13 @@ def test_node_supervision_settings_from_the_crane_file():
     assert s.path_tolerance == (0.1, 0.03, 0.03)
     assert s.goal_tolerance == (0.01, 0.003, 0.003)
     assert s.goal_time == 3.0 and s.state_timeout == 0.5
+    assert s.stopped_velocity_tolerance == (0.0, 0.0, 0.0)  # off: the file says why (sensor noise)
     # Missing: off, as joint_trajectory_controller's defaults; zeros stay (0 = off per actuator).
     off = NodeSettings.from_params({"actuator_names": ["a", "b", "c"]})
     assert off.path_tolerance == () and off.goal_tolerance == () and off.goal_time == 0.0
+    assert off.stopped_velocity_tolerance == ()
+    on = NodeSettings.from_params({"stopped_velocity_tolerance": [0.05, 0.005, 0.0]}, n=3)
+    assert on.stopped_velocity_tolerance == (0.05, 0.005, 0.0)
     assert NodeSettings.from_params({"path_tolerance": [0, 0.1, 0]}, n=3).path_tolerance == (0.0, 0.1, 0.0)
 
 
@@ -108,6 +112,8 @@ def test_node_supervision_settings_from_the_crane_file():
     ({"path_tolerance": "tight"}, "path_tolerance' must be a list of numbers"),
     ({"path_tolerance": [True, 0.1, 0.1]}, "path_tolerance' must be a list of numbers"),
     ({"goal_time": -1.0}, "goal_time' must be >= 0 s"),
+    ({"stopped_velocity_tolerance": [0.1, 0.1]}, "stopped_velocity_tolerance' has 2 values, expected 3"),
+    ({"stopped_velocity_tolerance": [0.1, -0.1, 0.1]}, "stopped_velocity_tolerance' must be finite and >= 0"),
 ])
 def test_bad_supervision_settings_name_the_parameter(change, match):
     from kbcrane_path.path_settings import NodeSettings

@@ -48,6 +48,8 @@ class FakeCrane:
         self.publishing = False
         self.follow = True
         self.offset = [0.0] * len(start)  #: measured = setpoint + offset while following
+        self.velocity = [0.0] * len(start)  #: measured velocity = the setpoint's while following
+        self.velocity_offset = [0.0] * len(start)
         self.setpoints: list[tuple[int, list[float], list[float], int, int, bool]] = []
         self.statuses: list[tuple[int, int, str, int, int]] = []
         self._js = JointState(name=NAMES, position=list(start))
@@ -63,6 +65,7 @@ class FakeCrane:
     def _publish(self) -> None:
         if self.publishing:
             self._js.position = self.position
+            self._js.velocity = [v + o for v, o in zip(self.velocity, self.velocity_offset)]
             self._js.header.stamp = self.tn.node.get_clock().now().to_msg()
             self._state_pub.publish(self._js)
 
@@ -72,6 +75,7 @@ class FakeCrane:
         self.setpoints.append((stamp, pos, list(msg.velocity), msg.goal_id, msg.segment, msg.moving))
         if self.follow:
             self.position = [p + o for p, o in zip(pos, self.offset)]
+            self.velocity = list(msg.velocity)
 
     def _on_status(self, msg) -> None:
         self.statuses.append((msg.state, msg.goal_id, msg.message, msg.segment, msg.segment_count))
@@ -289,7 +293,8 @@ def test_goal_supervision_across_processes(crane_node) -> None:
     """The crane stops following mid-goal -> ABORTED naming main, then the setpoint holds where the
     crane is (so a controller that went neutral can resume); stale state -> ABORTED, hold, re-anchor
     on return; an offset at the end -> the action fails on the goal tolerance after goal_time."""
-    proc, crane = crane_node(path_tolerance=[0.1, 0.01, 0.03], goal_time=0.5)
+    proc, crane = crane_node(path_tolerance=[0.1, 0.01, 0.03], goal_time=0.5,
+                             stopped_velocity_tolerance=[0.0, 0.002, 0.0])
     crane.publishing = True
     crane.wait_setpoints()
     # 1. path tolerance: main at cruise (0.0256 m/s) when the crane freezes; 0.01 m after ~0.4 s.
@@ -349,6 +354,20 @@ def test_goal_supervision_across_processes(crane_node) -> None:
     diag = _diagnostic_values(crane, keys)
     assert [diag.get(k) for k in keys] == ["1", "1", "1"], diag
     assert diag["last_abort"] == res.result.message
+    # 4. standstill (stopped_velocity_tolerance, main only): at the waypoint but main's measured
+    #    velocity 0.01 m/s -> settling, naming it; once it reads 0 -> DONE, "and stopped".
+    crane.offset = [0.0, 0.0, 0.0]
+    crane.velocity_offset = [0.0, 0.01, 0.0]
+    resp = crane.request([[target[0], target[1] - 0.01, target[2]]])
+    assert resp.accepted and resp.goal_id == 4, resp.message
+    assert crane.tn.spin_until(lambda: any(s[1] == 4 and "settling" in s[2] for s in crane.statuses), 10.0)
+    settling = next(s for s in crane.statuses if s[1] == 4 and "settling" in s[2])
+    # (|v| = 0.01 m/s plus the last sample's setpoint velocity, which the fake crane copies)
+    assert settling[2].startswith("goal 4: settling, within goal_tolerance, main still moving: |v| = 0.0"), settling
+    assert settling[2].endswith(" m/s > 0.002 m/s"), settling
+    crane.velocity_offset = [0.0, 0.0, 0.0]
+    done = crane.wait_status(3, 4, 2.0)
+    assert "(within goal_tolerance and stopped" in done[2], done
     assert proc.alive
 
 
