@@ -155,12 +155,32 @@ def wait_until(predicate, timeout: float, step: float = 0.05) -> bool:
     return bool(predicate())
 
 
+def u_raw_bound(max_abs_e: np.ndarray) -> np.ndarray:
+    """The largest |u_raw| eq 29 can give in a run whose recorded max |e| is ``max_abs_e``.
+
+    u_raw = v_ref / v_max + k_p e, and the path plans |v_ref| <= u_threshold v_max (eq 9), so
+    |u_raw| <= u_threshold + k_p |e|. The controller's e can exceed the recorded one (setpoint
+    vs the state interpolated to its time) by the motion during the state's age: at most
+    state_timeout (older: neutral) at the top speed v_max (valve fully open, eq 8), plus sensor
+    noise. A feed-forward above the derating or a wrong gain breaks the bound; load does not.
+    """
+    from kbcrane_path.params_file import load_node_params
+
+    path = load_node_params("kbcrane_path_node", CONFIG)
+    control = load_node_params("kbcrane_control_node", CONFIG)
+    u_threshold = float(path["u_threshold"])
+    v_max = np.maximum(np.abs(path["v_max_out"]), np.abs(path["v_max_in"]))
+    lag = v_max * float(control["state_timeout"])
+    return u_threshold + np.array(control["k_p"]) * (max_abs_e + lag + SENSOR_ALLOWANCE)
+
+
 def assert_tracks_like_the_paper(mcap: Path, waypoints: list[list[float]], min_speed_u: float = 0.5) -> None:
     """Check a recorded goal against the paper's simulation results (Section 5.2).
 
-    max |e| < 0.04 rad (slew) and < 0.01 m (cylinders) while moving (+1 s); max |u_raw| <= 0.85
-    (eq 29; u_threshold 0.8 plus the P term) and above ``min_speed_u`` (it moved at speed); at
-    rest within the closed-valve band of eq 34 (|e| < u~ / k_p) plus sensor noise.
+    max |e| < 0.04 rad (slew) and < 0.01 m (cylinders) while moving (+1 s); max |u_raw| above
+    ``min_speed_u`` (it moved at speed) and within what eq 29 allows with the eq 9 derating
+    (:func:`u_raw_bound`); at rest within the closed-valve band of eq 34 (|e| < u~ / k_p) plus
+    sensor noise.
     """
     from kbcrane_path.recording import load_run
     from kbcrane_path.summary import summarize
@@ -174,8 +194,10 @@ def assert_tracks_like_the_paper(mcap: Path, waypoints: list[list[float]], min_s
     assert a["slew"].max_abs_e < 0.04, a["slew"]
     assert a["main"].max_abs_e < 0.01, a["main"]
     assert a["knuckle"].max_abs_e < 0.01, a["knuckle"]
-    for s in summary.actuators:
-        assert min_speed_u < s.max_abs_u_raw <= 0.85, s
+    bound = u_raw_bound(np.array([a[n].max_abs_e for n in run.names]))
+    print("max |u_raw| bound (eq 29 with eq 9):", bound)
+    for s, b in zip(summary.actuators, bound):
+        assert min_speed_u < s.max_abs_u_raw <= b, (s, b)
     rest = run.state_t > run.state_t[-1] - 0.5
     final_error = np.abs(np.mean(run.state_x[rest], axis=0) - np.array(waypoints[-1]))
     print("final |e|:", final_error, "band:", CLOSED_VALVE_BAND + SENSOR_ALLOWANCE)
