@@ -177,7 +177,7 @@ class CraneClient:
 
         from kbcrane_msgs.msg import PathStatus
         from kbcrane_msgs.srv import MoveWaypoints
-        from kbcrane_path.ros_io import STATUS_QOS, use_udp_user_traffic_by_default
+        from kbcrane_path.ros_io import SERVICE_QOS, STATUS_QOS, use_udp_user_traffic_by_default
 
         self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else "/"
         self.timeout = timeout
@@ -192,8 +192,11 @@ class CraneClient:
             )
             self._executor = SingleThreadedExecutor(context=self._context)
             self._executor.add_node(self.node)
-            self._move = self.node.create_client(MoveWaypoints, "move_waypoints")
-            self._triggers = {name: self.node.create_client(Trigger, name) for name in ("stop", "estop", "reset_estop")}
+            self._move = self.node.create_client(MoveWaypoints, "move_waypoints", qos_profile=SERVICE_QOS)
+            self._triggers = {
+                name: self.node.create_client(Trigger, name, qos_profile=SERVICE_QOS)
+                for name in ("stop", "estop", "reset_estop")
+            }
             self._latest: PathStatusInfo | None = None
             self._by_goal: dict[int, PathStatusInfo] = {}
             self._newest_goal = 0

@@ -56,6 +56,7 @@ from kbcrane_path.planner import PlanError, PlannerConfig, plan_waypoints
 from kbcrane_path.realtime import PeriodicLoop
 from kbcrane_path.ros_io import (
     OK,
+    SERVICE_QOS,
     STATUS_QOS,
     STREAM_QOS,
     WARN,
@@ -251,12 +252,15 @@ class PathNode(Node):
         self._next_poll_ns = 0
         self._sp_pub = self.create_publisher(ActuatorSetpoint, "setpoint", STREAM_QOS)
         self._status_pub = self.create_publisher(PathStatus, "path_status", STATUS_QOS)
-        self.create_service(MoveWaypoints, "move_waypoints", self._on_move)
-        self.create_service(Trigger, "stop", self._on_stop)
+        self.create_service(MoveWaypoints, "move_waypoints", self._on_move, qos_profile=SERVICE_QOS)
+        self.create_service(Trigger, "stop", self._on_stop, qos_profile=SERVICE_QOS)
         self._action = ActionServer(
             self, FollowWaypoints, "follow_waypoints", execute_callback=self._execute_action,
             goal_callback=self._on_action_goal, handle_accepted_callback=self._on_action_accepted,
             cancel_callback=self._on_action_cancel,
+            # Goals, cancels and result requests of a burst are kept as move_waypoints' (ros_io).
+            goal_service_qos_profile=SERVICE_QOS, cancel_service_qos_profile=SERVICE_QOS,
+            result_service_qos_profile=SERVICE_QOS,
         )
         self.create_timer(1.0 / STATUS_RATE_HZ, self._on_status_timer)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, 1.0)

@@ -65,6 +65,17 @@ STATUS_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+#: Every kbcrane service and its clients (move_waypoints, stop, estop, ...): ROS's default
+#: (KEEP_LAST 10) keeps only the newest 10 requests of a burst in the server's reader and the
+#: client's writer, so a goal storm or a stalled server loses requests and their callers wait in
+#: vain. 100 holds two seconds of a 50 goals/s storm; replies are small.
+SERVICE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 
 class _LoopOwnedGroup(CallbackGroup):
     """A callback group whose entities the executor never waits on nor executes."""
@@ -210,8 +221,8 @@ def add_estop_services(node: Node, estop: Callable[[], str], reset_estop: Callab
         logger.warn(f"reset_estop: {resp.message}")
         return resp
 
-    node.create_service(Trigger, "estop", on_estop)
-    node.create_service(Trigger, "reset_estop", on_reset)
+    node.create_service(Trigger, "estop", on_estop, qos_profile=SERVICE_QOS)
+    node.create_service(Trigger, "reset_estop", on_reset, qos_profile=SERVICE_QOS)
 
 
 def stamp_from_ns(ns: int) -> tuple[int, int]:

@@ -371,6 +371,41 @@ def test_goal_supervision_across_processes(crane_node) -> None:
     assert proc.alive
 
 
+def test_a_burst_of_goals_while_the_node_stalls_is_answered_in_full(crane_node) -> None:
+    """A goal storm or a stall of the path process (CPU starved, SIGSTOP here) must not lose
+    requests: every one sent through a client with the kbcrane service QoS gets its reply.
+    (With ROS's default service QoS, KEEP_LAST 10, the node's request reader keeps only the
+    newest 10 of a burst and the others' callers wait in vain.)"""
+    import signal
+
+    from kbcrane_msgs.msg import Waypoint
+    from kbcrane_msgs.srv import MoveWaypoints
+    from kbcrane_path.ros_io import SERVICE_QOS
+
+    proc, crane = crane_node()
+    crane.publishing = True
+    crane.wait_setpoints()
+    client = crane.tn.node.create_client(MoveWaypoints, "move_waypoints", qos_profile=SERVICE_QOS)
+    assert client.wait_for_service(timeout_sec=10.0)
+    burst = 40
+    proc.signal(signal.SIGSTOP)
+    try:
+        futures = []
+        for k in range(burst):
+            req = MoveWaypoints.Request()
+            req.waypoints = [Waypoint(position=[0.001 * k, 1.5, 1.4])]
+            futures.append(client.call_async(req))
+        crane.tn.spin_for(0.5)
+    finally:
+        proc.signal(signal.SIGCONT)
+    assert crane.tn.spin_until(lambda: all(f.done() for f in futures), 20.0), (
+        f"{sum(not f.done() for f in futures)} of {burst} requests never answered")
+    replies = [f.result() for f in futures]
+    assert all(r.accepted or r.message for r in replies)
+    assert max(r.goal_id for r in replies if r.accepted) >= burst - 1  # each accepted in turn
+    assert proc.alive
+
+
 @pytest.mark.parametrize(
     "change, message",
     [({"publish_rate_hz": -5.0}, "publish_rate_hz"), ({"area_in": [1.0, 2.0]}, "area_in has 2 values, expected 3")],

@@ -41,6 +41,7 @@ from kbcrane_path.realtime import PeriodicLoop
 from kbcrane_path.ros_io import (
     ERROR,
     OK,
+    SERVICE_QOS,
     STREAM_QOS,
     WARN,
     DiagnosticsPublisher,
@@ -112,7 +113,7 @@ class SimNode(Node):
         self._cmd_in = PolledSubscription(self, ValveCommand, "valve_command", STREAM_QOS)
         self._pub = self.create_publisher(JointState, "actuator_state", STREAM_QOS)
         add_estop_services(self, self.gate.estop, self.gate.reset_estop)
-        self.create_service(Trigger, "reset_state", self._on_reset_state)
+        self.create_service(Trigger, "reset_state", self._on_reset_state, qos_profile=SERVICE_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._check_timer = self.create_timer(0.05, self._check_graph)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, 1.0)
