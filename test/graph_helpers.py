@@ -126,7 +126,11 @@ class Graph:
         return self.procs[name]
 
     def start_recorder(self, out: Path) -> Proc:
-        proc = Proc("record", [str(BIN / "kbcrane"), "--ns", self.ns, "record", str(out), "--force"], self.log_dir)
+        """``kbcrane record`` at nice 10: an observer must not take CPU from the loops it records
+        (a third of a core here; on 2 cores the graph's 1 kHz loops then miss their 20 ms state
+        watchdogs now and then, and the valves go neutral for a cycle)."""
+        cmd = ["nice", "-n", "10", str(BIN / "kbcrane"), "--ns", self.ns, "record", str(out), "--force"]
+        proc = Proc("record", cmd, self.log_dir)
         self.procs["record"] = proc
         return proc
 
@@ -144,6 +148,40 @@ def kbcrane_cli(ns: str, *args: str, timeout: float = 60.0) -> subprocess.Comple
     """Run the ``kbcrane`` command line (a process of its own, as a user would) in namespace ``ns``."""
     return subprocess.run([str(BIN / "kbcrane"), "--ns", ns, *args], capture_output=True, text=True,
                           timeout=timeout, check=False)
+
+
+def wait_at_rest(client, waypoint: list[float], quiet: float = 0.5, timeout: float = 6.0) -> float | None:
+    """Spin ``client`` (a CraneClient) until the measured position has stayed within the
+    closed-valve band of eq 34 plus sensor noise around ``waypoint`` for ``quiet`` s; returns
+    the seconds it took, None after ``timeout``.
+
+    DONE comes at goal_tolerance (10 mrad, 3 mm), and the P loop closes the rest slowly (time
+    constant 1 / (k_p v_max), 2.1 s on slew); through CAN on a loaded 2-core machine a sensor
+    gap sends the valves neutral for a cycle and the slew can overshoot and come back. A fixed
+    wait then judges a crane that is still moving; this waits for it, up to ``timeout``.
+    """
+    from sensor_msgs.msg import JointState
+
+    from kbcrane_path.ros_io import LISTEN_QOS
+
+    band = CLOSED_VALVE_BAND + SENSOR_ALLOWANCE
+    target = np.array(waypoint, dtype=float)
+    start = time.monotonic()
+    last_out = [start]
+
+    def on_state(msg) -> None:
+        if len(msg.position) != len(target) or np.any(np.abs(np.array(msg.position) - target) >= band):
+            last_out[0] = time.monotonic()
+
+    sub = client.node.create_subscription(JointState, "actuator_state", on_state, LISTEN_QOS)
+    try:
+        ok = client.spin_until(lambda: time.monotonic() - last_out[0] >= quiet, timeout)
+    finally:
+        client.node.destroy_subscription(sub)
+    took = time.monotonic() - start
+    print(f"within the band for {quiet:g} s after {took:.2f} s" if ok else
+          f"not within the band for {quiet:g} s within {timeout:g} s")
+    return took if ok else None
 
 
 def wait_until(predicate, timeout: float, step: float = 0.05) -> bool:

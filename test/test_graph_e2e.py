@@ -16,7 +16,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_helpers import E2E_WAYPOINTS, Graph, NodeProcess, assert_tracks_like_the_paper, graph_cmd, wait_until
+from graph_helpers import (
+    E2E_WAYPOINTS,
+    Graph,
+    NodeProcess,
+    assert_tracks_like_the_paper,
+    graph_cmd,
+    wait_at_rest,
+    wait_until,
+)
 
 from kbcrane_path.client import CraneClient
 from kbcrane_path.recording import load_run
@@ -63,7 +71,7 @@ def test_multi_waypoint_goal_tracks_like_the_paper(graph, tmp_path):
         assert 5.0 < res.duration < 120.0
         final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)
         assert final.state_name == "DONE", final.describe()
-        client.spin_for(1.5)  # settle into the closed-valve band
+        wait_at_rest(client, E2E_WAYPOINTS[-1])  # the final check is of the crane at rest
     rec.signal(signal.SIGINT)
     rec.proc.wait(15)
     assert graph.all_alive(), graph.logs()

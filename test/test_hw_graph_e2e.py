@@ -8,7 +8,7 @@ import random
 import signal
 
 import pytest
-from graph_helpers import BIN, CONFIG, E2E_WAYPOINTS, Graph, Proc, assert_tracks_like_the_paper
+from graph_helpers import BIN, CONFIG, E2E_WAYPOINTS, Graph, Proc, assert_tracks_like_the_paper, wait_at_rest
 from test_graph_e2e import _client, _wait_graph_ready
 
 from kbcrane_hw.bus import ensure_multicast_route
@@ -39,7 +39,7 @@ def test_move_through_can_and_the_emulator_tracks_like_the_sim(hw_graph, tmp_pat
         assert res.accepted, res.message
         final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)
         assert final.state_name == "DONE", final.describe() + "\n" + hw_graph.logs()
-        client.spin_for(1.5)
+        wait_at_rest(client, E2E_WAYPOINTS[-1])  # the final check is of the crane at rest
     rec.signal(signal.SIGINT)
     rec.proc.wait(15)
     assert hw_graph.all_alive(), hw_graph.logs()
