@@ -127,8 +127,8 @@ class Graph:
 
     def start_recorder(self, out: Path) -> Proc:
         """``kbcrane record`` at nice 10: an observer must not take CPU from the loops it records
-        (a third of a core here; on 2 cores the graph's 1 kHz loops then miss their 20 ms state
-        watchdogs now and then, and the valves go neutral for a cycle)."""
+        (a fifth to a third of a core, measured; on 2 cores the graph's 1 kHz loops then miss
+        their 20 ms state watchdogs now and then, and the valves go neutral for a cycle)."""
         cmd = ["nice", "-n", "10", str(BIN / "kbcrane"), "--ns", self.ns, "record", str(out), "--force"]
         proc = Proc("record", cmd, self.log_dir)
         self.procs["record"] = proc
