@@ -408,28 +408,23 @@ class CraneClient:
         (see :mod:`kbcrane_path.param_text`); text is parsed as YAML.
         :raises ParamTextError: a value that does not fit, or a name the node does not declare.
         """
-        from rcl_interfaces.msg import Parameter, ParameterValue
         from rcl_interfaces.srv import SetParametersAtomically
+        from rclpy.parameter import Parameter
 
-        from kbcrane_path.param_text import NOT_SET, VALUE_FIELD, ParamTextError, coerce, infer_kind, parse_value
+        from kbcrane_path.param_text import ParamTextError, typed_value
 
+        full = node_path(self.namespace, node)
         current = self.get_parameters(node, list(values), timeout)
         params = []
         for name, value in values.items():
-            full = node_path(self.namespace, node)
             now = current[name]
             if now is None:
                 raise ParamTextError(f"{full} declares no parameter '{name}' (kbcrane param list {node})")
-            kind = now[0]
             try:
-                typed = parse_value(value, kind, name) if isinstance(value, str) else coerce(value, kind, name)
-                if kind == NOT_SET:
-                    kind = infer_kind(typed, name)
+                kind, typed = typed_value(value, now[0], name)
             except ParamTextError as exc:
                 raise ParamTextError(f"{full}: {exc}") from None
-            pv = ParameterValue(type=kind)
-            setattr(pv, VALUE_FIELD[kind], typed)
-            params.append(Parameter(name=name, value=pv))
+            params.append(Parameter(name, Parameter.Type(kind), typed).to_parameter_msg())
         req = SetParametersAtomically.Request(parameters=params)
         res = self._call(self._param_client(SetParametersAtomically, node, "set_parameters_atomically"), req, timeout)
         return TriggerResult(bool(res.result.successful), str(res.result.reason))

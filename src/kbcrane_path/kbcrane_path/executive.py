@@ -230,7 +230,8 @@ class PathExecutive:
         self._stop_tol = self._tolerance_array(tol.stopped_velocity, n, "stopped velocity")
         self._path_on = bool(np.isfinite(self._path_tol).any())
         self._stop_on = bool(np.isfinite(self._stop_tol).any())
-        self._goal_on = bool(np.isfinite(self._goal_tol).any()) or self._stop_on
+        #: a goal settles past the plan's end (goal tolerance or standstill checked)
+        self._settles = bool(np.isfinite(self._goal_tol).any()) or self._stop_on
         if not (tol.goal_time >= 0.0 and tol.state_timeout > 0.0):
             raise ValueError(f"goal_time must be >= 0 and state_timeout > 0, got {tol.goal_time}, {tol.state_timeout}")
         self._goal_time_ns = round(tol.goal_time * _NS) if math.isfinite(tol.goal_time) else 0
@@ -304,7 +305,7 @@ class PathExecutive:
         if plan is None:
             return False
         if self._state != PathState.IDLE and not self._settling and now_ns - self._t0 >= plan.duration * _NS:
-            if self._state == PathState.MOVING and self._goal_on:
+            if self._state == PathState.MOVING and self._settles:
                 # The plan's time is over; the goal is over once the crane is there.
                 self._settling = True
                 self._settle_start_ns = self._t0 + round(plan.duration * _NS)

@@ -27,14 +27,6 @@ TYPE_NAMES = {
 }
 
 
-#: The rcl_interfaces/msg/ParameterValue field that carries each type.
-VALUE_FIELD = {
-    BOOL: "bool_value", INTEGER: "integer_value", DOUBLE: "double_value", STRING: "string_value",
-    BYTE_ARRAY: "byte_array_value", BOOL_ARRAY: "bool_array_value", INTEGER_ARRAY: "integer_array_value",
-    DOUBLE_ARRAY: "double_array_value", STRING_ARRAY: "string_array_value",
-}
-
-
 class ParamTextError(ValueError):
     """The text does not give a value of the parameter's type; the message says why."""
 
@@ -66,7 +58,8 @@ _ELEMENT = {BOOL_ARRAY: BOOL, INTEGER_ARRAY: INTEGER, DOUBLE_ARRAY: DOUBLE, STRI
 
 
 def coerce(value: Any, kind: int, name: str) -> Any:
-    """``value`` (from YAML) as the Python value of parameter type ``kind``.
+    """``value`` (from YAML) as the Python value of parameter type ``kind`` (a declared type;
+    :func:`typed_value` resolves ``NOT_SET`` first).
 
     :raises ParamTextError: naming ``name``, the type and the value.
     """
@@ -77,8 +70,6 @@ def coerce(value: Any, kind: int, name: str) -> Any:
         return [_scalar(v, _ELEMENT[kind], f"{what} element {i}") for i, v in enumerate(value)]
     if kind == BYTE_ARRAY:
         raise ParamTextError(f"{what}: byte arrays are not settable from the command line")
-    if kind == NOT_SET:
-        return coerce(value, infer_kind(value, name), name)
     return _scalar(value, kind, what)
 
 
@@ -117,18 +108,30 @@ def infer_kind(value: Any, name: str) -> int:
     )
 
 
-def parse_value(text: str, kind: int, name: str) -> Any:
-    """The command-line text of a value (YAML: ``0.02``, ``true``, ``[5, 5, 20]``) as ``kind``.
+def typed_value(value: Any, kind: int, name: str) -> tuple[int, Any]:
+    """``(type, value)`` to send for parameter ``name`` whose current type is ``kind``.
 
+    ``value`` is command-line text (a ``str``, read as YAML: ``0.02``, ``true``, ``[5, 5, 20]``)
+    or a value from a parameters file. It is converted to ``kind``; for ``NOT_SET`` the type
+    comes from the value (:func:`infer_kind`).
     :raises ParamTextError: unreadable YAML, or a value that does not fit the type.
     """
-    try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParamTextError(f"parameter '{name}': {text!r} is not a YAML value ({exc.problem or exc})") from None
-    if kind == STRING and not isinstance(value, str):
-        return text.strip()  # strings as typed: "007" stays "007"
-    return coerce(value, kind, name)
+    if isinstance(value, str):
+        text = value
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ParamTextError(f"parameter '{name}': {text!r} is not a YAML value ({exc.problem or exc})") from None
+        if kind == STRING and not isinstance(value, str):
+            return STRING, text.strip()  # strings as typed: "007" stays "007"
+    if kind == NOT_SET:
+        kind = infer_kind(value, name)
+    return kind, coerce(value, kind, name)
+
+
+def parse_value(text: str, kind: int, name: str) -> Any:
+    """The command-line text of a value as the Python value :func:`typed_value` sends."""
+    return typed_value(text, kind, name)[1]
 
 
 def split_assignment(text: str) -> tuple[str, str]:

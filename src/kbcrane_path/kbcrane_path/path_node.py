@@ -104,16 +104,17 @@ class StateInput:
     never pairs a position with another message's receive time.
     """
 
-    def __init__(self, node: Node, names: list[str], mode: str) -> None:
+    def __init__(self, node: Node, names: list[str], mode: str, with_velocity: bool = False) -> None:
         self._names = names
         self._n = len(names)
         self._mode = mode
+        self._with_velocity = with_velocity  #: convert velocity too (only the standstill check uses it)
         self._lock = threading.Lock()
         self._index: np.ndarray | None = None
         self._index_for: list[str] | None = None
         self._raw: tuple[JointState, int] | None = None
         #: Newest valid (position (N,), receive time [ns, system clock], velocity (N,) or None
-        #: when the message carries no usable one); None before the first.
+        #: when not wanted or the message carries no usable one); None before the first.
         self.latest: tuple[np.ndarray, int, np.ndarray | None] | None = None
         self.problem = "no actuator_state received"  #: why the newest message was unusable
         self.messages = 0
@@ -156,7 +157,7 @@ class StateInput:
         msg, received = got
         names = list(msg.name)
         pos = np.asarray(msg.position, dtype=float)
-        vel = np.asarray(msg.velocity, dtype=float)
+        vel = np.asarray(msg.velocity, dtype=float) if self._with_velocity else None
         if names and names != self._names:
             if names != self._index_for:
                 try:
@@ -169,7 +170,8 @@ class StateInput:
                 self.problem = f"actuator_state lacks {missing}" if missing else "actuator_state is malformed"
                 return
             pos = pos[self._index]
-            vel = vel[self._index] if vel.size == len(names) else vel[:0]
+            if vel is not None:
+                vel = vel[self._index] if vel.size == len(names) else None
         elif pos.size != self._n:
             self.problem = f"actuator_state has {pos.size} positions, expected {self._n}"
             return
@@ -178,7 +180,9 @@ class StateInput:
             return
         # Velocity is optional in a JointState: without one (or a broken one) only the
         # stopped-velocity check cannot pass; position supervision goes on.
-        self.latest = (pos, received, vel if vel.size == self._n and np.all(np.isfinite(vel)) else None)
+        if vel is not None and not (vel.size == self._n and np.all(np.isfinite(vel))):
+            vel = None
+        self.latest = (pos, received, vel)
         self.problem = ""
 
     def age(self, now_sys_ns: int) -> float:
@@ -243,7 +247,8 @@ class PathNode(Node):
         self._actions: dict[int, _ActionGoal] = {}
         self._pending_action: dict[int, tuple[np.ndarray, float]] = {}
 
-        self._state = StateInput(self, self._names, self._settings.state_input)
+        self._state = StateInput(self, self._names, self._settings.state_input,
+                                 with_velocity=any(v > 0.0 for v in self._settings.stopped_velocity_tolerance))
         self._events_gc = self.create_guard_condition(self._on_events)
         self._exec = PathExecutive(self._cfg, notify=self._events_gc.trigger, tolerances=Tolerances(
             path=s.path_tolerance, goal=s.goal_tolerance, goal_time=s.goal_time, state_timeout=s.state_timeout,

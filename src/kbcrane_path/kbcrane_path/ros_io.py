@@ -177,6 +177,18 @@ def declare_params(node: Node, descriptions: Mapping[str, str]) -> dict[str, Any
     return values
 
 
+def fixed_parameter_refusal(params: Iterable[Any], fixed: frozenset[str]) -> SetParametersResult | None:
+    """The refusal of a parameter change that touches a name in ``fixed`` (read at start only),
+    naming it; None when none does. Call it first in an on-set callback, before applying
+    anything, so an atomic set that mixes a fixed and a changeable name changes nothing."""
+    for p in params:
+        if p.name in fixed:
+            return SetParametersResult(
+                successful=False, reason=f"'{p.name}' is read at start only; restart the node to change it"
+            )
+    return None
+
+
 def refuse_parameter_changes(node: Node, names: Iterable[str]) -> None:
     """Refuse a change to any of ``names`` while the node runs, naming the parameter.
 
@@ -185,16 +197,8 @@ def refuse_parameter_changes(node: Node, names: Iterable[str]) -> None:
     never uses, which on a crane is worse than a refusal.
     """
     fixed = frozenset(names)
-
-    def on_set(params: list[Any]) -> SetParametersResult:
-        for p in params:
-            if p.name in fixed:
-                return SetParametersResult(
-                    successful=False, reason=f"'{p.name}' is read at start only; restart the node to change it"
-                )
-        return SetParametersResult(successful=True)
-
-    node.add_on_set_parameters_callback(on_set)
+    node.add_on_set_parameters_callback(lambda params: fixed_parameter_refusal(params, fixed)
+                                        or SetParametersResult(successful=True))
 
 
 def add_estop_services(node: Node, estop: Callable[[], str], reset_estop: Callable[[], str]) -> None:

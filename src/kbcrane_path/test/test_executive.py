@@ -230,6 +230,24 @@ def ended(clock: Clock) -> list:
     return [e for e in clock.ex.events if e.state in (PathState.DONE, PathState.ABORTED)]
 
 
+def short_goal(tol: Tolerances = TOL) -> tuple[Clock, Crane, object]:
+    """A supervised crane given a ~1 s goal (10 mrad, 10 mm, 5 mm) as goal 1."""
+    clock, crane = supervised(tol)
+    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
+    clock.ex.start(Goal(1, plan))
+    return clock, crane, plan
+
+
+def aborted_after_goal_time(clock: Clock, plan) -> object:
+    """Run past the plan's end until the goal ends: ABORTED exactly goal_time (3 s) later."""
+    clock.run(round(plan.duration * 1000))
+    took = clock.run_until(lambda: bool(ended(clock)), 5000)
+    assert took == pytest.approx(3000, abs=3)
+    (ev,) = ended(clock)
+    assert ev.state == PathState.ABORTED
+    return ev
+
+
 def test_path_tolerance_abort_names_the_actuator_and_holds_the_measured_position() -> None:
     clock, crane = supervised()
     plan = plan_waypoints(START, MAIN_ONLY, CFG)
@@ -347,15 +365,9 @@ def test_done_at_once_when_within_goal_tolerance_at_the_plans_end() -> None:
 
 
 def test_goal_tolerance_miss_within_goal_time_aborts_and_holds_the_last_waypoint() -> None:
-    clock, crane = supervised()
-    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
-    clock.ex.start(Goal(1, plan))
+    clock, crane, plan = short_goal()
     crane.offset = np.array([0.004, 0.0, 0.005])  # slew within 0.01 rad, knuckle 5 mm off
-    clock.run(round(plan.duration * 1000))
-    took = clock.run_until(lambda: bool(ended(clock)), 5000)
-    assert took == pytest.approx(3000, abs=3)
-    (ev,) = ended(clock)
-    assert ev.state == PathState.ABORTED
+    ev = aborted_after_goal_time(clock, plan)
     assert ev.message == ("goal 1: goal tolerance not reached within goal_time 3 s on knuckle: |e| = 0.005 m > "
                           "0.003 m; holding the last waypoint")
     assert clock.ex.aborts[AbortKind.GOAL_TOLERANCE] == 1
@@ -437,9 +449,7 @@ STOPPED = Tolerances(TOL.path, TOL.goal, TOL.goal_time, TOL.state_timeout, stopp
 
 
 def test_done_waits_for_standstill_as_jtcs_stopped_velocity_tolerance() -> None:
-    clock, crane = supervised(STOPPED)
-    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
-    clock.ex.start(Goal(1, plan))
+    clock, crane, plan = short_goal(STOPPED)
     crane.velocity = np.array([0.0, 0.0, -0.003])  # at the waypoint, the knuckle still swinging
     clock.run(round(plan.duration * 1000) + 1)
     assert not ended(clock) and clock.ex.snapshot.settling
@@ -455,15 +465,9 @@ def test_done_waits_for_standstill_as_jtcs_stopped_velocity_tolerance() -> None:
 
 
 def test_not_stopped_within_goal_time_aborts_and_holds_the_last_waypoint() -> None:
-    clock, crane = supervised(STOPPED)
-    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
-    clock.ex.start(Goal(1, plan))
+    clock, crane, plan = short_goal(STOPPED)
     crane.velocity = np.array([-0.02, 0.001, 0.0])
-    clock.run(round(plan.duration * 1000))
-    took = clock.run_until(lambda: bool(ended(clock)), 5000)
-    assert took == pytest.approx(3000, abs=3)
-    (ev,) = ended(clock)
-    assert ev.state == PathState.ABORTED
+    ev = aborted_after_goal_time(clock, plan)
     assert ev.message == ("goal 1: not stopped within goal_time 3 s: slew still moving: |v| = 0.02 rad/s > "
                           "0.01 rad/s; holding the last waypoint")
     assert clock.ex.aborts[AbortKind.GOAL_TOLERANCE] == 1
@@ -472,23 +476,17 @@ def test_not_stopped_within_goal_time_aborts_and_holds_the_last_waypoint() -> No
 
 
 def test_position_is_reported_before_motion_when_both_miss() -> None:
-    clock, crane = supervised(STOPPED)
-    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
-    clock.ex.start(Goal(1, plan))
+    clock, crane, plan = short_goal(STOPPED)
     crane.offset = np.array([0.0, 0.005, 0.0])
     crane.velocity = np.array([0.0, 0.01, 0.0])
-    clock.run(round(plan.duration * 1000) + 3005)
-    (ev,) = ended(clock)
+    ev = aborted_after_goal_time(clock, plan)
     assert "goal tolerance not reached within goal_time 3 s on main: |e| = 0.005 m > 0.003 m" in ev.message
 
 
 def test_without_a_measured_velocity_a_standstill_check_cannot_pass() -> None:
-    clock, crane = supervised(STOPPED)
-    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
-    clock.ex.start(Goal(1, plan))
+    clock, crane, plan = short_goal(STOPPED)
     crane.velocity = None
-    clock.run(round(plan.duration * 1000) + 3005)
-    (ev,) = ended(clock)
+    ev = aborted_after_goal_time(clock, plan)
     assert ev.message == ("goal 1: not stopped within goal_time 3 s: no measured velocity in actuator_state to "
                           "check stopped_velocity_tolerance; holding the last waypoint")
     # Off (the default): the velocity is not looked at, present or not.
@@ -501,9 +499,7 @@ def test_without_a_measured_velocity_a_standstill_check_cannot_pass() -> None:
 
 def test_stopped_velocity_alone_settles_and_zero_entries_are_off() -> None:
     tol = Tolerances(TOL.path, (), 3.0, 0.5, stopped_velocity=(0.0, 0.002, 0.0))
-    clock, crane = supervised(tol)
-    plan = plan_waypoints(START, [[-0.99, 1.41, 1.405]], CFG)
-    clock.ex.start(Goal(1, plan))
+    clock, crane, plan = short_goal(tol)
     crane.velocity = np.array([5.0, 0.003, 5.0])  # slew and knuckle unchecked
     clock.run(round(plan.duration * 1000) + 100)
     assert not ended(clock) and clock.ex.snapshot.settling

@@ -22,9 +22,9 @@ from kbcrane_path.param_text import (
     ParamTextError,
     coerce,
     format_value,
-    infer_kind,
     parse_value,
     split_assignment,
+    typed_value,
 )
 
 
@@ -92,14 +92,17 @@ def test_bad_text_names_the_parameter_type_and_value(text, kind, match):
     ("[a, b]", ["a", "b"], STRING_ARRAY),
 ])
 def test_unset_parameters_take_the_type_the_yaml_gives(text, expected, kind):
-    value = parse_value(text, NOT_SET, "p")
-    assert value == expected and infer_kind(value, "p") == kind
+    sent_kind, value = typed_value(text, NOT_SET, "p")  # the type and value kbcrane param sends
+    assert value == expected and sent_kind == kind
     if kind == DOUBLE_ARRAY:
         assert all(type(v) is float for v in value)
 
 
 def test_coerce_takes_values_from_a_parameters_file():
     assert coerce([1, 2.5, 3], DOUBLE_ARRAY, "k_p") == [1.0, 2.5, 3.0]
+    assert typed_value([1, 2.5, 3], DOUBLE_ARRAY, "k_p") == (DOUBLE_ARRAY, [1.0, 2.5, 3.0])
+    assert typed_value([0.1, 1.5, 1.4], NOT_SET, "initial_position") == (DOUBLE_ARRAY, [0.1, 1.5, 1.4])
+    assert typed_value("007", STRING, "name") == (STRING, "007")
     assert coerce(3, DOUBLE, "u_tilde") == 3.0
     with pytest.raises(ParamTextError, match="'k_p' \\(double array\\)"):
         coerce(3.0, DOUBLE_ARRAY, "k_p")

@@ -49,6 +49,7 @@ from kbcrane_path.ros_io import (
     add_estop_services,
     declare_params,
     diagnostic_status,
+    fixed_parameter_refusal,
     run_node,
 )
 from kbcrane_sim.command_gate import ERRORS, CommandGate, Fault, describe
@@ -87,6 +88,8 @@ PARAMS: dict[str, str] = {
     **LIMIT_PARAMS,
     **{k: "simulation model parameter (see config/hmf2020k4.yaml)" for k in _MODEL},
 }
+#: Read at start only; initial_position may change (the pose reset_state returns to).
+_FIXED_PARAMS = frozenset(PARAMS) - {"initial_position"}
 
 
 def _int_param(params: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
@@ -191,6 +194,11 @@ class SimNode(Node):
         return resp
 
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
+        # Refusals first, then apply: an atomic set of initial_position and a fixed name changes nothing.
+        refusal = fixed_parameter_refusal(changes, _FIXED_PARAMS)
+        if refusal is not None:
+            return refusal
+        reset_to = None
         for change in changes:
             if change.name == "initial_position":
                 value = change.value
@@ -203,11 +211,9 @@ class SimNode(Node):
                     return SetParametersResult(
                         successful=False, reason=f"initial_position must be {self.params.n} values within the end stops"
                     )
-                self._reset_to = x
-            elif change.name in PARAMS:
-                return SetParametersResult(
-                    successful=False, reason=f"'{change.name}' is read at start only (initial_position may change)"
-                )
+                reset_to = x
+        if reset_to is not None:
+            self._reset_to = reset_to
         return SetParametersResult(successful=True)
 
     def _diagnostics(self) -> list[Any]:

@@ -109,6 +109,9 @@ def test_stream_motion_watchdog_and_reset(sim: Probe) -> None:
     assert done.stdout.splitlines() == ["set success=true", "initial_position=[0.5, 1.4, 1.3]"]
     fixed = kbcrane("param", "set", "sim", "dt=0.002")
     assert fixed.returncode == 1 and "'dt' is read at start only" in fixed.stdout, fixed.stdout
+    # All or none: with a fixed name in the same set, initial_position stays [0.5, 1.4, 1.3].
+    mixed = kbcrane("param", "set", "sim", "initial_position=[0.2, 1.4, 1.3]", "dt=0.002")
+    assert mixed.returncode == 1 and "'dt' is read at start only" in mixed.stdout, mixed.stdout
     assert sim.trigger("reset_state").success
     sim.states.clear()
     sim.t.spin_until(lambda: len(sim.states) > 20, 5.0)
