@@ -4,7 +4,7 @@
         [--compare SECONDS] [--json PATH]
 
 Default (``--graph sim``): starts kbcrane_sim_node, kbcrane_control_node and kbcrane_path_node as
-separate processes, sends the demo waypoint list (kbcrane_control.demo_path) as a goal so the
+separate processes, sends the demo waypoint list (demo_path.yaml of kbcrane_bringup) as a goal so the
 controller runs in RUN, and measures over ``--duration`` seconds after a warm-up:
 
 - the controller's loop (its own /diagnostics, statistics window = the whole measurement):
@@ -67,11 +67,14 @@ def fake_source() -> int:
     import rclpy
     from sensor_msgs.msg import JointState
 
+    from kbcrane_base.dds import use_udp_user_traffic_by_default
+    from kbcrane_base.polled import PolledSubscription
+    from kbcrane_base.qos import STREAM_QOS
+    from kbcrane_base.realtime import PeriodicLoop
+    from kbcrane_base.stamps import stamp_from_ns
     from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-    from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS, PolledSubscription, stamp_from_ns, use_udp_user_traffic_by_default
 
-    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_path.ros_io)
+    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_base)
     rclpy.init()
     node = rclpy.create_node("bench_fake_source", namespace=NS)
     cmd = PolledSubscription(node, ValveCommand, "valve_command")
@@ -135,9 +138,10 @@ class Listener:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
 
+        from kbcrane_base.dds import use_udp_user_traffic_by_default
+        from kbcrane_base.polled import PolledSubscription
+        from kbcrane_base.realtime import PeriodicLoop
         from kbcrane_msgs.msg import ValveCommand
-        from kbcrane_path.realtime import PeriodicLoop
-        from kbcrane_path.ros_io import PolledSubscription, use_udp_user_traffic_by_default
 
         self.np = np
         use_udp_user_traffic_by_default()
@@ -229,9 +233,9 @@ def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, lo
                 exe = f"kbcrane_{node}_node"
                 node_params = params_with(log_dir, f"{node}_{tag}", exe, rt) if rt else CONFIG
                 procs[node] = Proc(node, node_cmd(exe, node_params), log_dir)
-            from kbcrane_control.demo_path import DEMO_WAYPOINTS
+            from kbcrane_path.waypoints_file import load_demo_path
 
-            note = listener.call_move([list(w) for w in DEMO_WAYPOINTS])
+            note = listener.call_move([list(w) for w in load_demo_path().waypoints])
         else:
             procs["source"] = Proc("fake_source", [sys.executable, __file__, "--_fake-source"], log_dir)
         time.sleep(warmup)

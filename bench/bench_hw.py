@@ -39,9 +39,9 @@ def in_process_costs() -> dict[str, float]:
     """Codec and HwCore tick costs on a virtual bus [us]."""
     import can
 
+    from kbcrane_base.params_file import load_node_params
     from kbcrane_hw.codec import Codec, CodecConfig
     from kbcrane_hw.hw_core import CommandInput, HwConfig, HwCore
-    from kbcrane_path.params_file import load_node_params
 
     params = load_node_params("kbcrane_hw_node")
     codec = Codec(CodecConfig.from_params(params))
@@ -95,12 +95,13 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
 
+    from kbcrane_base.dds import use_udp_user_traffic_by_default
+    from kbcrane_base.params_file import load_node_params
+    from kbcrane_base.qos import STREAM_QOS
+    from kbcrane_base.realtime import PeriodicLoop
     from kbcrane_hw.bus import ensure_multicast_route
     from kbcrane_hw.codec import CmdMode, Codec, CodecConfig
     from kbcrane_msgs.msg import ValveCommand
-    from kbcrane_path.params_file import load_node_params
-    from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS, use_udp_user_traffic_by_default
 
     ensure_multicast_route()
     channel = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
@@ -143,7 +144,7 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
         ],
         log_dir,
     )
-    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_path.ros_io)
+    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_base)
     rclpy.init()
     node = rclpy.create_node("bench_hw", namespace=NS)
     pub = node.create_publisher(ValveCommand, "valve_command", STREAM_QOS)

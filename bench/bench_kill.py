@@ -10,7 +10,7 @@ when it last received each survivor's 1 kHz stream (sim: actuator_state, control
 valve_command, path node: setpoint); the figure per kill is each survivor's longest silence.
 
 ``--transport``: ``udp`` (the nodes' default profile, user data over UDP only, see
-``kbcrane_path.ros_io.use_udp_user_traffic_by_default``), ``shm`` (rmw_fastrtps's own choice
+``kbcrane_base.use_udp_user_traffic_by_default``), ``shm`` (rmw_fastrtps's own choice
 under LOCALHOST discovery: shared memory between processes on this host, via an empty profile
 file) or ``both``. Measured here with shared memory: a survivor's loop stood 1-2 s inside
 ``publish()`` after some kills.
@@ -41,7 +41,7 @@ STALL_S = 0.25
 
 def profile_file(transport: str, folder: Path) -> str:
     """The Fast DDS profile file the nodes get for ``transport`` (FASTRTPS_DEFAULT_PROFILES_FILE)."""
-    from kbcrane_path.ros_io import FASTDDS_DEFAULTS_PROFILE_XML, UDP_PROFILE
+    from kbcrane_base.dds import FASTDDS_DEFAULTS_PROFILE_XML, UDP_PROFILE
 
     if transport == "udp":
         return str(UDP_PROFILE)
@@ -54,7 +54,7 @@ class Graph:
     """The three node processes, all under one Fast DDS profile; a victim restarts with a new log."""
 
     def __init__(self, log_dir: Path, profile: str) -> None:
-        from kbcrane_path.ros_io import PROFILES_ENV
+        from kbcrane_base.dds import PROFILES_ENV
 
         self.log_dir = log_dir
         self.env = {PROFILES_ENV: profile}
@@ -82,8 +82,9 @@ def run(kills: int, transport: str, settle_s: float = 3.0) -> dict[str, Any]:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
+    from kbcrane_base.dds import use_udp_user_traffic_by_default
+    from kbcrane_base.qos import LISTEN_QOS
     from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-    from kbcrane_path.ros_io import LISTEN_QOS, use_udp_user_traffic_by_default
 
     log_dir = Path(tempfile.mkdtemp(prefix=f"bench_kill_{transport}_"))
     graph = Graph(log_dir, profile_file(transport, log_dir))

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from kbcrane_path.params_file import load_node_params
+from kbcrane_base.params_file import load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
 REPO = Path(__file__).resolve().parents[1]
@@ -96,10 +96,11 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
+    from kbcrane_base.dds import use_udp_user_traffic_by_default
+    from kbcrane_base.qos import STREAM_QOS
+    from kbcrane_base.realtime import PeriodicLoop
     from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
     from kbcrane_msgs.srv import MoveWaypoints
-    from kbcrane_path.realtime import PeriodicLoop
-    from kbcrane_path.ros_io import STREAM_QOS, use_udp_user_traffic_by_default
 
     ns = f"/bench{os.getpid()}_{int(rate)}_{state_input}"
     exe = Path(sys.executable).parent / "kbcrane_path_node"
@@ -115,7 +116,7 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
            "--params-file", str(overlay)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True)
     ctx = Context()
-    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_path.ros_io)
+    use_udp_user_traffic_by_default()  # as the nodes do (kbcrane_base)
     rclpy.init(context=ctx)
     client_node = rclpy.create_node("bench_client", namespace=ns, context=ctx)
     recv_node = rclpy.create_node("bench_receiver", namespace=ns, context=ctx)  # never spun: drained below

@@ -6,7 +6,7 @@ sends actuator_state, setpoint and valve_command at HZ (each message numbered), 
 path_status and /diagnostics. For each mode a recorder runs as its own process for
 ``--duration`` seconds and writes an MCAP file:
 
-- ``poll``: the shipped :class:`kbcrane_path.recorder.Recorder` (raw subscriptions taken by
+- ``poll``: the shipped :class:`kbcrane_cli.recorder.Recorder` (raw subscriptions taken by
   the main loop every ~2 ms, bypassing the executor; a writer thread does the file I/O);
 - ``callback``: the same sink fed from raw executor callbacks (the textbook rclpy way).
 
@@ -45,9 +45,9 @@ STREAMS = ("actuator_state", "setpoint", "valve_command")
 
 def child(mode: str, out: str, duration: float, ns: str) -> int:
     """Record in this process (the parent measures its CPU)."""
-    from kbcrane_path.cli import record_topics
-    from kbcrane_path.client import CraneClient
-    from kbcrane_path.recorder import McapSink, Recorder
+    from kbcrane_cli.client import CraneClient
+    from kbcrane_cli.main import record_topics
+    from kbcrane_cli.recorder import McapSink, Recorder
 
     with CraneClient(ns) as crane:
         sink = McapSink(out)
@@ -60,7 +60,7 @@ def child(mode: str, out: str, duration: float, ns: str) -> int:
                 crane.spin_once(0.002)
             rec.close()
         else:
-            from kbcrane_path.msg_defs import type_name_of
+            from kbcrane_cli.msg_defs import type_name_of
 
             slots: dict[str, int] = {}
 
@@ -103,10 +103,10 @@ def analyse(path: str, ns: str, duration: float) -> dict[str, float]:
 
 
 def read_figures(path: str, ns: str) -> dict[str, float]:
-    """How long :func:`kbcrane_path.recording.load_run` (``kbcrane plot``, the e2e tests) takes
+    """How long :func:`kbcrane_cli.recording.load_run` (``kbcrane plot``, the e2e tests) takes
     on the file: with the schema-gated fast decoders it ships with, and with mcap_ros2's generic
     decoder alone (the fast ones switched off), both on the same file, best of three."""
-    import kbcrane_path.recording as recording
+    import kbcrane_cli.recording as recording
 
     def best(repeats: int = 3) -> tuple[float, int]:
         times, n = [], 0
@@ -173,7 +173,7 @@ def main() -> int:
     if args.read:
         from mcap.reader import make_reader
 
-        from kbcrane_path.recording import find_namespace
+        from kbcrane_cli.recording import find_namespace
 
         with open(args.read, "rb") as f:
             summary = make_reader(f).get_summary()

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kbcrane_path.params_file import load_node_params
+from kbcrane_base.params_file import load_node_params
 from kbcrane_sim.plant import CraneSim, SimParams
 
 
@@ -146,7 +146,7 @@ def numpy_floor(params: SimParams, k: int, seconds: float) -> float:
 def pure_python_rtf(seconds: float) -> float:
     """Real-time factor of the kernel without numba, one crane (subprocess)."""
     code = (
-        "import time; from kbcrane_path.params_file import load_node_params;"
+        "import time; from kbcrane_base.params_file import load_node_params;"
         "from kbcrane_sim.plant import CraneSim, SimParams;"
         "p = SimParams.from_params(load_node_params('kbcrane_sim_node')); s = CraneSim(p);"
         f"n = int({seconds} / p.dt); t = time.perf_counter(); s.step([0.5, -0.5, 0.5], n);"

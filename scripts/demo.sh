@@ -32,8 +32,8 @@ say() { printf '[demo] %s\n' "$*" >&2; }
 
 "$bin/python" - "$run_dir/waypoints.yaml" "$short" <<'PY'
 import sys, yaml
-from kbcrane_control.demo_path import demo_waypoints
-wps = demo_waypoints()
+from kbcrane_path.waypoints_file import load_demo_path
+wps = [list(w) for w in load_demo_path().waypoints]
 if sys.argv[2] == "1":
     wps = wps[:2]
 yaml.safe_dump({"waypoints": [[float(v) for v in w] for w in wps]}, open(sys.argv[1], "w"))

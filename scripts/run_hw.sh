@@ -30,22 +30,21 @@ case "$interface" in
     fi ;;
   *) export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" ;;
 esac
-VENV_BIN="${KBCRANE_VENV:-$here/.venv}/bin"
-[ -x "$VENV_BIN/kbcrane_hw_node" ] || "$here/scripts/setup.sh"
 # shellcheck source=lib/graph.sh
 . "$here/scripts/lib/graph.sh"
+kb_use_nodes
 kb_common_args ${args[@]+"${args[@]}"}
 [ ${#KB_REST[@]} -eq 0 ] || { kb_log "unknown arguments: ${KB_REST[*]}"; exit 2; }
 kb_log "CAN $interface/$channel at $bitrate bit/s, namespace $NS, parameters $PARAMS, run folder $RUN_DIR"
 KB_ROS_ARGS+=(-p "interface:=$interface" -p "channel:=$channel" -p "bitrate:=$bitrate")
 if [ "$emulator" = 1 ]; then
-  "$VENV_BIN/kbcrane_can_emulator" --interface "$interface" --channel "$channel" --params "$PARAMS" \
+  "$(kb_exe kbcrane_hw kbcrane_can_emulator)" --interface "$interface" --channel "$channel" --params "$PARAMS" \
     > "$RUN_DIR/logs/emulator.log" 2>&1 &
   KB_PIDS+=("$!"); KB_NAMES+=("emulator")
   kb_log "started CAN I/O emulator (pid $!)"
 fi
-kb_start hw kbcrane_hw_node
+kb_start hw kbcrane_hw kbcrane_hw_node
 KB_ROS_ARGS=("${KB_ROS_ARGS[@]:0:${#KB_ROS_ARGS[@]}-6}")
-kb_start control kbcrane_control_node
-kb_start path kbcrane_path_node
+kb_start control kbcrane_control kbcrane_control_node
+kb_start path kbcrane_path kbcrane_path_node
 kb_supervise

@@ -18,15 +18,14 @@ done
 if [ "$shared" = 0 ] && [ -z "${KBCRANE_NETNS:-}" ]; then
   exec "$here/scripts/isolated.sh" "$0" ${args[@]+"${args[@]}"}
 fi
-VENV_BIN="${KBCRANE_VENV:-$here/.venv}/bin"
-[ -x "$VENV_BIN/kbcrane_sim_node" ] || "$here/scripts/setup.sh"
 # shellcheck source=lib/graph.sh
 . "$here/scripts/lib/graph.sh"
+kb_use_nodes
 kb_common_args ${args[@]+"${args[@]}"}
 [ ${#KB_REST[@]} -eq 0 ] || { kb_log "unknown arguments: ${KB_REST[*]}"; exit 2; }
 kb_log "namespace $NS, parameters $PARAMS, run folder $RUN_DIR, ROS_DOMAIN_ID ${ROS_DOMAIN_ID:-0}"
 echo "$RUN_DIR" > "$here/runs/latest" 2>/dev/null || true
-kb_start sim kbcrane_sim_node
-kb_start control kbcrane_control_node
-kb_start path kbcrane_path_node
+kb_start sim kbcrane_sim kbcrane_sim_node
+kb_start control kbcrane_control kbcrane_control_node
+kb_start path kbcrane_path kbcrane_path_node
 kb_supervise

@@ -14,7 +14,7 @@ import numpy as np
 
 def main() -> int:
     start = time.monotonic()
-    from kbcrane_path.params_file import load_node_params
+    from kbcrane_base.params_file import load_node_params
     from kbcrane_sim.plant import CraneSim, SimParams
 
     params = SimParams.from_params(load_node_params("kbcrane_sim_node"))

@@ -1,6 +1,3 @@
-"""Let the end-to-end tests import their helpers (graph_helpers) beside them."""
+"""Fixtures of these tests: the shared ones of kbcrane_testing."""
 
-import pathlib
-import sys
-
-sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from kbcrane_testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)

@@ -17,7 +17,7 @@ pytest.importorskip("kbcrane_sim.plant")
 
 from kbcrane_control.closed_loop import run_closed_loop
 from kbcrane_control.control_law import TABLE4_K_P
-from kbcrane_control.demo_path import demo_waypoints
+from kbcrane_path.waypoints_file import load_demo_path
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def test_demo_path_meets_paper_tracking(demo_run) -> None:
     s = r.summary(0)
     print("\nclosed loop, demo path, Table 4 gains:\n" + json.dumps(s, indent=1))
     print(f"wall {r.wall_time:.1f} s for {r.k} copies x {r.duration:.1f} s ({r.real_time_factor:.0f} crane-s per s)")
-    assert r.plan_duration > 60.0 and len(demo_waypoints()) >= 6
+    assert r.plan_duration > 60.0 and len(load_demo_path().waypoints) >= 6
     assert r.max_abs_e[0, 0] < 0.04, "slew"
     assert np.all(r.max_abs_e[0, 1:] < 0.01), "cylinders"
 

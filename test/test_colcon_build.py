@@ -38,6 +38,6 @@ def test_colcon_builds_all_five_packages(tmp_path):
         assert (install / "share" / "ament_index" / "resource_index" / "packages" / pkg).exists()
     generated = list(install.glob("lib/python3*/site-packages/kbcrane_msgs/srv/_move_waypoints.py"))
     assert generated, "kbcrane_msgs Python interfaces were not generated"
-    # The Fast DDS profile every node loads (kbcrane_path.ros_io.UDP_PROFILE) is package data.
+    # The Fast DDS profile every node loads (kbcrane_base.UDP_PROFILE) is package data.
     profile = list(install.glob("lib/python3*/site-packages/kbcrane_path/fastdds_udp.xml"))
     assert profile, "kbcrane_path/fastdds_udp.xml was not installed"

@@ -16,44 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_helpers import (
-    E2E_WAYPOINTS,
-    Graph,
-    NodeProcess,
-    assert_tracks_like_the_paper,
-    graph_cmd,
-    wait_at_rest,
-    wait_until,
-)
 
-from kbcrane_path.client import CraneClient
-from kbcrane_path.recording import load_run
+from kbcrane_cli.client import CraneClient
+from kbcrane_cli.recording import load_run
+from kbcrane_testing.e2e import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
+from kbcrane_testing.processes import Graph, NodeProcess, graph_cmd, wait_until
 
 pytestmark = [pytest.mark.e2e]
-
-def _client(ns: str, timeout: float = 10.0) -> CraneClient:
-    return CraneClient(namespace=ns, timeout=timeout, node_name=f"e2e_client_{time.monotonic_ns() % 100000}")
-
-
-def _wait_graph_ready(client: CraneClient, graph: Graph, timeout: float = 30.0) -> None:
-    """Ready when actuator_state flows, the path node publishes status and all processes live."""
-    from sensor_msgs.msg import JointState
-
-    from kbcrane_msgs.msg import ActuatorSetpoint
-    from kbcrane_path.ros_io import LISTEN_QOS
-
-    states: list[int] = []
-    setpoints: list[int] = []
-    subs = [client.node.create_subscription(JointState, "actuator_state", lambda _m: states.append(1), LISTEN_QOS),
-            # The path node streams its hold setpoint once it has state: then goals can be planned.
-            client.node.create_subscription(ActuatorSetpoint, "setpoint", lambda _m: setpoints.append(1), LISTEN_QOS)]
-    ok = client.spin_until(
-        lambda: len(states) > 100 and len(setpoints) > 20 and client.latest_status(timeout=0.0) is not None, timeout)
-    for sub in subs:
-        client.node.destroy_subscription(sub)
-    assert ok and graph.all_alive(), "graph did not come up:\n" + graph.logs()
-    client.spin_for(1.0)  # let the controller lock onto a hold setpoint
-
 
 @pytest.fixture
 def graph(ros_isolated, tmp_path):
@@ -64,8 +33,8 @@ def graph(ros_isolated, tmp_path):
 
 def test_multi_waypoint_goal_tracks_like_the_paper(graph, tmp_path):
     rec = graph.start_recorder(tmp_path / "run.mcap")
-    with _client(graph.ns) as client:
-        _wait_graph_ready(client, graph)
+    with e2e_client(graph.ns) as client:
+        wait_graph_ready(client, graph)
         res = client.move(E2E_WAYPOINTS)
         assert res.accepted, res.message
         assert 5.0 < res.duration < 120.0
@@ -89,8 +58,8 @@ BAD_GOALS = [
 
 
 def test_bad_goals_are_rejected_by_name_and_the_graph_still_works(graph):
-    with _client(graph.ns, timeout=30.0) as client:
-        _wait_graph_ready(client, graph)
+    with e2e_client(graph.ns, timeout=30.0) as client:
+        wait_graph_ready(client, graph)
         for label, waypoints, words in BAD_GOALS:
             res = client.move(waypoints, timeout=60.0)
             assert not res.accepted, f"{label} goal was accepted"
@@ -131,8 +100,8 @@ def _sim_diagnostics(client: CraneClient, timeout: float = 3.0) -> dict[str, str
 
 def test_kill_controller_mid_move_sim_goes_neutral_and_stops(graph, tmp_path):
     rec = graph.start_recorder(tmp_path / "kill_control.mcap")
-    with _client(graph.ns) as client:
-        _wait_graph_ready(client, graph)
+    with e2e_client(graph.ns) as client:
+        wait_graph_ready(client, graph)
         res = client.move([[1.0, 1.60, 1.30]])
         assert res.accepted, res.message
         client.spin_for(4.0)  # at cruise speed
@@ -162,15 +131,15 @@ def test_kill_controller_mid_move_sim_goes_neutral_and_stops(graph, tmp_path):
     assert neutral_after < 100.0
     assert t_stop < 0.5
     # The survivor did not stall. Over Fast DDS shared memory it sometimes did, 1-3 s inside
-    # publish() (see kbcrane_path.ros_io.use_udp_user_traffic_by_default and bench/bench_kill.py).
+    # publish() (see kbcrane_base.use_udp_user_traffic_by_default and bench/bench_kill.py).
     assert gap < 0.25, f"sim stalled {gap:.3f} s after the controller died"
     assert np.all(creep < 0.05 * np.array([0.08, 0.0256, 0.0288])), creep
 
 
 def test_kill_path_node_mid_move_controller_holds(graph, tmp_path):
     rec = graph.start_recorder(tmp_path / "kill_path.mcap")
-    with _client(graph.ns) as client:
-        _wait_graph_ready(client, graph)
+    with e2e_client(graph.ns) as client:
+        wait_graph_ready(client, graph)
         res = client.move([[-1.0, 1.40, 1.50]])
         assert res.accepted, res.message
         client.spin_for(4.0)
@@ -200,10 +169,10 @@ def _shm_ports_mapped(pid: int) -> list[str]:
 
 
 def test_nodes_carry_user_data_over_udp_not_shared_memory(ros_isolated, tmp_path):
-    """The fix for the stalls after a kill (kbcrane_path.ros_io.use_udp_user_traffic_by_default):
+    """The fix for the stalls after a kill (kbcrane_base.use_udp_user_traffic_by_default):
     a node started with no profile of the user's maps no shared-memory port. As a control, the
     same node under a profile with Fast DDS's defaults does map one, so the check can fail."""
-    from kbcrane_path.ros_io import FASTDDS_DEFAULTS_PROFILE_XML, PROFILES_ENV
+    from kbcrane_base.dds import FASTDDS_DEFAULTS_PROFILE_XML, PROFILES_ENV
 
     defaults = tmp_path / "fastdds_defaults.xml"
     defaults.write_text(FASTDDS_DEFAULTS_PROFILE_XML)
@@ -239,8 +208,8 @@ def _rss_kb(pid: int) -> int:
 
 
 def test_fifty_goals_per_second_for_twenty_seconds(graph):
-    with _client(graph.ns, timeout=10.0) as client:
-        _wait_graph_ready(client, graph)
+    with e2e_client(graph.ns, timeout=10.0) as client:
+        wait_graph_ready(client, graph)
         from kbcrane_msgs.msg import Waypoint
         from kbcrane_msgs.srv import MoveWaypoints
 
@@ -274,10 +243,10 @@ def test_fifty_goals_per_second_for_twenty_seconds(graph):
 def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     import subprocess
 
-    from graph_helpers import REPO
+    repo = Path(__file__).resolve().parents[1]
 
     run_dir = tmp_path / "demo"
-    result = subprocess.run([str(REPO / "scripts" / "demo.sh"), "--short", "--run-dir", str(run_dir)],
+    result = subprocess.run([str(repo / "scripts" / "demo.sh"), "--short", "--run-dir", str(run_dir)],
                             capture_output=True, text=True, timeout=400)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     pngs = sorted(p.name for p in run_dir.glob("*.png"))

@@ -8,10 +8,11 @@ import random
 import signal
 
 import pytest
-from graph_helpers import BIN, CONFIG, E2E_WAYPOINTS, Graph, Proc, assert_tracks_like_the_paper, wait_at_rest
-from test_graph_e2e import _client, _wait_graph_ready
 
+from kbcrane_base.share import default_crane_file
 from kbcrane_hw.bus import ensure_multicast_route
+from kbcrane_testing.e2e import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
+from kbcrane_testing.processes import Graph, Proc, executable
 
 pytestmark = [pytest.mark.e2e]
 
@@ -21,8 +22,8 @@ def hw_graph(ros_isolated, tmp_path):
     assert ensure_multicast_route(), "udp_multicast needs the private namespace (scripts/isolated.sh)"
     channel = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
     port = random.randint(20000, 60000)
-    emulator = Proc("emulator", [str(BIN / "kbcrane_can_emulator"), "--interface", "udp_multicast",
-                                 "--channel", channel, "--plant", "sim", "--params", str(CONFIG),
+    emulator = Proc("emulator", [executable("kbcrane_can_emulator"), "--interface", "udp_multicast",
+                                 "--channel", channel, "--plant", "sim", "--params", str(default_crane_file()),
                                  "--ros-args", "-p", f"udp_port:={port}"], tmp_path)
     g = Graph(tmp_path, nodes=("hw", "control", "path"),
               overrides={"hw": {"interface": "udp_multicast", "channel": channel, "udp_port": port}})
@@ -33,8 +34,8 @@ def hw_graph(ros_isolated, tmp_path):
 
 def test_move_through_can_and_the_emulator_tracks_like_the_sim(hw_graph, tmp_path):
     rec = hw_graph.start_recorder(tmp_path / "hw.mcap")
-    with _client(hw_graph.ns) as client:
-        _wait_graph_ready(client, hw_graph, timeout=40.0)
+    with e2e_client(hw_graph.ns) as client:
+        wait_graph_ready(client, hw_graph, timeout=40.0)
         res = client.move(E2E_WAYPOINTS)
         assert res.accepted, res.message
         final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)

@@ -8,10 +8,10 @@ from pathlib import Path
 
 from rclpy.action import ActionClient
 
+from kbcrane_base.qos import STREAM_QOS
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
 from kbcrane_msgs.srv import MoveWaypoints
-from kbcrane_path.ros_io import STREAM_QOS
 
 PEER = str(Path(__file__).parent / "peers" / "interface_peer.py")
 

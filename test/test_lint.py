@@ -11,6 +11,6 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_ruff_check_is_clean():
     ruff = Path(sys.executable).parent / "ruff"
-    result = subprocess.run([str(ruff), "check", "src", "test", "bench", "scripts", "conftest.py"],
+    result = subprocess.run([str(ruff), "check", "src", "test", "bench", "scripts"],
                             cwd=REPO, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-2000:]

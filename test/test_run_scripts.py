@@ -11,7 +11,10 @@ import time
 from pathlib import Path
 
 import pytest
-from graph_helpers import REPO, wait_until
+
+from kbcrane_testing.processes import wait_until
+
+REPO = Path(__file__).resolve().parents[1]
 
 pytestmark = [pytest.mark.e2e]
 

@@ -1,5 +1,6 @@
-# Shared by run_sim.sh and run_hw.sh: start each node as its own process, supervise, stop.
-# Sourced, not run. Expects: here (repo), VENV_BIN, PARAMS, NS, RUN_DIR.
+# Shared by run_sim.sh and run_hw.sh: find the nodes, start each as its own process, supervise,
+# stop. Sourced, not run. Expects: here (repo); kb_use_nodes sets how nodes are found,
+# kb_common_args sets PARAMS, NS, RUN_DIR.
 
 KB_PIDS=()
 KB_NAMES=()
@@ -7,10 +8,65 @@ KB_STOPPING=0
 
 kb_log() { printf '[%s] %s\n' "$(basename "$0" .sh)" "$*" >&2; }
 
-# kb_start NAME EXECUTABLE [ARGS...]: one node process, output in $RUN_DIR/logs/NAME.log
+# kb_use_nodes: which nodes to run, said on stderr. The project's venv when there is one
+# (KBCRANE_VENV, or .venv in this checkout); else a sourced colcon install (the nodes in
+# <prefix>/lib/<package>/ of an AMENT_PREFIX_PATH entry, as ros2 run finds them) or the nodes
+# on PATH; only when none of these has them is the venv set up (scripts/setup.sh).
+KB_VENV=""
+kb_use_nodes() {
+  local venv="${KBCRANE_VENV:-$here/.venv}" prefix
+  if [ -n "${KBCRANE_VENV:-}" ] || [ -x "$venv/bin/python" ]; then
+    [ -x "$venv/bin/kbcrane_sim_node" ] || "$here/scripts/setup.sh"
+    KB_VENV="$venv"
+    kb_log "nodes from the venv $venv"
+  elif prefix="$(kb_installed_prefix)"; then
+    kb_log "nodes from the install $prefix (AMENT_PREFIX_PATH)"
+  elif command -v kbcrane_sim_node >/dev/null 2>&1; then
+    kb_log "nodes from PATH ($(dirname "$(command -v kbcrane_sim_node)"))"
+  else
+    kb_log "no venv and no installed kbcrane nodes (source install/setup.bash?): setting up $venv"
+    "$here/scripts/setup.sh"
+    KB_VENV="$venv"
+  fi
+}
+
+# kb_installed_prefix: the first AMENT_PREFIX_PATH entry that has kbcrane_bringup installed.
+kb_installed_prefix() {
+  local p
+  local IFS=:
+  for p in ${AMENT_PREFIX_PATH:-}; do
+    [ -f "$p/share/ament_index/resource_index/packages/kbcrane_bringup" ] && { echo "$p"; return 0; }
+  done
+  return 1
+}
+
+# kb_exe PACKAGE EXECUTABLE: the command of an executable of a package.
+kb_exe() {
+  local pkg="$1" exe="$2" p
+  if [ -n "$KB_VENV" ]; then echo "$KB_VENV/bin/$exe"; return; fi
+  local IFS=:
+  for p in ${AMENT_PREFIX_PATH:-}; do
+    [ -x "$p/lib/$pkg/$exe" ] && { echo "$p/lib/$pkg/$exe"; return; }
+  done
+  command -v "$exe" || echo "$exe"
+}
+
+# kb_crane_file: the installed crane file (share/kbcrane_bringup/config/hmf2020k4.yaml), found
+# as the ament index finds it.
+kb_crane_file() {
+  local prefix
+  if [ -n "$KB_VENV" ]; then prefix="$KB_VENV"; else prefix="$(kb_installed_prefix)" || prefix="$here/src/kbcrane_bringup"; fi
+  if [ -f "$prefix/share/kbcrane_bringup/config/hmf2020k4.yaml" ]; then
+    echo "$prefix/share/kbcrane_bringup/config/hmf2020k4.yaml"
+  else
+    echo "$here/src/kbcrane_bringup/config/hmf2020k4.yaml"
+  fi
+}
+
+# kb_start NAME PACKAGE EXECUTABLE [ARGS...]: one node process, output in $RUN_DIR/logs/NAME.log
 kb_start() {
-  local name="$1" exe="$2"; shift 2
-  "$VENV_BIN/$exe" "$@" --ros-args -r "__ns:=$NS" --params-file "$PARAMS" ${KB_ROS_ARGS[@]+"${KB_ROS_ARGS[@]}"} \
+  local name="$1" pkg="$2" exe="$3"; shift 3
+  "$(kb_exe "$pkg" "$exe")" "$@" --ros-args -r "__ns:=$NS" --params-file "$PARAMS" ${KB_ROS_ARGS[@]+"${KB_ROS_ARGS[@]}"} \
     > "$RUN_DIR/logs/$name.log" 2>&1 &
   KB_PIDS+=("$!")
   KB_NAMES+=("$name")
@@ -64,7 +120,7 @@ kb_supervise() {
 
 # kb_common_args "$@": parse --params, --ns, --run-dir; the rest stays in KB_REST.
 kb_common_args() {
-  PARAMS="$here/config/hmf2020k4.yaml"
+  PARAMS="$(kb_crane_file)"
   NS="/kbcrane"
   RUN_DIR=""
   KB_REST=()

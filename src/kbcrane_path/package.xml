@@ -3,7 +3,7 @@
 <package format="3">
   <name>kbcrane_path</name>
   <version>0.1.0</version>
-  <description>Actuator-space point-to-point path generator (Jensen et al. 2020, eqs 18-28) and the kbcrane command line.</description>
+  <description>Actuator-space point-to-point path generator (Jensen et al. 2020, eqs 18-28) and its node.</description>
   <maintainer email="kbcrane@example.org">kbcrane developers</maintainer>
   <license>Apache-2.0</license>
 

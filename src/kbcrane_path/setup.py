@@ -6,7 +6,6 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={package_name: ["fastdds_udp.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -15,12 +14,11 @@ setup(
     zip_safe=True,
     maintainer="kbcrane developers",
     maintainer_email="kbcrane@example.org",
-    description="Actuator-space point-to-point path generator (Jensen et al. 2020, eqs 18-28) and the kbcrane command line.",
+    description="Actuator-space point-to-point path generator (Jensen et al. 2020, eqs 18-28) and its node.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "kbcrane_path_node = kbcrane_path.path_node:main",
-            "kbcrane = kbcrane_path.cli:main",
         ],
     },
 )

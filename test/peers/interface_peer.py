@@ -16,11 +16,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
+from kbcrane_base.qos import STREAM_QOS
+from kbcrane_base.realtime import PeriodicLoop
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint
 from kbcrane_msgs.srv import MoveWaypoints
-from kbcrane_path.realtime import PeriodicLoop
-from kbcrane_path.ros_io import STREAM_QOS
 
 
 def serve(node: Node) -> None:

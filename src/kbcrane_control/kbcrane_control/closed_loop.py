@@ -31,7 +31,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from .control_law import as_gain_matrix
 from .controller import ControllerConfig, default_config
-from .demo_path import demo_start, demo_waypoints
 from .objective import C1, C2, ObjectiveAccumulator
 
 #: |u_raw| at or above this counts as saturated.
@@ -180,7 +179,7 @@ def default_plant(k: int, seed: int = 0, params: Any = None) -> Plant:
     if params is None:
         from_params = getattr(SimParams, "from_params", None)
         if from_params is not None:
-            from kbcrane_path.params_file import load_node_params
+            from kbcrane_base.params_file import load_node_params
 
             params = from_params(load_node_params("kbcrane_sim_node"))
         else:
@@ -190,7 +189,7 @@ def default_plant(k: int, seed: int = 0, params: Any = None) -> Plant:
 
 def default_planner_config() -> Any:
     """The path generator's configuration of the default crane file."""
-    from kbcrane_path.params_file import load_node_params
+    from kbcrane_base.params_file import load_node_params
     from kbcrane_path.planner import PlannerConfig
 
     return PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
@@ -283,6 +282,7 @@ def run_closed_loop(
     deadband_compensation : override the controller's per-actuator eq 34 switch.
     """
     from kbcrane_path.planner import plan_waypoints
+    from kbcrane_path.waypoints_file import load_demo_path
 
     cfg = controller if controller is not None else default_config()
     n = cfg.n
@@ -290,8 +290,9 @@ def run_closed_loop(
     if k is None:
         k = gains.shape[0] if gains.ndim == 2 else 1
     gains = as_gain_matrix(gains, k, n)
-    x_start = demo_start() if start is None else np.asarray(start, dtype=float)
-    wps = demo_waypoints() if waypoints is None else np.asarray(waypoints, dtype=float)
+    demo = load_demo_path() if start is None or waypoints is None else None
+    x_start = np.asarray(demo.start if start is None else start, dtype=float)
+    wps = np.asarray(demo.waypoints if waypoints is None else waypoints, dtype=float)
     plan = plan_waypoints(x_start, wps, planner if planner is not None else default_planner_config())
 
     if plant is None:

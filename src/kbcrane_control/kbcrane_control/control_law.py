@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from kbcrane_path.limits import ActuatorLimits
+from kbcrane_base.limits import ActuatorLimits
 
 #: Table 4: proportional gains of the HMF 2020K4 from the GA [1/rad, 1/m, 1/m].
 TABLE4_K_P: tuple[float, float, float] = (4.68, 4.72, 19.71)

@@ -4,14 +4,14 @@ Thin shell around :class:`kbcrane_control.controller.Controller`:
 
 - subscribes ``actuator_state`` (sensor_msgs/JointState) and ``setpoint``
   (kbcrane_msgs/ActuatorSetpoint); the 1 kHz loop takes the newest of each itself on its tick,
-  as serialized bytes decoded by :mod:`kbcrane_control.cdr` (``input_mode: take_raw``, default;
+  as serialized bytes decoded by :mod:`kbcrane_base.cdr` (``input_mode: take_raw``, default;
   ~18 us per take instead of ~90 us for a message object). ``take`` uses
-  :class:`kbcrane_path.ros_io.PolledSubscription` (message objects) and ``callback`` executor
+  :class:`kbcrane_base.PolledSubscription` (message objects) and ``callback`` executor
   callbacks into a one-slot hand-off; both kept for the measurement in the README;
 - publishes ``valve_command`` (kbcrane_msgs/ValveCommand: u, u_raw, state, and the reference
   and error the cycle used) every cycle;
 - runs the loop on a dedicated thread on absolute deadlines
-  (:class:`kbcrane_path.realtime.PeriodicLoop`, optional SCHED_FIFO + affinity; ``loop_mode:
+  (:class:`kbcrane_base.realtime.PeriodicLoop`, optional SCHED_FIFO + affinity; ``loop_mode:
   timer`` switches to an rclpy timer, kept for the measurement);
 - gains and deadbands are parameters changeable at runtime (validated as a whole, applied
   atomically between two cycles); timeouts, rates and the actuator set are fixed at start;
@@ -41,22 +41,19 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from kbcrane_base.cdr import CdrError, decode_actuator_setpoint, decode_joint_state
+from kbcrane_base.diagnostics import DiagnosticsPublisher, diagnostic_status
+from kbcrane_base.limits import LIMIT_PARAMS, ActuatorLimits
+from kbcrane_base.node_params import declare_params
+from kbcrane_base.node_runner import run_node
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.polled import PolledSubscription
+from kbcrane_base.qos import STREAM_QOS
+from kbcrane_base.realtime import LoopStats, PeriodicLoop
+from kbcrane_base.slot import LatestSlot
+from kbcrane_base.stamps import stamp_from_ns, stamp_to_ns
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-from kbcrane_path.limits import LIMIT_PARAMS, ActuatorLimits, ConfigError
-from kbcrane_path.realtime import LoopStats, PeriodicLoop
-from kbcrane_path.ros_io import (
-    STREAM_QOS,
-    DiagnosticsPublisher,
-    LatestSlot,
-    PolledSubscription,
-    declare_params,
-    diagnostic_status,
-    run_node,
-    stamp_from_ns,
-    stamp_to_ns,
-)
 
-from .cdr import CdrError, decode_actuator_setpoint, decode_joint_state
 from .controller import (
     NODE_NAME,
     Controller,
@@ -154,10 +151,10 @@ class _NeverExecuted(CallbackGroup):
 
 
 class RawPolledSubscription:
-    """Like :class:`kbcrane_path.ros_io.PolledSubscription`, but takes serialized bytes.
+    """Like :class:`kbcrane_base.PolledSubscription`, but takes serialized bytes.
 
     ``take_latest`` drains the reader and returns ``(bytes, received_ns)`` of the newest, or
-    None. Decoding is left to :mod:`kbcrane_control.cdr` (only the needed fields).
+    None. Decoding is left to :mod:`kbcrane_base.cdr` (only the needed fields).
     """
 
     def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile = STREAM_QOS) -> None:
@@ -335,7 +332,7 @@ class ControlNode(Node):
     def _take_state(self, msg: Any, rx_ns: int, now: float, now_sys: int) -> None:
         if self._raw:
             try:
-                stamp, names, position = decode_joint_state(msg)
+                stamp, names, position, _velocity = decode_joint_state(msg)
             except CdrError:
                 self.bad_state_msgs += 1
                 return
@@ -365,7 +362,7 @@ class ControlNode(Node):
     def _take_setpoint(self, msg: Any, rx_ns: int, now: float, now_sys: int) -> None:
         if self._raw:
             try:
-                stamp_ns, position, velocity = decode_actuator_setpoint(msg)
+                stamp_ns, position, velocity, _moving, _goal = decode_actuator_setpoint(msg)
             except CdrError:
                 self.bad_setpoint_msgs += 1
                 return

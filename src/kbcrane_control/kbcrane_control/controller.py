@@ -49,8 +49,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from kbcrane_path.limits import ActuatorLimits, ConfigError
-from kbcrane_path.param_values import number, numbers
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.param_values import ConfigError, number, numbers
 
 from .control_law import control_law, hold_law
 from .deadband import U_TILDE, compensate, validate_deadband
@@ -202,7 +202,7 @@ def _floats(params: Mapping[str, Any], key: str, n: int) -> tuple[float, ...]:
 
 def default_config(path: str | None = None) -> ControllerConfig:
     """The controller configuration of the default crane file (config/hmf2020k4.yaml)."""
-    from kbcrane_path.params_file import load_node_params
+    from kbcrane_base.params_file import load_node_params
 
     return ControllerConfig.from_params(load_node_params(NODE_NAME, path))
 

@@ -3,7 +3,7 @@
 The objective of an individual (a gain set k_p = [k_p,1, k_p,2, k_p,3], eq 29) is eq 30 over
 the closed loop of :mod:`kbcrane_control.closed_loop` -- path core + controller core (eq 29,
 eq 34) + sim core at 1 kHz over a waypoint list (default the demo path of
-:mod:`kbcrane_control.demo_path`) plus a settle time -- with the same per-step semantics:
+``demo_path.yaml`` of kbcrane_bringup) plus a settle time -- with the same per-step semantics:
 
 1. x_ref(t_i), v_ref(t_i) from the planner, sampled exactly (precomputed once per problem:
    the reference does not depend on the gains);
@@ -47,13 +47,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from kbcrane_base.jit import HAVE_NUMBA, jit
 from kbcrane_sim.integrator import advance as _advance
-from kbcrane_sim.jit import HAVE_NUMBA, jit
 from kbcrane_sim.layout import S_X as _S_X
 
 from .control_law import TABLE4_K_P
 from .controller import NODE_NAME, ControllerConfig
-from .demo_path import demo_start, demo_waypoints
 from .ga import GaConfig, GaResult, run_ga
 from .objective import C1, C2, ObjectiveTerms
 
@@ -114,7 +113,7 @@ def make_problem(
     :param segments: use only the first ``segments`` waypoints (a shortened path, quick runs).
     :param speed_scale: the planner's speed scale in (0, 1].
     """
-    from kbcrane_path.params_file import load_node_params
+    from kbcrane_base.params_file import load_node_params
     from kbcrane_path.planner import PlannerConfig, plan_waypoints
     from kbcrane_sim.plant import SimParams
 
@@ -122,12 +121,15 @@ def make_problem(
     controller = ControllerConfig.from_params(load_node_params(NODE_NAME, pf))
     sim_params = SimParams.from_params(load_node_params("kbcrane_sim_node", pf))
     planner = PlannerConfig.from_params(load_node_params("kbcrane_path_node", pf))
+    from kbcrane_path.waypoints_file import load_demo_path
+
     demo = waypoints is None
-    wps = demo_waypoints() if demo else np.atleast_2d(np.asarray(waypoints, dtype=float))
+    demo_path = load_demo_path() if demo else None
+    wps = np.asarray(demo_path.waypoints, dtype=float) if demo_path else np.atleast_2d(np.asarray(waypoints, dtype=float))
     if start is not None:
         x0 = np.asarray(start, dtype=float)
     else:
-        x0 = demo_start() if demo else np.asarray(sim_params.initial_position, dtype=float)
+        x0 = np.asarray(demo_path.start, dtype=float) if demo_path else np.asarray(sim_params.initial_position, dtype=float)
     label = path_label or ("demo path" if demo else f"{len(wps)}-waypoint path")
     if segments is not None:
         if segments < 1:
@@ -344,8 +346,8 @@ def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[flo
 
     Table 4 (4.68, 4.72, 19.71) lies inside.
     """
-    from kbcrane_path.limits import ActuatorLimits
-    from kbcrane_path.params_file import load_node_params
+    from kbcrane_base.limits import ActuatorLimits
+    from kbcrane_base.params_file import load_node_params
 
     limits = ActuatorLimits.from_params(load_node_params(NODE_NAME, problem.params_file))
     goal_tolerance = load_node_params("kbcrane_path_node", problem.params_file).get("goal_tolerance")

@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``kbcrane tune`` with parsed arguments; returns the exit code."""
     import numpy as np
 
-    from kbcrane_path.params_file import ParamsFileError
+    from kbcrane_base.params_file import ParamsFileError
 
     from .ga import GaConfig
     from .tuning import ERROR_LIMIT, check_max_error, default_bounds, make_problem, tune, write_run
@@ -234,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: ``kbcrane tune ...`` (via kbcrane_path.cli) or ``python -m kbcrane_control.tuning_cli``."""
+    """Entry point: ``kbcrane tune ...`` (via kbcrane_cli.main) or ``python -m kbcrane_control.tuning_cli``."""
     parser = build_parser()
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     return run(args)

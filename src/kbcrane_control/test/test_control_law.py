@@ -7,6 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.params_file import load_node_params
 from kbcrane_control.control_law import (
     TABLE4_K_P,
     as_gain_matrix,
@@ -15,8 +17,6 @@ from kbcrane_control.control_law import (
     feed_forward_gains,
     hold_law,
 )
-from kbcrane_path.limits import ActuatorLimits
-from kbcrane_path.params_file import load_node_params
 
 KP = np.array(TABLE4_K_P)
 # Table 2: v_max out / in [rad/s, m/s, m/s] -> v_FF = 1 / v_max.

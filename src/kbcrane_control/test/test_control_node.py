@@ -22,22 +22,20 @@ import yaml
 
 pytest.importorskip("rclpy")
 
-from graph_helpers import kbcrane_cli
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 
+from kbcrane_base.polled import PolledSubscription
+from kbcrane_base.qos import STREAM_QOS
+from kbcrane_base.share import default_crane_file
+from kbcrane_base.stamps import stamp_from_ns, stamp_to_ns
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-from kbcrane_path.ros_io import (
-    STREAM_QOS,
-    PolledSubscription,
-    stamp_from_ns,
-    stamp_to_ns,
-)
+from kbcrane_testing.processes import kbcrane_cli
 
 NS = "/ctltest"
-CONFIG = Path(__file__).resolve().parents[3] / "config" / "hmf2020k4.yaml"
+CONFIG = default_crane_file()
 NAMES = ["slew", "main", "knuckle"]
 X0 = [0.0, 1.5, 1.4]
 K_P = np.array([4.68, 4.72, 19.71])

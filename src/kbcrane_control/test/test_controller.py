@@ -9,6 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import load_node_params
 from kbcrane_control.control_law import control_law
 from kbcrane_control.controller import (
     LEVEL_ERROR,
@@ -25,8 +27,6 @@ from kbcrane_control.controller import (
     severity,
 )
 from kbcrane_control.deadband import compensate
-from kbcrane_path.limits import ConfigError
-from kbcrane_path.params_file import load_node_params
 
 X0 = np.array([0.0, 1.5, 1.4])
 # The tables below are written for a 5 ms horizon (the crane file has 20 ms).

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kbcrane_base.params_file import load_node_params
 from kbcrane_control.closed_loop import run_closed_loop
 from kbcrane_control.controller import NODE_NAME, ControllerConfig
 from kbcrane_control.ga import GaConfig
@@ -33,7 +34,6 @@ from kbcrane_control.tuning import (
     write_run,
 )
 from kbcrane_control.tuning_report import GAINS_FILE, write_gains_fragment
-from kbcrane_path.params_file import load_node_params
 
 TABLE4 = [4.68, 4.72, 19.71]
 #: A short move (one triangle-profile segment of every actuator), ~5 s with the settle time.
@@ -101,9 +101,9 @@ def test_lower_bound_falls_back_to_the_papers_error_limits(short_problem, tmp_pa
 
     import yaml
 
-    from kbcrane_path.params_file import DEFAULT_PARAMS_FILE
+    from kbcrane_base.share import default_crane_file
 
-    doc = yaml.safe_load(Path(short_problem.params_file or DEFAULT_PARAMS_FILE).read_text())
+    doc = yaml.safe_load(Path(short_problem.params_file or default_crane_file()).read_text())
     doc["/**/kbcrane_path_node"]["ros__parameters"]["goal_tolerance"] = [0.0, 0.0, 0.0]
     f = tmp_path / "crane.yaml"
     f.write_text(yaml.safe_dump(doc))
@@ -223,7 +223,7 @@ def test_standalone_module_help() -> None:
 
 
 def test_kbcrane_cli_dispatches_tune(capsys: pytest.CaptureFixture[str]) -> None:
-    cli = pytest.importorskip("kbcrane_path.cli")
+    cli = pytest.importorskip("kbcrane_cli.main")
     with pytest.raises(SystemExit) as exc:
         cli.main(["tune", "--help"])
     assert exc.value.code == 0

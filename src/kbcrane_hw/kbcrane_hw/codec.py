@@ -2,7 +2,7 @@
 
 Pure core: imports neither rclpy nor messages. Configuration is fixed in a frozen
 :class:`CodecConfig`; :class:`Codec` validates it against the DBC once (raising
-:class:`~kbcrane_path.limits.ConfigError` with a readable reason) and then only returns result
+:class:`~kbcrane_base.limits.ConfigError` with a readable reason) and then only returns result
 codes (:class:`Status`) from the per-frame calls, never raises.
 
 Frames (default IDs, see the DBC for bit positions):
@@ -32,10 +32,22 @@ from typing import Any, Mapping, Sequence
 import can
 import cantools
 
-from kbcrane_path.limits import ConfigError
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.share import BRINGUP_PACKAGE, default_dbc_file, package_share
 
-#: The protocol description shipped with kbcrane.
-DEFAULT_DBC = Path(__file__).resolve().parents[3] / "config" / "kbcrane_io.dbc"
+
+def resolve_dbc_path(dbc: str) -> str:
+    """The DBC file a ``dbc_path`` parameter names: '' is the one installed with kbcrane
+    (``share/kbcrane_bringup/config/kbcrane_io.dbc``); a relative path is taken from the working
+    directory, else from ``share/kbcrane_bringup/`` (so ``config/kbcrane_io.dbc`` names the
+    installed one, as the crane file's comment says)."""
+    if not dbc:
+        return str(default_dbc_file())
+    path = Path(dbc)
+    if path.is_absolute() or path.exists():
+        return str(path.absolute())
+    installed = package_share(BRINGUP_PACKAGE) / path
+    return str(installed if installed.exists() else path.absolute())
 
 COUNTER_SIGNAL = "AliveCounter"
 CHECKSUM_SIGNAL = "Checksum"
@@ -181,7 +193,7 @@ class CodecConfig:
     """
 
     actuator_names: tuple[str, ...] = ("slew", "main", "knuckle")
-    dbc_path: str = str(DEFAULT_DBC)
+    dbc_path: str = field(default_factory=lambda: str(default_dbc_file()))
     command_frame: str = "VALVE_CMD"
     sensor_frame: str = "SENSOR_POS"
     status_frame: str = "IO_STATUS"
@@ -237,10 +249,7 @@ class CodecConfig:
         dbc = params.get("dbc_path", "") or d.dbc_path
         if not isinstance(dbc, str):
             raise ConfigError(f"parameter 'dbc_path' must be a string, got {dbc!r}")
-        if not Path(dbc).is_absolute():
-            # Relative paths: to the repository (where config/ lives), else to the working dir.
-            in_repo = DEFAULT_DBC.parents[1] / dbc
-            dbc = str(in_repo if in_repo.exists() else Path(dbc).resolve())
+        dbc = resolve_dbc_path(dbc)
         return cls(
             actuator_names=strs("actuator_names", d.actuator_names),
             dbc_path=dbc,

@@ -16,7 +16,7 @@ Fault injection, on request:
 
 Kinds: drop_sensor, bad_counter (frozen), bad_checksum, silent, sensor_invalid, ignore_commands.
 
-The core (:class:`IoEmulator`) imports no rclpy; it runs on :class:`kbcrane_path.realtime.PeriodicLoop`.
+The core (:class:`IoEmulator`) imports no rclpy; it runs on :class:`kbcrane_base.realtime.PeriodicLoop`.
 """
 
 from __future__ import annotations
@@ -34,6 +34,9 @@ import can
 import numpy as np
 import yaml
 
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import ParamsFileError, load_node_params
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import (
     IO_FAULT_CMD_CHECKSUM,
@@ -48,8 +51,6 @@ from kbcrane_hw.codec import (
     Status,
     counter_ok,
 )
-from kbcrane_path.limits import ActuatorLimits, ConfigError
-from kbcrane_path.params_file import ParamsFileError, load_node_params
 
 
 class Plant(Protocol):
@@ -416,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``kbcrane_can_emulator``."""
-    from kbcrane_path.realtime import PeriodicLoop
+    from kbcrane_base.realtime import PeriodicLoop
 
     rest, ros_params_file, overrides = split_ros_args(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(rest)

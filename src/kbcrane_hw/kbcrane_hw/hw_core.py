@@ -30,9 +30,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import can
 
+from kbcrane_base.param_values import ConfigError
 from kbcrane_hw.bus import ErrorKind, classify_error
 from kbcrane_hw.codec import CmdMode, Codec, IoState, SensorSample, Status, counter_ok
-from kbcrane_path.limits import ConfigError
 
 # SocketCAN error-frame classes (linux/can/error.h); python-can delivers them as is_error_frame.
 CAN_ERR_CRTL = 0x004

@@ -2,9 +2,9 @@
 
 Thin shell around :class:`kbcrane_hw.hw_core.HwCore`:
 
-- the 1 kHz loop thread (:class:`kbcrane_path.realtime.PeriodicLoop`) takes the newest
+- the 1 kHz loop thread (:class:`kbcrane_base.realtime.PeriodicLoop`) takes the newest
   ``valve_command`` (kbcrane_msgs/ValveCommand, field ``u``) itself
-  (:class:`kbcrane_path.ros_io.PolledSubscription`), and in the same tick drains the CAN
+  (:class:`kbcrane_base.PolledSubscription`), and in the same tick drains the CAN
   receive queue, runs every watchdog and sends at most one VALVE_CMD: the command frame only
   when a fresh valve_command was taken (no periodic task repeats a stale one), or the
   explicit neutral frame every tick while a fault or the estop holds;
@@ -29,26 +29,18 @@ from typing import Any
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from kbcrane_base.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, diagnostic_status
+from kbcrane_base.node_params import declare_params, refuse_parameter_changes
+from kbcrane_base.node_runner import run_node
+from kbcrane_base.param_values import ConfigError, number
+from kbcrane_base.polled import PolledSubscription
+from kbcrane_base.qos import STREAM_QOS
+from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.services import add_estop_services
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import Codec, CodecConfig
 from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore, describe
 from kbcrane_msgs.msg import ValveCommand
-from kbcrane_path.limits import ConfigError
-from kbcrane_path.param_values import number
-from kbcrane_path.realtime import PeriodicLoop
-from kbcrane_path.ros_io import (
-    ERROR,
-    OK,
-    STREAM_QOS,
-    WARN,
-    DiagnosticsPublisher,
-    PolledSubscription,
-    add_estop_services,
-    declare_params,
-    diagnostic_status,
-    refuse_parameter_changes,
-    run_node,
-)
 
 NODE_NAME = "kbcrane_hw_node"
 

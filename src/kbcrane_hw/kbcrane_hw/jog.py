@@ -33,11 +33,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import ParamsFileError, load_node_params
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import Codec, CodecConfig
 from kbcrane_hw.hw_core import NEUTRAL_FAULTS, ActuatorState, CommandInput, Fault, HwConfig, HwCore, describe
-from kbcrane_path.limits import ActuatorLimits, ConfigError
-from kbcrane_path.params_file import ParamsFileError, load_node_params
 
 #: Highest --speed accepted (fraction of the Table 2 top speed).
 SPEED_CAP = 0.2

@@ -19,6 +19,8 @@ from typing import Any
 
 import can
 
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import ParamsFileError, load_node_params
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.busload import frame_bits
 from kbcrane_hw.codec import (
@@ -31,8 +33,6 @@ from kbcrane_hw.codec import (
     Status,
     counter_ok,
 )
-from kbcrane_path.limits import ConfigError
-from kbcrane_path.params_file import ParamsFileError, load_node_params
 
 
 class ReadOnlyBus(can.BusABC):

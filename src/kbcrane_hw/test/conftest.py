@@ -10,10 +10,11 @@ from dataclasses import dataclass, field
 import can
 import pytest
 
+from kbcrane_base.params_file import load_node_params
 from kbcrane_hw.bus import FaultControl
 from kbcrane_hw.codec import CmdMode, Codec, CodecConfig, CommandSample
 from kbcrane_hw.hw_core import CommandInput, HwConfig, HwCore, StepResult
-from kbcrane_path.params_file import load_node_params
+from kbcrane_testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
 
 _channels = itertools.count()
 

@@ -11,8 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import load_node_params
+from kbcrane_base.share import default_dbc_file
 from kbcrane_hw.codec import (
-    DEFAULT_DBC,
     CmdMode,
     Codec,
     CodecConfig,
@@ -25,8 +27,6 @@ from kbcrane_hw.codec import (
     counter_ok,
     crc8_j1850,
 )
-from kbcrane_path.limits import ConfigError
-from kbcrane_path.params_file import load_node_params
 
 
 @pytest.fixture(scope="module")
@@ -219,7 +219,8 @@ def test_from_params_rejects_bad_types() -> None:
         CodecConfig.from_params({"position_offset": "abc"})
     with pytest.raises(ConfigError, match="command_id"):
         CodecConfig.from_params({"command_id": 1.5})
-    assert CodecConfig.from_params({"dbc_path": "config/kbcrane_io.dbc"}).dbc_path == str(DEFAULT_DBC)
+    assert CodecConfig.from_params({"dbc_path": "config/kbcrane_io.dbc"}).dbc_path == str(default_dbc_file())
+    assert CodecConfig.from_params({"dbc_path": ""}).dbc_path == str(default_dbc_file())
 
 
 def test_frame_ids_from_parameters(codec: Codec) -> None:

@@ -10,6 +10,8 @@ import can
 import numpy as np
 import pytest
 
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.params_file import load_node_params
 from kbcrane_hw.codec import (
     IO_FAULT_CMD_TIMEOUT,
     Codec,
@@ -21,8 +23,6 @@ from kbcrane_hw.codec import (
 )
 from kbcrane_hw.emulator import EmulatorConfig, IdealPlant, IoEmulator, parse_fault, split_ros_args
 from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore
-from kbcrane_path.limits import ActuatorLimits
-from kbcrane_path.params_file import load_node_params
 
 _ch = itertools.count()
 

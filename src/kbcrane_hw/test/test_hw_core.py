@@ -319,7 +319,7 @@ def test_classify_error() -> None:
 
 
 def test_config_validation() -> None:
-    from kbcrane_path.limits import ConfigError
+    from kbcrane_base.param_values import ConfigError
 
     with pytest.raises(ConfigError, match="sensor_timeout"):
         HwConfig.from_params({"sensor_timeout": 0.0005})

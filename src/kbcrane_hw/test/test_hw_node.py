@@ -21,11 +21,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from kbcrane_base.params_file import load_node_params
+from kbcrane_base.qos import STREAM_QOS
 from kbcrane_hw.bus import ensure_multicast_route
 from kbcrane_hw.codec import CmdMode, Codec, CodecConfig, CommandSample, FaultKind
 from kbcrane_msgs.msg import ValveCommand
-from kbcrane_path.params_file import load_node_params
-from kbcrane_path.ros_io import STREAM_QOS
 
 pytestmark = pytest.mark.e2e
 

@@ -9,13 +9,13 @@ import time
 import can
 import pytest
 
+from kbcrane_base.param_values import ConfigError
 from kbcrane_hw import jog as jog_mod
 from kbcrane_hw import probe as probe_mod
 from kbcrane_hw.busload import bus_load, frame_bits
 from kbcrane_hw.codec import Codec, CodecConfig
 from kbcrane_hw.hw_core import ActuatorState
 from kbcrane_hw.jog import SPEED_CAP, JogConfig, JogCore
-from kbcrane_path.limits import ConfigError
 
 
 def test_frame_bits() -> None:

@@ -176,7 +176,7 @@ class _InitHold:
 
 
 class _Slot:
-    """One-slot hand-off (the pure twin of kbcrane_path.ros_io.LatestSlot)."""
+    """One-slot hand-off (the pure twin of kbcrane_base.LatestSlot)."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()

@@ -5,7 +5,7 @@ state machine (:mod:`kbcrane_path.executive`). All names are relative, so
 ``--ros-args -r __ns:=/crane2`` runs a second crane.
 
 - ``actuator_state`` (sensor_msgs/JointState, by name): read on demand (``state_input:
-  poll``, a :class:`~kbcrane_path.ros_io.PolledSubscription` taken by the executor thread
+  poll``, a :class:`~kbcrane_base.PolledSubscription` taken by the executor thread
   when a goal arrives and by the 10 Hz status timer, and by the loop thread at
   ``STATE_POLL_RATE_HZ`` while a goal runs), so the 1 kHz state stream costs this node no
   Python callback per message; ``callback`` is kept for the measurement (README).
@@ -18,7 +18,7 @@ state machine (:mod:`kbcrane_path.executive`). All names are relative, so
 - A new goal while moving: controlled stop of the current goal, then the new goal is planned
   from the stop's end point (see :mod:`kbcrane_path.executive`).
 - ``setpoint`` (kbcrane_msgs/ActuatorSetpoint) at ``publish_rate_hz`` from a dedicated loop
-  thread (:class:`~kbcrane_path.realtime.PeriodicLoop`), stamped with the time it refers to
+  thread (:class:`~kbcrane_base.realtime.PeriodicLoop`), stamped with the time it refers to
   (system clock; the plan is sampled at that instant); the hold setpoint when idle.
 - ``path_status`` on every change and at 10 Hz; ``/diagnostics`` at 1 Hz.
 
@@ -46,28 +46,20 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from kbcrane_base.diagnostics import OK, WARN, DiagnosticsPublisher, diagnostic_status
+from kbcrane_base.limits import LIMIT_PARAMS
+from kbcrane_base.node_params import declare_params, refuse_parameter_changes
+from kbcrane_base.node_runner import run_node
+from kbcrane_base.polled import PolledSubscription
+from kbcrane_base.qos import SERVICE_QOS, STATUS_QOS, STREAM_QOS
+from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.stamps import stamp_from_ns
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
 from kbcrane_msgs.srv import MoveWaypoints
 from kbcrane_path.executive import AbortKind, Event, Goal, PathExecutive, PathState, Tolerances
-from kbcrane_path.limits import LIMIT_PARAMS
 from kbcrane_path.path_settings import NODE_NAME, STATE_POLL_RATE_HZ, STATUS_RATE_HZ, NodeSettings
 from kbcrane_path.planner import PlanError, PlannerConfig, plan_waypoints
-from kbcrane_path.realtime import PeriodicLoop
-from kbcrane_path.ros_io import (
-    OK,
-    SERVICE_QOS,
-    STATUS_QOS,
-    STREAM_QOS,
-    WARN,
-    DiagnosticsPublisher,
-    PolledSubscription,
-    declare_params,
-    diagnostic_status,
-    refuse_parameter_changes,
-    run_node,
-    stamp_from_ns,
-)
 from kbcrane_path.validation import check_speed_scale, check_waypoints
 
 _NS = 1_000_000_000

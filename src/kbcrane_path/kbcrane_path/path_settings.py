@@ -11,8 +11,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from kbcrane_path.limits import ConfigError
-from kbcrane_path.param_values import integer, number
+from kbcrane_base.param_values import ConfigError, integer, number
 
 NODE_NAME = "kbcrane_path_node"
 

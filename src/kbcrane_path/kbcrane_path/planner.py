@@ -44,8 +44,9 @@ from typing import Any
 
 import numpy as np
 
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.param_values import ConfigError
 from kbcrane_path.flow import peak_flow, stretch_for_budget
-from kbcrane_path.limits import ActuatorLimits, ConfigError
 from kbcrane_path.validation import (
     PlanError,
     check_speed_scale,

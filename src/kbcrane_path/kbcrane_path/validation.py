@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from kbcrane_path.limits import ActuatorLimits
+from kbcrane_base.limits import ActuatorLimits
 
 
 class PlanError(ValueError):

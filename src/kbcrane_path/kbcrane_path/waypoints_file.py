@@ -13,10 +13,13 @@ Inline (one argument per waypoint)::
 
     kbcrane move 0.5,1.5,1.4 -0.5,1.6,1.3
 
-YAML: a list of waypoints, or a mapping with ``waypoints`` and optionally ``speed_scale``;
-each waypoint a list of numbers or a mapping with ``position``::
+YAML: a list of waypoints, or a mapping with ``waypoints`` and optionally ``speed_scale`` and
+``start``; each waypoint a list of numbers or a mapping with ``position``. ``start`` is where the
+list is meant to begin: the offline tools start there (``kbcrane plan`` without ``--from``, the
+tuner); a goal sent to the crane always starts from its measured position::
 
     speed_scale: 0.5
+    start: [0.0, 1.5, 1.4]
     waypoints:
       - [0.5, 1.5, 1.4]
       - position: [-0.5, 1.6, 1.3]
@@ -50,10 +53,12 @@ class WaypointList:
 
     :param waypoints: positions per waypoint, actuator order [rad or m].
     :param speed_scale: the file's ``speed_scale`` (YAML only), or None when it has none.
+    :param start: the file's ``start`` (YAML only), or None when it has none.
     """
 
     waypoints: tuple[Waypoint, ...]
     speed_scale: float | None = None
+    start: Waypoint | None = None
 
 
 def _number(text: object, where: str, shown: str | None = None) -> float:
@@ -184,14 +189,15 @@ def parse_yaml_text(text: str, name: str = "<yaml>") -> WaypointList:
     if root is None:
         raise WaypointsFileError(f"{name}: the file is empty")
     speed_scale: float | None = None
+    start: Waypoint | None = None
     seq = root
     if isinstance(root, yaml.MappingNode):
         keys = {k.value: (k, v) for k, v in root.value if isinstance(k, yaml.ScalarNode)}
-        unknown = sorted(set(keys) - {"waypoints", "speed_scale"})
+        unknown = sorted(set(keys) - {"waypoints", "speed_scale", "start"})
         if unknown:
             k, _ = keys[unknown[0]]
             raise WaypointsFileError(
-                f"{_yaml_where(name, k)}: unknown key {unknown[0]!r} (expected 'waypoints', 'speed_scale')"
+                f"{_yaml_where(name, k)}: unknown key {unknown[0]!r} (expected 'waypoints', 'speed_scale', 'start')"
             )
         if "waypoints" not in keys:
             raise WaypointsFileError(f"{_yaml_where(name, root)}: no 'waypoints' key")
@@ -202,13 +208,19 @@ def parse_yaml_text(text: str, name: str = "<yaml>") -> WaypointList:
             if not isinstance(node, yaml.ScalarNode):
                 raise WaypointsFileError(f"{where}: speed_scale must be a number")
             speed_scale = _number(_plain_scalar(node), where, node.value)
+        if "start" in keys:
+            start = _yaml_waypoint(keys["start"][1], name)
     if not isinstance(seq, yaml.SequenceNode):
         raise WaypointsFileError(f"{_yaml_where(name, seq)}: expected a list of waypoints, got {_describe(seq)}")
     if not seq.value:
         raise WaypointsFileError(f"{_yaml_where(name, seq)}: the waypoint list is empty")
     waypoints = [_yaml_waypoint(item, name) for item in seq.value]
     _check_lengths(waypoints, [_yaml_where(name, item) for item in seq.value])
-    return WaypointList(tuple(waypoints), speed_scale)
+    if start is not None and len(start) != len(waypoints[0]):
+        raise WaypointsFileError(
+            f"{_yaml_where(name, keys['start'][1])}: start has {len(start)} values, the waypoints {len(waypoints[0])}"
+        )
+    return WaypointList(tuple(waypoints), speed_scale, start)
 
 
 def load_waypoints_file(path: str | Path) -> WaypointList:
@@ -226,3 +238,11 @@ def load_waypoints_file(path: str | Path) -> WaypointList:
     if p.suffix.lower() == ".csv":
         return parse_csv_text(text, str(p))
     return parse_yaml_text(text, str(p))
+
+
+def load_demo_path() -> WaypointList:
+    """The demo waypoint list installed with kbcrane (``share/kbcrane_bringup/config/demo_path.yaml``:
+    the sim demo, the tuner and the closed-loop tests), with its ``start``."""
+    from kbcrane_base.share import demo_path_file
+
+    return load_waypoints_file(demo_path_file())

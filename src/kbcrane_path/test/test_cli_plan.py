@@ -12,8 +12,9 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kbcrane_path.cli import main
-from kbcrane_path.params_file import DEFAULT_PARAMS_FILE, load_node_params
+from kbcrane_base.params_file import load_node_params
+from kbcrane_base.share import default_crane_file
+from kbcrane_cli.main import main
 from kbcrane_path.plan_report import L_PER_MIN, format_plan, plan_report
 from kbcrane_path.planner import Plan, PlannerConfig, plan_waypoints
 
@@ -115,7 +116,7 @@ def test_cli_json_and_a_file_and_the_speed_scale(tmp_path: Path, capsys) -> None
 
 
 def test_cli_another_crane_file(tmp_path: Path, capsys) -> None:
-    doc = yaml.safe_load(DEFAULT_PARAMS_FILE.read_text())
+    doc = yaml.safe_load(default_crane_file().read_text())
     doc["/**/kbcrane_path_node"]["ros__parameters"]["pump_flow_max"] = 2.0e-4
     crane = tmp_path / "crane.yaml"
     crane.write_text(yaml.safe_dump(doc))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from kbcrane_path.cli import protect_negative_numbers
+from kbcrane_cli.main import protect_negative_numbers
 from kbcrane_path.waypoints_file import (
     WaypointsFileError,
     load_waypoints_file,
@@ -45,7 +45,7 @@ def test_negative_numbers_stay_positional() -> None:
         " -.5,1,1",
         "-q",
     ]
-    from kbcrane_path.cli import build_parser
+    from kbcrane_cli.main import build_parser
 
     args = build_parser().parse_args(protect_negative_numbers(["move", "0.1,1,1", "-0.5,1.6,1.3", "--no-wait"]))
     assert [w.strip() for w in args.waypoints] == ["0.1,1,1", "-0.5,1.6,1.3"] and args.no_wait

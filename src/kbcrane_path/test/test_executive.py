@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kbcrane_base.params_file import load_node_params
 from kbcrane_path.executive import AbortKind, Goal, PathExecutive, PathState, Tolerances
-from kbcrane_path.params_file import load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
 CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))

@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from kbcrane_path.limits import ActuatorLimits, ConfigError
-from kbcrane_path.params_file import DEFAULT_PARAMS_FILE, ParamsFileError, load_node_params
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import ParamsFileError, load_node_params
+from kbcrane_base.share import default_crane_file
 
 
 def test_node_section_merges_over_shared(tmp_path):
@@ -40,7 +42,7 @@ def test_missing_file_is_named(tmp_path):
 
 
 def test_default_crane_limits_are_the_papers():
-    limits = ActuatorLimits.from_params(load_node_params("kbcrane_path_node", DEFAULT_PARAMS_FILE))
+    limits = ActuatorLimits.from_params(load_node_params("kbcrane_path_node", default_crane_file()))
     assert limits.names == ("slew", "main", "knuckle")
     # Table 2 and eq 9
     np.testing.assert_allclose(limits.v_ref_max([True] * 3), [0.08, 0.0256, 0.0288])
@@ -83,7 +85,7 @@ def test_every_node_section_matches_in_any_namespace():
     """rcl matches a bare ``node:`` key only in the root namespace; the graph runs in /kbcrane."""
     import yaml
 
-    doc = yaml.safe_load(DEFAULT_PARAMS_FILE.read_text())
+    doc = yaml.safe_load(default_crane_file().read_text())
     bad = [key for key in doc if key != "/**" and not str(key).startswith("/**/")]
     assert not bad, f"sections that would not match a node in a namespace: {bad}"
 
@@ -91,7 +93,7 @@ def test_every_node_section_matches_in_any_namespace():
 def test_node_supervision_settings_from_the_crane_file():
     from kbcrane_path.path_settings import NodeSettings
 
-    s = NodeSettings.from_params(load_node_params("kbcrane_path_node", DEFAULT_PARAMS_FILE))
+    s = NodeSettings.from_params(load_node_params("kbcrane_path_node", default_crane_file()))
     assert s.path_tolerance == (0.1, 0.03, 0.03)
     assert s.goal_tolerance == (0.01, 0.003, 0.003)
     assert s.goal_time == 3.0 and s.state_timeout == 0.5

@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 import yaml
 
-from kbcrane_path.params_file import DEFAULT_PARAMS_FILE, load_node_params
+from kbcrane_base.params_file import load_node_params
+from kbcrane_base.share import default_crane_file
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
 CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
@@ -37,10 +38,10 @@ class FakeCrane:
         from sensor_msgs.msg import JointState
         from std_srvs.srv import Trigger
 
+        from kbcrane_base.qos import STATUS_QOS, STREAM_QOS
         from kbcrane_msgs.action import FollowWaypoints
         from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
         from kbcrane_msgs.srv import MoveWaypoints
-        from kbcrane_path.ros_io import STATUS_QOS, STREAM_QOS
 
         self.tn = tn
         node = tn.node
@@ -113,7 +114,7 @@ class FakeCrane:
 
 
 def params_with(tmp_path: Path, **changes: object) -> Path:
-    doc = yaml.safe_load(DEFAULT_PARAMS_FILE.read_text())
+    doc = yaml.safe_load(default_crane_file().read_text())
     doc[SECTION]["ros__parameters"].update(changes)
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(doc))
@@ -168,7 +169,7 @@ def test_goals_over_the_service(crane_node, capsys) -> None:
     assert resp.duration == pytest.approx(expected.duration, rel=1e-12)
     assert "goal 1: 2 waypoints" in resp.message
     # `kbcrane plan` (offline, the same parameters file) predicts what the node answered.
-    from kbcrane_path.cli import main as kbcrane
+    from kbcrane_cli.main import main as kbcrane
 
     assert kbcrane(["plan", "--from", ",".join(map(str, START)), "--json", *(",".join(map(str, w)) for w in wps)]) == 0
     assert json.loads(capsys.readouterr().out)["duration"] == pytest.approx(resp.duration, rel=1e-12)
@@ -378,9 +379,9 @@ def test_a_burst_of_goals_while_the_node_stalls_is_answered_in_full(crane_node) 
     newest 10 of a burst and the others' callers wait in vain.)"""
     import signal
 
+    from kbcrane_base.qos import SERVICE_QOS
     from kbcrane_msgs.msg import Waypoint
     from kbcrane_msgs.srv import MoveWaypoints
-    from kbcrane_path.ros_io import SERVICE_QOS
 
     proc, crane = crane_node()
     crane.publishing = True
@@ -424,9 +425,9 @@ def test_two_cranes_by_namespace(launch, test_node, tmp_path) -> None:
     """All names are relative: two nodes in /crane1 and /crane2 do not see each other."""
     from sensor_msgs.msg import JointState
 
+    from kbcrane_base.qos import STREAM_QOS
     from kbcrane_msgs.msg import ActuatorSetpoint, Waypoint
     from kbcrane_msgs.srv import MoveWaypoints
-    from kbcrane_path.ros_io import STREAM_QOS
 
     params = params_with(tmp_path)
     procs = [launch("kbcrane_path_node", ns=f"/crane{i}", params=params, name=f"path{i}") for i in (1, 2)]

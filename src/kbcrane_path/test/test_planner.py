@@ -10,8 +10,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from kbcrane_path.limits import ActuatorLimits, ConfigError
-from kbcrane_path.params_file import load_node_params
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import load_node_params
 from kbcrane_path.planner import Plan, PlanError, PlannerConfig, plan_waypoints
 
 CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))

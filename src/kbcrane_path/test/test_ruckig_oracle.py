@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 
-from kbcrane_path.limits import ActuatorLimits
-from kbcrane_path.params_file import load_node_params
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.params_file import load_node_params
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
 CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from kbcrane_sim.jit import jit
+from kbcrane_base.jit import jit
 from kbcrane_sim.layout import (
     A_AREA_A,
     A_AREA_B,

@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
+from kbcrane_base.jit import jit
 from kbcrane_sim.hydraulics import update_hydraulics
-from kbcrane_sim.jit import jit
 from kbcrane_sim.layout import (
     A_AREA_A,
     A_AREA_B,

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from kbcrane_sim.jit import jit
+from kbcrane_base.jit import jit
 
 if TYPE_CHECKING:
     from kbcrane_sim.sim_params import SimParams

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from kbcrane_sim.jit import jit
+from kbcrane_base.jit import jit
 from kbcrane_sim.kinematics import linkage_trig
 from kbcrane_sim.layout import (
     C_C1,

@@ -24,7 +24,7 @@ from typing import Any, Mapping, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from kbcrane_path.limits import ConfigError
+from kbcrane_base.param_values import ConfigError
 from kbcrane_sim import layout as L
 from kbcrane_sim.integrator import advance
 from kbcrane_sim.mechanics import actuator_dynamics

@@ -1,10 +1,10 @@
 """kbcrane_sim_node: the crane simulation in real time, with the hardware node's topics.
 
-Thin shell around :class:`kbcrane_sim.plant.CraneSim` and :class:`kbcrane_sim.command_gate.CommandGate`:
+Thin shell around :class:`kbcrane_sim.plant.CraneSim` and :class:`kbcrane_base.command_gate.CommandGate`:
 
-- a dedicated loop thread (:class:`kbcrane_path.realtime.PeriodicLoop`, ``publish_rate_hz``)
+- a dedicated loop thread (:class:`kbcrane_base.realtime.PeriodicLoop`, ``publish_rate_hz``)
   takes the newest ``valve_command`` (kbcrane_msgs/ValveCommand, field ``u``) itself
-  (:class:`kbcrane_path.ros_io.PolledSubscription`), advances the simulation to the wall
+  (:class:`kbcrane_base.PolledSubscription`), advances the simulation to the wall
   clock (one 1 ms step per tick; after a late tick it catches up, at most 50 steps), and
   publishes ``actuator_state`` (sensor_msgs/JointState: names in configured order, the
   sensors' position, filtered-difference velocity and effort = cylinder force);
@@ -34,25 +34,17 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from kbcrane_base.command_gate import ERRORS, CommandGate, Fault, describe
+from kbcrane_base.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, diagnostic_status
+from kbcrane_base.limits import LIMIT_PARAMS
+from kbcrane_base.node_params import declare_params, fixed_parameter_refusal
+from kbcrane_base.node_runner import run_node
+from kbcrane_base.param_values import integer
+from kbcrane_base.polled import PolledSubscription
+from kbcrane_base.qos import SERVICE_QOS, STREAM_QOS
+from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.services import add_estop_services
 from kbcrane_msgs.msg import ValveCommand
-from kbcrane_path.limits import LIMIT_PARAMS
-from kbcrane_path.param_values import integer
-from kbcrane_path.realtime import PeriodicLoop
-from kbcrane_path.ros_io import (
-    ERROR,
-    OK,
-    SERVICE_QOS,
-    STREAM_QOS,
-    WARN,
-    DiagnosticsPublisher,
-    PolledSubscription,
-    add_estop_services,
-    declare_params,
-    diagnostic_status,
-    fixed_parameter_refusal,
-    run_node,
-)
-from kbcrane_sim.command_gate import ERRORS, CommandGate, Fault, describe
 from kbcrane_sim.plant import CraneSim, SimParams
 
 NODE_NAME = "kbcrane_sim_node"

@@ -3,7 +3,7 @@
 Sources (one source of truth per number):
 
 - Table 2 top speeds, Table 1 natural frequencies and the position limits come from the
-  shared ``/**`` section through :class:`kbcrane_path.limits.ActuatorLimits`.
+  shared ``/**`` section through :class:`kbcrane_base.limits.ActuatorLimits`.
 - Valve flows are *derived*, never configured: ``Q_max_out = v_max_out * area_out[A_a]`` and
   ``Q_max_in = v_max_in * area_in[A_b]`` (paper eq 8 with Table 2), so the simulated top speed
   is Table 2 by construction.
@@ -22,8 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Mapping, Sequence
 
-from kbcrane_path.limits import ActuatorLimits, ConfigError
-from kbcrane_path.param_values import booleans, integer, number, numbers
+from kbcrane_base.limits import ActuatorLimits
+from kbcrane_base.param_values import ConfigError, booleans, integer, number, numbers
 
 #: Number of actuators the model has (slew, main, knuckle).
 N_ACTUATORS = 3

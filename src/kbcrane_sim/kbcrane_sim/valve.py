@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from kbcrane_sim.jit import jit
+from kbcrane_base.jit import jit
 
 
 @jit(inline=True)

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kbcrane_path.limits import ConfigError
-from kbcrane_sim.command_gate import CommandGate, Fault, describe
+from kbcrane_base.command_gate import CommandGate, Fault, describe
+from kbcrane_base.param_values import ConfigError
 from kbcrane_sim.kinematics import joint_angles, linkage_angle, linkage_length, tool_point
 from kbcrane_sim.plant import CraneSim, SimParams
 from kbcrane_sim.valve import compensator_factor, effective_opening, effective_opening_array

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kbcrane_path.params_file import load_node_params
+from kbcrane_base.params_file import load_node_params
 from kbcrane_sim.plant import CraneSim, SimParams
 
 DATA = Path(__file__).resolve().parent / "data" / "reference_trajectory.npz"

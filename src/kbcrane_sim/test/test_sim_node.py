@@ -8,12 +8,12 @@ from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from graph_helpers import kbcrane_cli
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from kbcrane_base.qos import STREAM_QOS
 from kbcrane_msgs.msg import ValveCommand
-from kbcrane_path.ros_io import STREAM_QOS
+from kbcrane_testing.processes import kbcrane_cli
 
 NS = "/simtest"
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kbcrane_path.limits import ConfigError
-from kbcrane_path.params_file import load_node_params
+from kbcrane_base.param_values import ConfigError
+from kbcrane_base.params_file import load_node_params
 from kbcrane_sim.mechanics import modal_frequencies, natural_frequencies
 from kbcrane_sim.plant import SimParams
 

@@ -1,0 +1,1 @@
+"""Test support of the kbcrane packages: processes, fixtures, end-to-end checks."""
