@@ -190,22 +190,41 @@
     cb_side_a: [true, true, true]
     cb_side_b: [true, false, true]
     # ASSUMPTION: crack pressures [Pa], 1.3 x the highest holding pressure in the position box
-    # with the rated payload (about 500 kg with these areas: knuckle 207 bar at worst), and
-    # pilot ratio. Above crack the CB valve relieves: an overloaded boom sinks.
+    # with the rated payload (about 500 kg with these areas: knuckle 207 bar at worst).
+    # Above crack the CB valve relieves: an overloaded boom sinks.
     cb_crack_pressure_a: [100.0e5, 280.0e5, 280.0e5]
     cb_crack_pressure_b: [100.0e5, 280.0e5, 280.0e5]
-    cb_pilot_ratio: [3.0, 3.0, 3.0]
+    # ASSUMPTION: pilot ratio rho of eqs 10, 12 (the paper gives none). The pilot path (fed
+    # line -> CB opening -> outflow of the overrunning chamber) is a pressure feedback whose
+    # gain grows with rho; at 3:1 it drives a self-excited oscillation of the metering CB
+    # valves that grows into a limit cycle of the coupled main/knuckle mode whenever main and
+    # knuckle move together (docs/sim-fidelity.md; hmf2020k4_cbv_unstable.yaml keeps it).
+    # Low ratios are the usual choice for unstable loads such as long booms (more stable, at
+    # the price of a higher pilot, i.e. pump, pressure when lowering: (p_crack - p_load) /
+    # (rho + A_b / A_a), below 130 bar here). Main and knuckle 1.5:1; the slew 1.2:1, whose
+    # CB valves meter its inertia whenever it brakes or moves slowly (at 3:1 it moves in
+    # stick-slip below ~20 % of top speed, at 1.5:1 its moving mode is barely damped).
+    cb_pilot_ratio: [1.2, 1.5, 1.5]
     cb_delta_p: 10.0e5              # closed to fully open [Pa], 10 bar (paper)
-    # ASSUMPTION: poppet first-order lag [s] and drop when fully open at full flow [Pa].
-    cb_time_constant: 0.02
+    # ASSUMPTION: poppet first-order lag [s] and drop when fully open at full flow [Pa]. The
+    # lag is phase lag inside the pilot feedback loop: 10 ms (a small cartridge poppet) keeps
+    # that loop stable at every pose; 20 ms with rho 1.5 still left subcritical limit cycles
+    # (a started motion at the upper poses fell into one, docs/sim-fidelity.md).
+    cb_time_constant: 0.01
     cb_open_pressure_drop: 5.0e5
     # --- friction in actuator space: stiction, Coulomb [N m, N, N], viscous [N m s/rad, N s/m]
     # ASSUMPTION (seal and slew-bearing friction). The viscous part lumps seal and structural
-    # damping: it gives damping ratios of about 0.1 at the natural frequencies (seal friction
-    # alone, ~1e4 N s/m, leaves the coupled main/knuckle mode and CB lowering oscillating).
+    # damping (the model's booms are rigid, paper Section 3; seal friction alone, ~1e4 N s/m,
+    # leaves the coupled main/knuckle mode and CB lowering oscillating). Set for the modes
+    # *while moving*, where the metering CB valves are part of them: main / knuckle 5e5 / 6e5
+    # N s/m keep the coupled main/knuckle mode (16-22 rad/s then) at a damping ratio of 0.05 or
+    # more over the workspace, so a started motion rings out in about a second and a payload
+    # (250 kg) does not tip it into the CB limit cycle; the slew 2e4 N m s/rad (damping ratio
+    # ~0.2 with valves closed) damps its ~4 rad/s mode, which the P loop's start from the
+    # deadband excites, and it still rings when its valve closes (docs/sim-fidelity.md).
     friction_static: [600.0, 3000.0, 2500.0]
     friction_coulomb: [400.0, 2000.0, 1600.0]
-    friction_viscous: [1.0e4, 3.0e5, 4.0e5]
+    friction_viscous: [2.0e4, 5.0e5, 6.0e5]
     # --- mechanics: slew column (rack and pinion), main and knuckle booms in the vertical plane
     gravity: 9.81
     column_inertia: 300.0           # ASSUMPTION [kg m^2] about the slew axis

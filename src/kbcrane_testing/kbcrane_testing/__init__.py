@@ -1,1 +1,0 @@
-"""Test support of the kbcrane packages: processes, fixtures, end-to-end checks."""
