@@ -37,9 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from kbcrane_control.closed_loop import run_closed_loop
-from kbcrane_control.ga import GaConfig
-from kbcrane_control.tuning import default_bounds, evaluate_population, make_problem, tune, write_run
+from kbcrane_control.tuning.closed_loop import run_closed_loop
+from kbcrane_control.tuning.ga import GaConfig
+from kbcrane_control.tuning.tuner import default_bounds, evaluate_population, make_problem, tune, write_run
 
 TARGET_S = 60.0
 

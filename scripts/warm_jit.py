@@ -25,11 +25,11 @@ def main() -> int:
     batch.step(np.zeros((2, params.n)), 10)
     batch.measure()
 
-    from kbcrane_control.closed_loop import run_closed_loop
+    from kbcrane_control.tuning.closed_loop import run_closed_loop
 
     run_closed_loop(k=1, waypoints=[[0.01, 1.501, 1.401]], settle=0.01)
 
-    from kbcrane_control.tuning import evaluate_population, make_problem, table4_gains
+    from kbcrane_control.tuning.tuner import evaluate_population, make_problem, table4_gains
 
     problem = make_problem(waypoints=[[0.01, 1.501, 1.401]], settle=0.01)
     evaluate_population(problem, np.array([table4_gains(), table4_gains()]), threads=1)

@@ -15,8 +15,8 @@ import pytest
 
 pytest.importorskip("kbcrane_sim.plant")
 
-from kbcrane_control.closed_loop import run_closed_loop
 from kbcrane_control.control_law import TABLE4_K_P
+from kbcrane_control.tuning.closed_loop import run_closed_loop
 from kbcrane_path.waypoints_file import load_demo_path
 
 

@@ -13,11 +13,16 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>kbcrane_msgs</exec_depend>
+  <exec_depend>kbcrane_base</exec_depend>
+  <!-- the path generator's planner: the tuner's and the closed loop's reference -->
   <exec_depend>kbcrane_path</exec_depend>
+  <!-- only for the tuning subpackage (kbcrane_control.tuning, kbcrane tune); the controller
+       node imports neither kbcrane_sim nor numba (test_control_node_imports.py) -->
   <exec_depend>kbcrane_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
+  <test_depend>kbcrane_cli</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

@@ -20,5 +20,6 @@ setup(
         "console_scripts": [
             "kbcrane_control_node = kbcrane_control.control_node:main",
         ],
+        "kbcrane.command": ["tune = kbcrane_control.tuning.cli:TUNE"],
     },
 )

@@ -11,7 +11,6 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from kbcrane_control.closed_loop import run_closed_loop
 from kbcrane_control.control_law import TABLE4_K_P
 from kbcrane_control.controller import (
     Controller,
@@ -21,6 +20,7 @@ from kbcrane_control.controller import (
     default_config,
 )
 from kbcrane_control.deadband import TABLE5_U_MINUS, TABLE5_U_PLUS
+from kbcrane_control.tuning.closed_loop import run_closed_loop
 
 V_OUT = np.array([0.1, 0.032, 0.036])
 V_IN = np.array([0.1, 0.046, 0.047])
@@ -113,7 +113,7 @@ def test_deadband_switch_and_saturation_figures() -> None:
 
 
 def test_running_saturation_matches_brute_force() -> None:
-    from kbcrane_control.closed_loop import _Running
+    from kbcrane_control.tuning.closed_loop import _Running
 
     rng = np.random.default_rng(3)
     sat_all = rng.random((1000, 2, 3)) < 0.9  # long runs, some crossing block boundaries
@@ -129,20 +129,3 @@ def test_running_saturation_matches_brute_force() -> None:
         longest = np.maximum(longest, cur)
     np.testing.assert_allclose(run.longest, longest, atol=1e-12)
     np.testing.assert_allclose(run.sat, sat_all.sum(axis=0) * 0.001)
-
-
-def test_jit_and_numpy_steps_agree() -> None:
-    from kbcrane_control.closed_loop import _control_step, _control_step_numpy
-
-    rng = np.random.default_rng(7)
-    k, n = 5, 3
-    args = {
-        "x_ref": rng.normal(size=n) * 0.05, "ff": rng.normal(size=n) * 0.5, "x": rng.normal(size=(k, n)) * 0.05,
-        "k_p": rng.uniform(0, 40, (k, n)), "a_p": np.array([0.23, 0.24, 0.0]), "b_p": np.array([0.77, 0.76, 1.0]),
-        "a_m": np.array([-0.26, -0.22, 0.0]), "b_m": np.array([0.74, 0.78, 1.0]), "u_t": np.array([0.01, 0.01, 0.0]),
-    }
-    outs = [tuple(np.empty((k, n)) for _ in range(3)) for _ in range(2)]
-    _control_step(**args, e_out=outs[0][0], u_raw_out=outs[0][1], u_out=outs[0][2])
-    _control_step_numpy(**args, e_out=outs[1][0], u_raw_out=outs[1][1], u_out=outs[1][2])
-    for a, b in zip(*outs):
-        np.testing.assert_allclose(a, b, atol=1e-15)

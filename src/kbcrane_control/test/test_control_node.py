@@ -32,7 +32,7 @@ from kbcrane_base.qos import STREAM_QOS
 from kbcrane_base.share import default_crane_file
 from kbcrane_base.stamps import stamp_from_ns, stamp_to_ns
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
-from kbcrane_testing.processes import kbcrane_cli
+from kbcrane_base.testing.processes import kbcrane_cli
 
 NS = "/ctltest"
 CONFIG = default_crane_file()
@@ -224,7 +224,7 @@ def kbcrane(*args: str) -> subprocess.CompletedProcess:
 
 def test_kbcrane_param_changes_gains_and_names_refusals(graph: Any, tmp_path: Path) -> None:
     """``kbcrane param`` (standing in for ros2 param) against the running controller."""
-    from kbcrane_control.tuning_report import write_gains_fragment
+    from kbcrane_control.tuning.report import write_gains_fragment
 
     g, _, _ = graph
     err = np.array(g.setpoint) - np.array(g.position)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kbcrane_control.ga import (
+from kbcrane_control.tuning.ga import (
     GaConfig,
     GaError,
     clip_to_bounds,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from kbcrane_control.deadband import TABLE5_U_MINUS, TABLE5_U_PLUS, compensate
-from kbcrane_control.objective import C1, C2, ObjectiveAccumulator, objective, objective_terms
+from kbcrane_control.tuning.objective import C1, C2, ObjectiveAccumulator, objective, objective_terms
 
 
 def test_normalization_vectors_are_the_papers() -> None:

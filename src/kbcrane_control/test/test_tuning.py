@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 
 from kbcrane_base.params_file import load_node_params
-from kbcrane_control.closed_loop import run_closed_loop
 from kbcrane_control.controller import NODE_NAME, ControllerConfig
-from kbcrane_control.ga import GaConfig
-from kbcrane_control.objective import objective_terms
-from kbcrane_control.tuning import (
+from kbcrane_control.tuning.closed_loop import run_closed_loop
+from kbcrane_control.tuning.ga import GaConfig
+from kbcrane_control.tuning.objective import objective_terms
+from kbcrane_control.tuning.report import GAINS_FILE, write_gains_fragment
+from kbcrane_control.tuning.tuner import (
     INFEASIBLE,
     check_max_error,
     compare_gains,
@@ -33,7 +34,6 @@ from kbcrane_control.tuning import (
     tune,
     write_run,
 )
-from kbcrane_control.tuning_report import GAINS_FILE, write_gains_fragment
 
 TABLE4 = [4.68, 4.72, 19.71]
 #: A short move (one triangle-profile segment of every actuator), ~5 s with the settle time.
@@ -160,11 +160,29 @@ def test_gains_fragment_is_loaded_by_the_node_reader(tmp_path: Path) -> None:
 
 
 def _run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    from kbcrane_control import tuning_cli
+    """``kbcrane tune ARGS`` as the command line runs it: TUNE's arguments, then TUNE.run."""
+    import argparse
+    import threading
 
-    code = tuning_cli.main(args)
+    from kbcrane_control.tuning.cli import TUNE
+
+    parser = argparse.ArgumentParser(prog="kbcrane tune")
+    TUNE.add_arguments(parser)
+    code = TUNE.run(parser.parse_args(args), threading.Event())
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def test_tune_is_an_offline_kbcrane_command() -> None:
+    """Registered in the kbcrane.command entry-point group (setup.py), offline."""
+    from importlib.metadata import entry_points
+
+    from kbcrane_base.command import ENTRY_POINT_GROUP, Command
+    from kbcrane_control.tuning.cli import TUNE
+
+    assert isinstance(TUNE, Command) and not TUNE.uses_graph
+    (ep,) = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == "tune"]
+    assert ep.value == "kbcrane_control.tuning.cli:TUNE" and ep.load() is TUNE
 
 
 def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -214,7 +232,7 @@ def test_cli_bad_bounds_text_is_a_usage_error(capsys: pytest.CaptureFixture[str]
 
 
 def test_standalone_module_help() -> None:
-    r = subprocess.run([sys.executable, "-m", "kbcrane_control.tuning_cli", "--help"],
+    r = subprocess.run([sys.executable, "-m", "kbcrane_control.tuning.cli", "--help"],
                        capture_output=True, text=True, timeout=60, check=False)
     assert r.returncode == 0
     for opt in ("--population", "--generations", "--seed", "--bounds", "--mutation-factor", "--out",

@@ -1,16 +1,18 @@
 """``kbcrane tune``: tune the controller gains k_p with the paper's GA (Section 5.1) in the sim.
 
-Runs without ROS (no node, no network): the closed loop of path core + controller core + sim
-core for a whole population at once (:mod:`kbcrane_control.tuning`). Writes into the run
-folder the ROS parameters fragment ``kbcrane_control_gains.yaml`` (load it after the crane
-file), ``report.md`` with its PNGs, and ``result.json``.
+A ``kbcrane`` subcommand (:data:`TUNE`, entry point ``tune`` in the group ``kbcrane.command``
+of this package's setup.py). Runs without ROS (no node, no network): the closed loop of path
+core + controller core + sim core for a whole population at once
+(:mod:`kbcrane_control.tuning.tuner`). Writes into the run folder the ROS parameters fragment
+``kbcrane_control_gains.yaml`` (load it after the crane file), ``report.md`` with its PNGs,
+and ``result.json``.
 
 Examples::
 
     kbcrane tune                                   # 50 x 30 on the demo path, seed 0
     kbcrane tune --segments 1 --population 20 --generations 5 --out runs/quick
     kbcrane tune --bounds 1,10 1,50 1,80 --mutation-factor 0.05 --seed 3
-    python -m kbcrane_control.tuning_cli --help    # the same, standalone
+    python -m kbcrane_control.tuning.cli --help    # the same, standalone
 
 Progress on stderr: a plain-text bar and one log line per generation (best, mean, gains).
 The last stdout line is ``tuned k_p=[...] objective=... table4=... lower_by=...%
@@ -21,14 +23,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
-EXIT_OK = 0
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
+from kbcrane_base.command import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Command
 
 DESCRIPTION = "Tune the controller gains k_p (eq 29) with the GA of Section 5.1 on the eq 30 objective, in the sim."
 
@@ -58,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     ga.add_argument("--mutation-factor", type=float, default=0.2, metavar="K_M",
                     help="k_m of eq 32 in [0, 1]: the mutation range is k_m * (HI - LO) (default 0.2, "
-                    "chosen by measurement: see kbcrane_control.ga.GaConfig)")
+                    "chosen by measurement: see kbcrane_control.tuning.ga.GaConfig)")
     ga.add_argument(
         "--max-error", type=float, nargs="*", metavar="E", default=None,
         help="beyond the paper: minimize eq 30 only over gain sets whose max |x_ref - x| stays within E "
@@ -82,7 +83,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The standalone parser (``python -m kbcrane_control.tuning_cli``)."""
+    """The standalone parser (``python -m kbcrane_control.tuning.cli``)."""
     parser = argparse.ArgumentParser(prog="kbcrane tune", description=DESCRIPTION)
     add_arguments(parser)
     return parser
@@ -109,7 +110,7 @@ class Progress:
     ) -> None:
         if self.quiet:
             return
-        from .tuning import INFEASIBLE
+        from .tuner import INFEASIBLE
 
         best_text = f"{best:.6g}" if best < INFEASIBLE else f"none within --max-error (closest {best - INFEASIBLE:.3g} beyond)"
         within = "" if feasible is None else f" within --max-error {feasible}/{population}"
@@ -132,14 +133,18 @@ def _err(msg: str) -> None:
     print(f"kbcrane tune: error: {msg}", file=sys.stderr, flush=True)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``kbcrane tune`` with parsed arguments; returns the exit code."""
+def run(args: argparse.Namespace, interrupt: threading.Event | None = None) -> int:
+    """Run ``kbcrane tune`` with parsed arguments; returns the exit code.
+
+    ``interrupt`` is unused: tune is offline (``uses_graph=False``), so Ctrl-C arrives as
+    KeyboardInterrupt and ends the GA between two evaluations.
+    """
     import numpy as np
 
     from kbcrane_base.params_file import ParamsFileError
 
     from .ga import GaConfig
-    from .tuning import ERROR_LIMIT, check_max_error, default_bounds, make_problem, tune, write_run
+    from .tuner import ERROR_LIMIT, check_max_error, default_bounds, make_problem, tune, write_run
 
     if args.population < 2:
         _err(f"--population must be >= 2, got {args.population}")
@@ -233,8 +238,17 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: The ``kbcrane tune`` subcommand (entry point group ``kbcrane.command``).
+TUNE = Command(
+    help="tune the controller gains (kbcrane_control; GA of Section 5.1, offline)",
+    add_arguments=add_arguments,
+    run=run,
+    uses_graph=False,
+)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: ``kbcrane tune ...`` (via kbcrane_cli.main) or ``python -m kbcrane_control.tuning_cli``."""
+    """Standalone entry point: ``python -m kbcrane_control.tuning.cli ...``."""
     parser = build_parser()
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     return run(args)

@@ -1,20 +1,22 @@
 """A ROS-free closed loop at 1 kHz: path core + controller core + sim core, K copies at once.
 
-For the closed-loop tests, the GA tuner (eq 30 over a population of K gain sets) and the
-benchmarks. Per step i (t_i = i * dt):
+For the closed-loop tests, the benchmarks, and as the reference the tuner's compiled loop
+(:mod:`kbcrane_control.tuning.tuner`) is checked against. Per step i (t_i = i * dt):
 
 1. the reference x_ref(t_i), v_ref(t_i) from the planner's plan (eqs 26-28), sampled exactly
    (no transport delay, so no extrapolation is needed);
-2. the measurement x(t_i) from the sim's sensor model (``measure().position``);
-3. u_raw = eq 29 with each copy's gains, clamped; u = eq 34 (the same functions as
-   :meth:`kbcrane_control.controller.Controller.step` in RUN);
-4. the sim advances one step with u held (zero-order hold, as the valve driver does).
+2. the measurement x(t_i) from the plant's sensor model (``measure().position``);
+3. u_raw = eq 29 with each copy's gains, clamped; u = eq 34: the compiled step
+   :func:`kbcrane_control.control_step.control_step`, the same arithmetic as
+   :meth:`kbcrane_control.controller.Controller.step` in RUN;
+4. the plant advances one step with u held (zero-order hold, as the valve driver does).
 
 The run covers the plan plus ``settle`` seconds of holding the last waypoint. Only running
 figures are kept per copy (max |e|, RMS, saturation, eq 30 via
-:class:`kbcrane_control.objective.ObjectiveAccumulator`), so a 113 s run of 50 copies needs no
-(113 000, 50, 3) arrays; ``record_every`` > 0 also keeps decimated traces.
+:class:`kbcrane_control.tuning.objective.ObjectiveAccumulator`), so a 113 s run of 50 copies
+needs no (113 000, 50, 3) arrays; ``record_every`` > 0 also keeps decimated traces.
 
+The plant is any object with the :class:`Plant` methods (the kbcrane_sim core by default).
 Imports neither rclpy nor messages.
 """
 
@@ -24,80 +26,61 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .control_law import as_gain_matrix
-from .controller import ControllerConfig, default_config
+from kbcrane_path.planner import Plan, PlannerConfig
+
+from ..control_law import as_gain_matrix
+from ..control_step import control_step, eq34_of, feed_forward
+from ..controller import ControllerConfig, default_config
 from .objective import C1, C2, ObjectiveAccumulator
+
+if TYPE_CHECKING:
+    from kbcrane_sim.sim_params import SimParams
 
 #: |u_raw| at or above this counts as saturated.
 SATURATION = 0.999
 
 
-def _control_step_numpy(
-    x_ref: NDArray[np.float64], ff: NDArray[np.float64], x: NDArray[np.float64], k_p: NDArray[np.float64],
-    a_p: NDArray[np.float64], b_p: NDArray[np.float64], a_m: NDArray[np.float64], b_m: NDArray[np.float64],
-    u_t: NDArray[np.float64], e_out: NDArray[np.float64], u_raw_out: NDArray[np.float64], u_out: NDArray[np.float64],
-) -> None:
-    """One step of eq 29 + eq 34 for K copies, into the ``*_out`` arrays (K, N).
-
-    ``ff`` is eq 29's feed-forward v_ref * v_FF (N,); eq 34 as a + b * u_raw per region with
-    (a_p, b_p) = (u+, 1 - u+), (a_m, b_m) = (u-, 1 + u-), 0 for |u_raw| <= u~.
-    """
-    np.subtract(x_ref, x, out=e_out)
-    np.multiply(e_out, k_p, out=u_raw_out)
-    u_raw_out += ff
-    np.minimum(np.maximum(u_raw_out, -1.0, out=u_raw_out), 1.0, out=u_raw_out)
-    ur = u_raw_out
-    u_out[...] = np.where(ur > u_t, a_p + b_p * ur, np.where(ur < -u_t, a_m + b_m * ur, 0.0))
-
-
-def _control_step_loops(x_ref, ff, x, k_p, a_p, b_p, a_m, b_m, u_t, e_out, u_raw_out, u_out):  # type: ignore[no-untyped-def]
-    """:func:`_control_step_numpy` as scalar loops, for numba (same arithmetic, same results)."""
-    k, n = x.shape
-    for c in range(k):
-        for i in range(n):
-            e = x_ref[i] - x[c, i]
-            e_out[c, i] = e
-            u = e * k_p[c, i] + ff[i]
-            if u > 1.0:
-                u = 1.0
-            elif u < -1.0:
-                u = -1.0
-            u_raw_out[c, i] = u
-            if u > u_t[i]:
-                u_out[c, i] = a_p[i] + b_p[i] * u
-            elif u < -u_t[i]:
-                u_out[c, i] = a_m[i] + b_m[i] * u
-            else:
-                u_out[c, i] = 0.0
-
-
-try:  # numba is a pinned dependency (the sim core uses it); numpy is the fallback.
-    from numba import njit
-
-    _control_step = njit(cache=True)(_control_step_loops)
-    JIT = True
-except ImportError:  # pragma: no cover - only without numba
-    _control_step = _control_step_numpy
-    JIT = False
-
-
 class Measurement(Protocol):
-    position: NDArray[np.float64]
+    """What the loop reads of a plant's sensors."""
+
+    @property
+    def position(self) -> NDArray[np.float64]:
+        """Measured positions (K, N) [rad, m]."""
+        ...
 
 
 class Plant(Protocol):
-    """What the closed loop needs of a sim: the kbcrane_sim CraneSim batch API."""
+    """What the closed loop needs of a plant with K copies (kbcrane_sim's CraneSim has it).
 
-    def reset(self, x0: Any = None) -> Any: ...
-    def step(self, u: NDArray[np.float64]) -> Any: ...
-    def measure(self) -> Measurement: ...
+    A plant may also offer ``measure_into(position, velocity, effort)`` (caller-owned (K, N)
+    arrays, no allocation per step); the loop then uses it instead of :meth:`measure`.
+    """
+
+    def reset(self, x0: ArrayLike | None = None) -> None:
+        """Every copy at rest at ``x0`` ((N,) or (K, N)) [rad, m]."""
+        ...
+
+    def step(self, u: NDArray[np.float64]) -> None:
+        """Advance one control period with valve inputs ``u`` (K, N) held."""
+        ...
+
+    def measure(self) -> Measurement:
+        """The sensors' view of the newest step."""
+        ...
+
     @property
-    def position(self) -> NDArray[np.float64]: ...
+    def position(self) -> NDArray[np.float64]:
+        """True positions (K, N) [rad, m]."""
+        ...
+
+
+#: Makes a plant with K copies.
+PlantFactory = Callable[[int], Plant]
 
 
 @dataclass
@@ -172,25 +155,20 @@ class ClosedLoopResult:
         }
 
 
-def default_plant(k: int, seed: int = 0, params: Any = None) -> Plant:
-    """The kbcrane_sim core with the default crane parameters (K copies)."""
+def default_plant(k: int, seed: int = 0, params: SimParams | None = None) -> Plant:
+    """The kbcrane_sim core with K copies; ``params`` default: the crane file's sim section."""
     from kbcrane_sim.plant import CraneSim, SimParams
 
     if params is None:
-        from_params = getattr(SimParams, "from_params", None)
-        if from_params is not None:
-            from kbcrane_base.params_file import load_node_params
+        from kbcrane_base.params_file import load_node_params
 
-            params = from_params(load_node_params("kbcrane_sim_node"))
-        else:
-            params = SimParams()
+        params = SimParams.from_params(load_node_params("kbcrane_sim_node"))
     return CraneSim(params, k=k, seed=seed)
 
 
-def default_planner_config() -> Any:
+def default_planner_config() -> PlannerConfig:
     """The path generator's configuration of the default crane file."""
     from kbcrane_base.params_file import load_node_params
-    from kbcrane_path.planner import PlannerConfig
 
     return PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
 
@@ -252,10 +230,10 @@ def run_closed_loop(
     start: ArrayLike | None = None,
     waypoints: ArrayLike | None = None,
     controller: ControllerConfig | None = None,
-    planner: Any = None,
+    planner: PlannerConfig | None = None,
     plant: Plant | None = None,
-    plant_factory: Callable[[int], Plant] | None = None,
-    sim_params: Any = None,
+    plant_factory: PlantFactory | None = None,
+    sim_params: SimParams | None = None,
     seed: int = 0,
     dt: float = 0.001,
     settle: float = 2.0,
@@ -267,58 +245,39 @@ def run_closed_loop(
 
     Parameters
     ----------
-    k_p : gains (N,) for every copy or (K, N), one set per copy; default the controller's.
+    k_p : gains (N,) for every copy or (K, N), one set per copy [1/rad, 1/m]; default the
+        controller's.
     k : number of copies; default from ``k_p`` (1 for (N,) gains).
-    start, waypoints : start (N,) and waypoints (M, N) [rad, m]; default the demo path. The
-        sim starts at ``start``.
-    controller : v_FF, deadbands, u~ (and default gains); default config/hmf2020k4.yaml.
-    planner : a kbcrane_path.planner.PlannerConfig; default from the crane file.
-    plant : a ready sim with K copies (reset here to ``start``); else ``plant_factory(K)``,
-        else the kbcrane_sim core with ``sim_params`` and ``seed``.
-    dt : control period [s]; the sim must step with the same period.
+    start, waypoints : start (N,) and waypoints (M, N) [rad, m]; default the demo path
+        (``kbcrane_path.waypoints_file.load_demo_path``). The plant starts at ``start``.
+    controller : v_FF, deadbands, u~ (and default gains); default the crane file's.
+    planner : the path generator's configuration; default the crane file's.
+    plant : a ready plant with K copies (reset here to ``start``); else ``plant_factory(K)``,
+        else the kbcrane_sim core with ``sim_params`` and ``seed`` (:func:`default_plant`).
+    dt : control period [s]; the plant must step with the same period.
     settle : time after the plan ends, holding the last waypoint [s].
     record_every : keep traces of every n-th step (0: none).
     block : steps sampled and evaluated together (memory vs speed).
     deadband_compensation : override the controller's per-actuator eq 34 switch.
     """
-    from kbcrane_path.planner import plan_waypoints
-    from kbcrane_path.waypoints_file import load_demo_path
-
     cfg = controller if controller is not None else default_config()
     n = cfg.n
     gains = np.asarray(cfg.k_p if k_p is None else k_p, dtype=float)
     if k is None:
         k = gains.shape[0] if gains.ndim == 2 else 1
     gains = as_gain_matrix(gains, k, n)
-    demo = load_demo_path() if start is None or waypoints is None else None
-    x_start = np.asarray(demo.start if start is None else start, dtype=float)
-    wps = np.asarray(demo.waypoints if waypoints is None else waypoints, dtype=float)
-    plan = plan_waypoints(x_start, wps, planner if planner is not None else default_planner_config())
-
+    x_start, plan = _plan(start, waypoints, planner)
     if plant is None:
         plant = plant_factory(k) if plant_factory is not None else default_plant(k, seed, sim_params)
     _reset(plant, x_start, k)
-
-    vff_out = np.asarray(cfg.v_ff_out)
-    vff_in = np.asarray(cfg.v_ff_in)
-    up = np.asarray(cfg.deadband_out)
-    um = np.asarray(cfg.deadband_in)
-    comp = np.asarray(cfg.deadband_compensation if deadband_compensation is None else
-                      np.broadcast_to(deadband_compensation, (n,)), dtype=bool)
-    # Eq 34 as u_hat = where(u > u~, a_p + b_p u, where(u < -u~, a_m + b_m u, 0)); with the
-    # compensation off for an actuator: a = 0, b = 1 and u~ = 0 (u passes through).
-    a_p = np.where(comp, up, 0.0)
-    b_p = np.where(comp, 1.0 - up, 1.0)
-    a_m = np.where(comp, um, 0.0)
-    b_m = np.where(comp, 1.0 + um, 1.0)
-    u_t = np.where(comp, cfg.u_tilde, 0.0)
+    coeffs = eq34_of(cfg, deadband_compensation)
 
     steps = math.ceil((plan.duration + settle) / dt) + 1
     acc = ObjectiveAccumulator((k, n), dt, C1[:n] if len(C1) >= n else np.ones(n), C2[:n] if len(C2) >= n else np.ones(n))
     run = _Running(k, n, dt)
-    rec: dict[str, list[NDArray[np.float64]]] = {name: [] for name in ("t", "x_ref", "v_ref", "x", "e", "u_raw", "u")}
-    E = np.empty((block, k, n))
-    Em = np.empty((block, k, n))
+    rec = _Recorder(record_every)
+    E = np.empty((block, k, n))  # e with the true position (Fig 15)
+    Em = np.empty((block, k, n))  # e with the measured position (what eq 29 and eq 30 see)
     UR = np.empty((block, k, n))
     U = np.empty((block, k, n))
     X = np.empty((block, k, n))
@@ -326,40 +285,29 @@ def run_closed_loop(
     v_meas = np.empty((k, n))
     f_meas = np.empty((k, n))
     measure_into = getattr(plant, "measure_into", None)
-    step_law = _control_step
     t0 = time.perf_counter()
+    nb = 0
     for b0 in range(0, steps, block):
         nb = min(block, steps - b0)
         ts = (b0 + np.arange(nb)) * dt
         pos, vel = plan.sample_many(ts)
         pos = np.ascontiguousarray(pos, dtype=float)
-        ff = np.ascontiguousarray(vel * np.where(vel >= 0.0, vff_out, vff_in))  # eq 29's feed-forward (nb, N)
+        ff = feed_forward(vel, cfg)  # (nb, N)
         for j in range(nb):
             if measure_into is not None:
                 measure_into(x_meas, v_meas, f_meas)
             else:
                 x_meas[...] = plant.measure().position
             X[j] = plant.position
-            step_law(pos[j], ff[j], x_meas, gains, a_p, b_p, a_m, b_m, u_t, Em[j], UR[j], U[j])
+            control_step(pos[j], ff[j], x_meas, gains, coeffs, Em[j], UR[j], U[j])
             plant.step(U[j])
         np.subtract(pos[:nb, None, :], X[:nb], out=E[:nb])
         acc.add(Em[:nb], UR[:nb])
         run.add(E[:nb], UR[:nb], U[:nb])
-        if record_every > 0:
-            sel = slice((-b0) % record_every, nb, record_every)
-            rec["t"].append(ts[sel])
-            rec["x_ref"].append(pos[sel])
-            rec["v_ref"].append(vel[sel])
-            rec["x"].append(X[sel].copy())
-            rec["e"].append(E[sel].copy())
-            rec["u_raw"].append(UR[sel].copy())
-            rec["u"].append(U[sel].copy())
+        rec.add(b0, ts, pos, vel, X[:nb], E[:nb], UR[:nb], U[:nb])
     wall = time.perf_counter() - t0
 
     terms = acc.terms()
-    trace = None
-    if record_every > 0:
-        trace = Trace(**{name: np.concatenate(parts) for name, parts in rec.items()})
     samples = run.samples
     return ClosedLoopResult(
         names=tuple(cfg.names),
@@ -379,12 +327,47 @@ def run_closed_loop(
         longest_saturation=run.longest,
         objective=terms.total,
         wall_time=wall,
-        trace=trace,
+        trace=rec.trace(),
     )
 
 
+def _plan(start: ArrayLike | None, waypoints: ArrayLike | None,
+          planner: PlannerConfig | None) -> tuple[NDArray[np.float64], Plan]:
+    """The start and the plan over the waypoints (the demo path for what is not given)."""
+    from kbcrane_path.planner import plan_waypoints
+    from kbcrane_path.waypoints_file import load_demo_path
+
+    demo = load_demo_path() if start is None or waypoints is None else None
+    x_start = np.asarray(demo.start if demo is not None and start is None else start, dtype=float)
+    wps = np.asarray(demo.waypoints if demo is not None and waypoints is None else waypoints, dtype=float)
+    return x_start, plan_waypoints(x_start, wps, planner if planner is not None else default_planner_config())
+
+
+class _Recorder:
+    """Decimated traces (every ``every``-th step; 0: none), kept block by block."""
+
+    FIELDS = ("t", "x_ref", "v_ref", "x", "e", "u_raw", "u")
+
+    def __init__(self, every: int) -> None:
+        self.every = every
+        self.parts: dict[str, list[NDArray[np.float64]]] = {name: [] for name in self.FIELDS}
+
+    def add(self, b0: int, *blocks: NDArray[np.float64]) -> None:
+        """One block starting at step ``b0``: arrays in :attr:`FIELDS` order, (B, ...) each."""
+        if self.every <= 0:
+            return
+        sel = slice((-b0) % self.every, blocks[0].shape[0], self.every)
+        for name, arr in zip(self.FIELDS, blocks):
+            self.parts[name].append(arr[sel].copy())
+
+    def trace(self) -> Trace | None:
+        if self.every <= 0:
+            return None
+        return Trace(**{name: np.concatenate(parts) for name, parts in self.parts.items()})
+
+
 def _reset(plant: Plant, x_start: NDArray[np.float64], k: int) -> None:
-    """Reset the sim to the start position; accept sims taking (N,) or (K, N)."""
+    """Reset the plant to the start position; accept plants taking (N,) or (K, N)."""
     try:
         plant.reset(x0=x_start)
     except (ValueError, TypeError):

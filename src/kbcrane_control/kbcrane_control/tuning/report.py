@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .controller import NODE_NAME
+from ..controller import NODE_NAME
 
 #: File names inside the run folder.
 GAINS_FILE = "kbcrane_control_gains.yaml"

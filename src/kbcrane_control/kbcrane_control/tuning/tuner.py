@@ -1,29 +1,27 @@
 """Gain tuning by the paper's GA (Section 5.1): the closed loop for a whole population at once.
 
 The objective of an individual (a gain set k_p = [k_p,1, k_p,2, k_p,3], eq 29) is eq 30 over
-the closed loop of :mod:`kbcrane_control.closed_loop` -- path core + controller core (eq 29,
-eq 34) + sim core at 1 kHz over a waypoint list (default the demo path of
+the closed loop of :mod:`kbcrane_control.tuning.closed_loop` -- path core + controller core
+(eq 29, eq 34) + sim core at 1 kHz over a waypoint list (default the demo path of
 ``demo_path.yaml`` of kbcrane_bringup) plus a settle time -- with the same per-step semantics:
 
 1. x_ref(t_i), v_ref(t_i) from the planner, sampled exactly (precomputed once per problem:
    the reference does not depend on the gains);
 2. the measurement from the sim's sensor model (quantized, noisy, delayed);
-3. u_raw = eq 29 with the copy's gains, clamped to [-1, 1]; u = eq 34;
+3. u_raw = eq 29 with the copy's gains, clamped to [-1, 1]; u = eq 34
+   (:func:`kbcrane_control.control_step.control_step`, as the closed loop);
 4. the sim advances one step with u held.
 
-eq 30 takes e = x_ref - (measured position) and u_raw (see :mod:`kbcrane_control.objective`).
+eq 30 takes e = x_ref - (measured position) and u_raw (see
+:mod:`kbcrane_control.tuning.objective`).
 
-Numerics, chosen by measurement (``bench/bench_tune.py``, 2 cores): the demo path is 115 s,
-i.e. 115 000 steps per individual, and a generation of 50 is 5.7 M crane-steps. The numpy loop
-of :func:`~kbcrane_control.closed_loop.run_closed_loop` costs ~115 us per step for a batch of
-50 (Python overhead per step, not physics), ~13 s per generation. Here the whole loop --
-controller, objective sums and the sim's own compiled step kernel
-(:func:`kbcrane_sim.integrator.advance`, called per step on the arrays of the sim's batch
-entry point :meth:`kbcrane_sim.plant.CraneSim.kernel_state`) -- is one
-numba-compiled function that releases the GIL, and the population is split into one slice per
-CPU, each slice in its own thread: ~0.6 us of CPU per crane-step, of which the sim kernel
-is ~0.28 (bench_tune, after the kernel work of issue 5). The results equal
-``run_closed_loop``'s to rounding (``test_tuning.py``).
+Why one compiled function: a generation is millions of crane-steps, and a Python loop per
+1 ms step (``run_closed_loop``) is dominated by interpreter overhead, not physics. So the whole
+loop -- controller, objective sums and the sim's step through its batch API
+(:mod:`kbcrane_sim.batch`) -- is one numba-compiled function that releases the GIL, and the
+population is split into one slice per CPU, each in its own thread. Costs per crane-step are
+in ``bench/results.md`` (``bench/bench_tune.py``). The results equal ``run_closed_loop``'s to
+rounding (``test_tuning.py``).
 
 Common random numbers: every copy of a batch gets the *same* sensor-noise stream (the stream
 of copy 0 of the sim's seed), so an individual's objective does not depend on where it sits
@@ -48,13 +46,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from kbcrane_base.jit import HAVE_NUMBA, jit
-from kbcrane_sim.integrator import advance as _advance
-from kbcrane_sim.layout import S_X as _S_X
+from kbcrane_sim import batch
+from kbcrane_sim.batch import BatchState
+from kbcrane_sim.plant import CraneSim, SimParams
 
-from .control_law import TABLE4_K_P
-from .controller import NODE_NAME, ControllerConfig
+from ..control_law import TABLE4_K_P
+from ..control_step import Eq34, control_step, eq34_of, feed_forward
+from ..controller import NODE_NAME, ControllerConfig
 from .ga import GaConfig, GaResult, run_ga
 from .objective import C1, C2, ObjectiveTerms
+from .report import Trace
 
 #: Time after the plan ends, holding the last waypoint [s] (as closed_loop).
 DEFAULT_SETTLE = 2.0
@@ -68,7 +69,7 @@ class TuningProblem:
     names: tuple[str, ...]
     units: tuple[str, ...]
     controller: ControllerConfig  #: v_FF, deadbands, u~ (its k_p is the file's default)
-    sim_params: Any  #: kbcrane_sim.plant.SimParams
+    sim_params: SimParams
     start: NDArray[np.float64]  #: (N,) [rad, m]
     waypoints: NDArray[np.float64]  #: (M, N) [rad, m]
     plan_duration: float  #: [s]
@@ -115,14 +116,12 @@ def make_problem(
     """
     from kbcrane_base.params_file import load_node_params
     from kbcrane_path.planner import PlannerConfig, plan_waypoints
-    from kbcrane_sim.plant import SimParams
+    from kbcrane_path.waypoints_file import load_demo_path
 
     pf = None if params_file is None else str(params_file)
     controller = ControllerConfig.from_params(load_node_params(NODE_NAME, pf))
     sim_params = SimParams.from_params(load_node_params("kbcrane_sim_node", pf))
     planner = PlannerConfig.from_params(load_node_params("kbcrane_path_node", pf))
-    from kbcrane_path.waypoints_file import load_demo_path
-
     demo = waypoints is None
     demo_path = load_demo_path() if demo else None
     wps = np.asarray(demo_path.waypoints, dtype=float) if demo_path else np.atleast_2d(np.asarray(waypoints, dtype=float))
@@ -141,7 +140,7 @@ def make_problem(
     dt = float(sim_params.dt)
     steps = math.ceil((plan.duration + settle) / dt) + 1
     pos, vel = plan.sample_many(np.arange(steps) * dt)
-    ff = vel * np.where(vel >= 0.0, np.asarray(controller.v_ff_out), np.asarray(controller.v_ff_in))
+    ff = feed_forward(vel, controller)
     limits = planner.limits
     return TuningProblem(
         names=tuple(controller.names), units=tuple(limits.units), controller=controller,
@@ -149,19 +148,6 @@ def make_problem(
         settle=float(settle), dt=dt, x_ref=np.ascontiguousarray(pos), v_ref=np.ascontiguousarray(vel),
         ff=np.ascontiguousarray(ff), seed=int(getattr(sim_params, "seed", 0)), path_label=label,
         params_file=pf,
-    )
-
-
-def _compensation(cfg: ControllerConfig) -> tuple[NDArray[np.float64], ...]:
-    """Eq 34 as u = a_p + b_p u_raw (u_raw > u~), a_m + b_m u_raw (u_raw < -u~), else 0; with
-    the compensation off for an actuator a = 0, b = 1 and u~ = 0 (u passes through)."""
-    comp = np.asarray(cfg.deadband_compensation, dtype=bool)
-    up = np.asarray(cfg.deadband_out)
-    um = np.asarray(cfg.deadband_in)
-    return (
-        np.where(comp, up, 0.0), np.where(comp, 1.0 - up, 1.0),
-        np.where(comp, um, 0.0), np.where(comp, 1.0 + um, 1.0),
-        np.where(comp, cfg.u_tilde, 0.0),
     )
 
 
@@ -187,55 +173,43 @@ class PopulationResult:
 
 
 def _kernel_impl(
-    x_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray,
-    a_p: np.ndarray, b_p: np.ndarray, a_m: np.ndarray, b_m: np.ndarray, u_t: np.ndarray,
-    state: np.ndarray, act: np.ndarray, crane: np.ndarray, substeps: int, h: float, dt: float,
-    ring: np.ndarray, head: int, delay: int, meas: np.ndarray, prev: np.ndarray, rng: np.ndarray,
+    x_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray, c: Eq34, sim: BatchState,
     se: np.ndarray, sdu: np.ndarray, max_e: np.ndarray, max_u: np.ndarray,
     stride: int, rec_x: np.ndarray, rec_u: np.ndarray,
 ) -> int:
-    """The closed loop over every step for the copies given (compiled by numba in _kernel)."""
+    """The closed loop over every step for the copies of ``sim`` (compiled in :data:`_kernel`).
+
+    Accumulates into (K, N): ``se`` sum of e^2 with the measured position and ``sdu`` sum of
+    (du_raw)^2 (eq 30's terms), ``max_e`` max |x_ref - true x|, ``max_u`` max |u_raw|.
+    :returns: the sim's sensor-ring head after the last step.
+    """
     n_t = x_ref.shape[0]
-    n_k = gains.shape[0]
-    n = gains.shape[1]
+    n_k, n = gains.shape
+    em = np.empty((n_k, n))
+    ur = np.empty((n_k, n))
     u = np.zeros((n_k, n))
     last = np.zeros((n_k, n))
-    depth = delay + 1
+    head = sim.head
     for t in range(n_t):
         rec = stride > 0 and t % stride == 0
+        x_true = batch.true_positions(sim)
+        control_step(x_ref[t], ff[t], batch.measured_positions(sim), gains, c, em, ur, u)
         for k in range(n_k):
             for i in range(n):
-                em = x_ref[t, i] - meas[k, i, 0]  # the error the controller is fed (eq 29)
-                ur = ff[t, i] + gains[k, i] * em
-                if ur > 1.0:
-                    ur = 1.0
-                elif ur < -1.0:
-                    ur = -1.0
-                se[k, i] += em * em
+                se[k, i] += em[k, i] * em[k, i]
                 if t > 0:
-                    d = ur - last[k, i]
+                    d = ur[k, i] - last[k, i]
                     sdu[k, i] += d * d
-                last[k, i] = ur
-                max_u[k, i] = max(max_u[k, i], abs(ur))
-                x_true = state[k, i, 0]  # layout.S_X
-                et = abs(x_ref[t, i] - x_true)
-                max_e[k, i] = max(max_e[k, i], et)
-                if ur > u_t[i]:
-                    u[k, i] = a_p[i] + b_p[i] * ur
-                elif ur < -u_t[i]:
-                    u[k, i] = a_m[i] + b_m[i] * ur
-                else:
-                    u[k, i] = 0.0
+                last[k, i] = ur[k, i]
+                max_u[k, i] = max(max_u[k, i], abs(ur[k, i]))
+                max_e[k, i] = max(max_e[k, i], abs(x_ref[t, i] - x_true[k, i]))
                 if rec:
-                    rec_x[t // stride, k, i] = x_true
-                    rec_u[t // stride, k, i] = ur
-        _advance(u, 1, state, act, crane, substeps, h, dt, ring, head, delay, meas, prev, rng)
-        head = (head + 1) % depth
+                    rec_x[t // stride, k, i] = x_true[k, i]
+                    rec_u[t // stride, k, i] = ur[k, i]
+        head = batch.advance(u, sim, head)
     return head
 
 
-if _S_X != 0:  # the kernel reads the true position at index 0 of the sim's state layout
-    raise ImportError("kbcrane_sim.layout.S_X is no longer 0: update tuning._kernel_impl")
 #: Compiled (numba, cached, GIL released) when numba is installed; else plain Python, ~100x
 #: slower but the same results (KBCRANE_SIM_NO_JIT=1, for debugging).
 _kernel = jit(_kernel_impl)
@@ -265,17 +239,15 @@ def evaluate_population(
     k, n = gains.shape
     if n != problem.n:
         raise ValueError(f"gains have {n} values per copy, the crane has {problem.n} actuators")
-    from kbcrane_sim.plant import CraneSim
-
     t0 = time.perf_counter()
     sim = CraneSim(problem.sim_params, k=k, seed=problem.seed)
     sim.reset(x0=problem.start)
-    # The kernel runs on the sim's own arrays through its batch entry point (CraneSim.
-    # kernel_state, the arguments of kbcrane_sim.integrator.advance); test_batch_loop_equals_
-    # the_numpy_closed_loop checks the result against run_closed_loop through the step API.
+    # The kernel runs on the sim's own arrays through its batch API (kbcrane_sim.batch);
+    # test_batch_loop_equals_the_numpy_closed_loop checks the result against run_closed_loop,
+    # which drives the sim through its step API.
     sim.common_noise()  # common random numbers (module docstring)
-    ks = sim.kernel_state()
-    a_p, b_p, a_m, b_m, u_t = _compensation(problem.controller)
+    state = batch.batch_state(sim)
+    coeffs = eq34_of(problem.controller)
     se = np.zeros((k, n))
     sdu = np.zeros((k, n))
     max_e = np.zeros((k, n))
@@ -294,7 +266,7 @@ def evaluate_population(
         rx = np.zeros((n_rec, hi - lo, n))
         ru = np.zeros((n_rec, hi - lo, n))
         _kernel(
-            problem.x_ref, problem.ff, gains[s], a_p, b_p, a_m, b_m, u_t, *ks.part(lo, hi),
+            problem.x_ref, problem.ff, gains[s], coeffs, state.part(lo, hi),
             se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
         )
         parts.append((s, rx, ru))
@@ -482,9 +454,7 @@ def table4_gains() -> NDArray[np.float64]:
     return np.asarray(TABLE4_K_P, dtype=float)
 
 
-def _trace(label: str, res: PopulationResult, copy: int, problem: TuningProblem) -> Any:
-    from .tuning_report import Trace
-
+def _trace(label: str, res: PopulationResult, copy: int, problem: TuningProblem) -> Trace:
     assert res.t is not None and res.x is not None and res.u_raw is not None
     stride_idx = np.rint(res.t / problem.dt).astype(int)
     return Trace(
@@ -508,7 +478,7 @@ def write_run(
     The tuned gains and Table 4's are simulated again side by side on identical noise (the
     same run the GA scored), recorded every ``stride`` steps for the figures.
     """
-    from .tuning_report import GAINS_FILE, ReportData, write_gains_fragment, write_report
+    from .report import GAINS_FILE, ReportData, write_gains_fragment, write_report
 
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,102 @@
+"""Eq 29 + eq 34 for K copies as one compiled step: the controller of the ROS-free closed loop
+and of the gain tuner's kernel (:mod:`kbcrane_control.tuning`).
+
+    u_raw = clamp(v_ref * v_FF + (x_ref - x) * k_p, -1, 1)                       (eq 29)
+    u     = a+ + b+ * u_raw  if u_raw >  u~
+            a- + b- * u_raw  if u_raw < -u~                                      (eq 34)
+            0                otherwise
+
+with (a+, b+) = (u+, 1 - u+), (a-, b-) = (u-, 1 + u-) where the compensation is on, and
+(0, 1) with u~ = 0 where it is off, so u passes through (:class:`Eq34`).
+
+The node runs the numpy implementation (:func:`kbcrane_control.control_law.control_law` and
+:func:`kbcrane_control.deadband.compensate` inside ``Controller.step``). This is the same
+arithmetic as scalar loops compiled by numba (:func:`kbcrane_base.jit.jit`; plain Python
+without numba), for callers that step K copies every 1 ms: from Python (the closed loop), or
+inlined into a compiled loop (the tuner), where per-step numpy calls would cost more than the
+sim. ``test_control_step.py`` checks that both give the same numbers.
+
+Imports numba when installed: the controller node does not import this module.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from kbcrane_base.jit import jit
+
+from .control_law import feed_forward_gain
+from .controller import ControllerConfig
+
+
+class Eq34(NamedTuple):
+    """Eq 34 as two lines and a band, per actuator (N,); see the module docstring."""
+
+    a_p: NDArray[np.float64]  #: u+ (compensation on) or 0
+    b_p: NDArray[np.float64]  #: 1 - u+ or 1
+    a_m: NDArray[np.float64]  #: u- or 0
+    b_m: NDArray[np.float64]  #: 1 + u- or 1
+    u_t: NDArray[np.float64]  #: u~ or 0
+
+
+def eq34(
+    u_plus: ArrayLike, u_minus: ArrayLike, u_tilde: float | ArrayLike, enabled: bool | ArrayLike = True
+) -> Eq34:
+    """Eq 34's coefficients from the deadbands (Table 5) and the per-actuator switch."""
+    up = np.asarray(u_plus, dtype=float)
+    um = np.asarray(u_minus, dtype=float)
+    on = np.broadcast_to(np.asarray(enabled, dtype=bool), up.shape)
+    return Eq34(
+        np.ascontiguousarray(np.where(on, up, 0.0)), np.ascontiguousarray(np.where(on, 1.0 - up, 1.0)),
+        np.ascontiguousarray(np.where(on, um, 0.0)), np.ascontiguousarray(np.where(on, 1.0 + um, 1.0)),
+        np.ascontiguousarray(np.where(on, u_tilde, 0.0)),
+    )
+
+
+def eq34_of(cfg: ControllerConfig, enabled: bool | Sequence[bool] | None = None) -> Eq34:
+    """Eq 34's coefficients of a controller configuration (``enabled`` overrides its switch)."""
+    on = cfg.deadband_compensation if enabled is None else np.broadcast_to(enabled, (cfg.n,))
+    return eq34(cfg.deadband_out, cfg.deadband_in, cfg.u_tilde, on)
+
+
+def feed_forward(v_ref: ArrayLike, cfg: ControllerConfig) -> NDArray[np.float64]:
+    """Eq 29's feed-forward term v_ref * v_FF (direction of v_ref), any shape (..., N) [-]."""
+    v = np.asarray(v_ref, dtype=float)
+    return np.ascontiguousarray(v * feed_forward_gain(v, np.asarray(cfg.v_ff_out), np.asarray(cfg.v_ff_in)))
+
+
+@jit(inline=True)
+def control_step(
+    x_ref: np.ndarray, ff: np.ndarray, x: np.ndarray, k_p: np.ndarray, c: Eq34,
+    e_out: np.ndarray, u_raw_out: np.ndarray, u_out: np.ndarray,
+) -> None:
+    """One cycle of eq 29 + eq 34 for K copies, into the ``*_out`` arrays (K, N).
+
+    :param x_ref: position reference (N,) [rad, m], common to the copies.
+    :param ff: eq 29's feed-forward v_ref * v_FF (N,) (:func:`feed_forward`).
+    :param x: measured positions (K, N) [rad, m].
+    :param k_p: gains (K, N) [1/rad, 1/m], one set per copy.
+    :param c: eq 34's coefficients (:func:`eq34`).
+    :param e_out: x_ref - x (K, N) [rad, m]; ``u_raw_out``: eq 29, clamped; ``u_out``: eq 34.
+    """
+    k, n = x.shape
+    for j in range(k):
+        for i in range(n):
+            e = x_ref[i] - x[j, i]
+            e_out[j, i] = e
+            u = e * k_p[j, i] + ff[i]
+            if u > 1.0:
+                u = 1.0
+            elif u < -1.0:
+                u = -1.0
+            u_raw_out[j, i] = u
+            if u > c.u_t[i]:
+                u_out[j, i] = c.a_p[i] + c.b_p[i] * u
+            elif u < -c.u_t[i]:
+                u_out[j, i] = c.a_m[i] + c.b_m[i] * u
+            else:
+                u_out[j, i] = 0.0

@@ -1,0 +1,73 @@
+"""The compiled eq 29 + eq 34 step (closed loop, tuner) equals the node's numpy implementation
+(control_law + deadband.compensate) over random inputs: K copies with their own gains, both
+signs, inside and outside the deadband, saturation, compensation on and off per actuator."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from kbcrane_control.control_law import control_law
+from kbcrane_control.control_step import control_step, eq34
+from kbcrane_control.deadband import compensate
+
+N = 3
+
+
+def _floats(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def cases(draw: st.DrawFn) -> dict[str, np.ndarray | float]:
+    k = draw(st.integers(1, 6))
+    # Errors from far inside the deadband (|u_raw| <= u~) to well beyond saturation.
+    scale = draw(st.sampled_from([1e-4, 1e-2, 0.1, 1.0]))
+    v_scale = draw(st.sampled_from([0.0, 1e-4, 1e-2, 0.2]))
+    return {
+        "x_ref": draw(arrays(np.float64, N, elements=_floats(-scale, scale))),
+        "v_ref": draw(arrays(np.float64, N, elements=_floats(-v_scale, v_scale))),
+        "x": draw(arrays(np.float64, (k, N), elements=_floats(-scale, scale))),
+        "k_p": draw(arrays(np.float64, (k, N), elements=_floats(0.0, 200.0))),
+        "v_ff_out": draw(arrays(np.float64, N, elements=_floats(1.0, 40.0))),
+        "v_ff_in": draw(arrays(np.float64, N, elements=_floats(1.0, 40.0))),
+        "u_plus": draw(arrays(np.float64, N, elements=_floats(0.0, 0.5))),
+        "u_minus": draw(arrays(np.float64, N, elements=_floats(-0.5, 0.0))),
+        "u_tilde": draw(_floats(0.0, 0.49)),
+        "enabled": draw(arrays(np.bool_, N)),
+    }
+
+
+@settings(max_examples=300, deadline=None)
+@given(cases())
+def test_compiled_step_equals_control_law_and_compensate(c: dict) -> None:
+    k = c["x"].shape[0]
+    u_raw = control_law(c["x_ref"], c["v_ref"], c["x"], c["k_p"], c["v_ff_out"], c["v_ff_in"])
+    u = compensate(u_raw, c["u_plus"], c["u_minus"], c["u_tilde"], c["enabled"])
+
+    ff = c["v_ref"] * np.where(c["v_ref"] >= 0.0, c["v_ff_out"], c["v_ff_in"])
+    e_out, ur_out, u_out = (np.full((k, N), np.nan) for _ in range(3))
+    control_step(c["x_ref"], ff, c["x"], c["k_p"], eq34(c["u_plus"], c["u_minus"], c["u_tilde"], c["enabled"]),
+                 e_out, ur_out, u_out)
+
+    np.testing.assert_array_equal(e_out, c["x_ref"] - c["x"])
+    np.testing.assert_array_equal(ur_out, u_raw)
+    np.testing.assert_array_equal(u_out, u)
+
+
+def test_the_cases_cover_every_region() -> None:
+    """The regions the property must visit, by construction: saturated both ways, each line of
+    eq 34, the small deadband, and a pass-through actuator."""
+    x_ref = np.array([0.0, 0.0, 0.0])
+    x = np.array([[-1.0, 0.005, -0.0001], [1.0, -0.005, 0.0001]])
+    k_p = np.full((2, N), 20.0)
+    c = eq34([0.2, 0.2, 0.2], [-0.3, -0.3, -0.3], 0.01, [True, True, False])
+    e, ur, u = (np.empty((2, N)) for _ in range(3))
+    control_step(x_ref, np.zeros(N), x, k_p, c, e, ur, u)
+    np.testing.assert_array_equal(ur, [[1.0, -0.1, 0.002], [-1.0, 0.1, -0.002]])
+    np.testing.assert_allclose(u, [[1.0, -0.3 + 0.7 * -0.1, 0.002], [-1.0, 0.2 + 0.8 * 0.1, -0.002]], rtol=1e-15)
+    c_on = eq34([0.2] * 3, [-0.3] * 3, 0.01, True)
+    control_step(x_ref, np.zeros(N), x, k_p, c_on, e, ur, u)
+    assert u[0, 2] == 0.0 and u[1, 2] == 0.0  # |u_raw| = 0.002 <= u~
