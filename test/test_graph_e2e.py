@@ -113,7 +113,7 @@ def test_kill_controller_mid_move_sim_goes_neutral_and_stops(graph, tmp_path):
     assert graph["sim"].alive and graph["path"].alive, graph.logs()
     # The sim's own watchdog: valves neutral, ERROR, and how long after the last command.
     assert diag, "no sim diagnostics"
-    assert diag["_level"] == "2" and "timeout" in diag["_message"], diag
+    assert diag["_level"] == "2" and "command_stale" in diag["_message"], diag
     neutral_after = float(diag["last_trip_after_command_ms"])
     run = load_run(tmp_path / "kill_control.mcap")
     t_last_cmd = float(run.cmd_t[-1])

@@ -14,9 +14,11 @@ import os
 import subprocess
 import threading
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import can
+
+from kbcrane_base.param_values import ConfigError, integer
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,21 @@ class BusParams:
     bitrate: int = 500_000
     port: int = 43113  #: udp_multicast only
     receive_own_messages: bool = False
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> BusParams:
+        """The bus a node's parameters name (``interface``, ``channel``, ``bitrate``, ``udp_port``;
+        missing ones keep the defaults). :raises ConfigError: naming the bad parameter."""
+        d = cls()
+        interface = params.get("interface", d.interface)
+        if not isinstance(interface, str) or not interface:
+            raise ConfigError(f"parameter 'interface' must be a python-can interface name, got {interface!r}")
+        return cls(
+            interface=interface,
+            channel=str(params.get("channel", d.channel)),
+            bitrate=integer(params, "bitrate", d.bitrate, 10_000, 8_000_000),
+            port=integer(params, "udp_port", d.port, 1, 65535),
+        )
 
     def open(self) -> can.BusABC:
         """Open the bus; raises whatever python-can raises (callers handle it)."""

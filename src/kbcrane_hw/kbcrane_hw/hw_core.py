@@ -5,8 +5,11 @@
 loop tick (1 kHz) from its loop thread with the newest ``valve_command`` (or None) and publishes
 what it returns; :meth:`HwCore.estop` may be called from any thread.
 
-Safety rules, in the order the issue states them:
+Safety rules:
 
+* The valve-command side (no command yet, stale, invalid, several publishers, estop) is
+  :class:`kbcrane_base.command_gate.CommandGate`, the gate the sim node uses too; its faults
+  are the low bits of :class:`Fault`, under the same names.
 * A VALVE_CMD in RUN mode is sent only in the tick that took a fresh, valid ``valve_command``;
   there is no periodic task repeating it, so a stalled process sends nothing and the I/O
   module's own command watchdog goes neutral.
@@ -30,6 +33,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import can
 
+from kbcrane_base.command_gate import GATE_BITS, CommandGate, describe, headline, severity
+from kbcrane_base.command_gate import Fault as GateFault
 from kbcrane_base.param_values import ConfigError
 from kbcrane_hw.bus import ErrorKind, classify_error
 from kbcrane_hw.codec import CmdMode, Codec, IoState, SensorSample, Status, counter_ok
@@ -43,13 +48,18 @@ CAN_ERR_CRTL_TX_PASSIVE = 0x20
 
 
 class Fault(enum.IntFlag):
-    """Conditions of the hardware interface. Every one but NO_COMMAND_YET is an ERROR."""
+    """Conditions of the hardware interface. Every one but NO_COMMAND_YET is an ERROR.
+
+    The first five are the valve-command gate's (:class:`kbcrane_base.command_gate.Fault`: same
+    names, same bits, so the gate's word is ORed in as it is); the rest are the CAN side's.
+    """
 
     NONE = 0
-    NO_COMMAND_YET = enum.auto()  #: no valve_command since start (WARN)
-    COMMAND_STALE = enum.auto()  #: none for command_timeout (50 ms)
-    COMMAND_INVALID = enum.auto()  #: wrong length or NaN/inf in u
-    MULTIPLE_PUBLISHERS = enum.auto()  #: more than one publisher on valve_command
+    NO_COMMAND_YET = int(GateFault.NO_COMMAND_YET)  #: no valve_command since start or reset_estop (WARN)
+    COMMAND_STALE = int(GateFault.COMMAND_STALE)  #: none for command_timeout (50 ms)
+    COMMAND_INVALID = int(GateFault.COMMAND_INVALID)  #: wrong length or NaN/inf in u
+    MULTIPLE_PUBLISHERS = int(GateFault.MULTIPLE_PUBLISHERS)  #: more than one publisher on valve_command
+    ESTOP = int(GateFault.ESTOP)  #: estop latched until reset_estop
     SENSOR_STALE = enum.auto()  #: no valid SENSOR_POS for sensor_timeout (20 ms)
     SENSOR_CORRUPT = enum.auto()  #: bad checksum, length or alive counter
     SENSOR_INVALID = enum.auto()  #: a sensor's valid bit is 0
@@ -57,7 +67,6 @@ class Fault(enum.IntFlag):
     BUS_ERROR = enum.auto()  #: send or receive failed (bus-off, ENOBUFS, ...)
     BUS_DOWN = enum.auto()  #: no bus open (interface gone); reopening
     FOREIGN_COMMANDER = enum.auto()  #: VALVE_CMD frames on the bus that this node did not send
-    ESTOP = enum.auto()  #: estop latched until reset_estop
 
 
 #: Every fault that forces neutral frames (all of them).
@@ -187,10 +196,7 @@ class Counters:
     bus_off_events: int = 0
     bus_opens: int = 0
     bus_open_failures: int = 0
-    command_invalid: int = 0
-    command_timeouts: int = 0
     sensor_timeouts: int = 0
-    estops: int = 0
 
 
 @dataclass(frozen=True)
@@ -204,18 +210,7 @@ class HwSnapshot:
     values: dict[str, Any] = field(default_factory=dict)
 
 
-def describe(faults: Fault, warnings: Warning_ = Warning_.NONE) -> str:
-    """Short human-readable list of active conditions."""
-    names = [f.name.lower() for f in Fault if f is not Fault.NONE and f in faults and f.name]
-    names += [w.name.lower() for w in Warning_ if w is not Warning_.NONE and w in warnings and w.name]
-    return ", ".join(names) if names else "ok"
-
-
 # Plain-int copies of the flags for the 1 kHz path.
-_NO_COMMAND_YET = int(Fault.NO_COMMAND_YET)
-_COMMAND_STALE = int(Fault.COMMAND_STALE)
-_COMMAND_INVALID = int(Fault.COMMAND_INVALID)
-_MULTIPLE_PUBLISHERS = int(Fault.MULTIPLE_PUBLISHERS)
 _SENSOR_STALE = int(Fault.SENSOR_STALE)
 _SENSOR_CORRUPT = int(Fault.SENSOR_CORRUPT)
 _SENSOR_INVALID = int(Fault.SENSOR_INVALID)
@@ -229,6 +224,7 @@ _W_IO_OUTPUTS_NEUTRAL = int(Warning_.IO_OUTPUTS_NEUTRAL)
 _W_IO_TIMEOUT_SHORT = int(Warning_.IO_TIMEOUT_SHORT)
 _NEUTRAL = int(NEUTRAL_FAULTS)
 _SENSOR = int(SENSOR_FAULTS)
+_CAN_SIDE = _NEUTRAL & ~GATE_BITS  #: the faults this core sets itself; the gate sets the rest
 
 
 class HwCore:
@@ -258,17 +254,17 @@ class HwCore:
         self.bus: can.BusABC | None = None
         self.n = codec.n
         self.counters = Counters()
-        self._f = _NO_COMMAND_YET | _SENSOR_STALE | _BUS_DOWN
+        #: the valve-command side: watchdog, single publisher, invalid commands, estop latch
+        self.gate = CommandGate(codec.n, config.command_timeout)
+        self._f = self.gate.bits | _SENSOR_STALE | _BUS_DOWN
         self._w = _W_STATUS_STALE
         self.last_error = ""
-        self._estop = False
         self._tx_counter = 0
         self._sent_payloads: deque[bytes] = deque(maxlen=64)
         self._sent_set: dict[bytes, int] = {}
         now = clock()
         self._start = now
         self._next_reopen = now
-        self._cmd_time: float | None = None
         self._tx_streak = 0
         self._tx_fail_streak = 0
         self._sensor_last_counter: int | None = None
@@ -285,7 +281,6 @@ class HwCore:
         self.io_faults = 0
         self.io_cmd_timeout_ms: int | None = None
         self.bus_state = "down"
-        self.publisher_count = 1
         self.last_state: ActuatorState | None = None
         self._stats_time = now
         self._stats_prev = Counters()
@@ -294,8 +289,8 @@ class HwCore:
 
     @property
     def faults(self) -> Fault:
-        """Active conditions (kept as a plain int inside the loop: IntFlag operators cost
-        microseconds each, measured in bench_hw)."""
+        """Active conditions (a plain int inside the loop: IntFlag operators are many times
+        slower than int ones, hw rows ``intflag_round_us`` / ``int_round_us`` in bench/results.md)."""
         return Fault(self._f)
 
     @property
@@ -313,23 +308,22 @@ class HwCore:
         """Send a last neutral frame (best effort) and shut the bus down."""
         with self._lock:
             if self.bus is not None:
-                mode = CmdMode.ESTOP if self._estop else CmdMode.NEUTRAL
+                mode = CmdMode.ESTOP if self.gate.estopped else CmdMode.NEUTRAL
                 self._send_locked(self.codec.neutral_command(self._tx_counter, mode), mode)
                 self._drop_bus_locked(self._clock(), reason="closed")
 
     def send_neutral(self) -> bool:
         """Send one neutral frame now (ESTOP mode while latched), from any thread."""
         with self._lock:
-            mode = CmdMode.ESTOP if self._estop else CmdMode.NEUTRAL
+            mode = CmdMode.ESTOP if self.gate.estopped else CmdMode.NEUTRAL
             return self.bus is not None and self._send_locked(self.codec.neutral_command(self._tx_counter, mode), mode)
 
     # --- commands from other threads ----------------------------------------------------------
     def estop(self) -> str:
         """Latch the emergency stop and send a neutral frame at once (any thread)."""
         with self._lock:
-            self._estop = True
+            self.gate.estop()
             self._f |= _ESTOP
-            self.counters.estops += 1
             sent = self.bus is not None and self._send_locked(
                 self.codec.neutral_command(self._tx_counter, CmdMode.ESTOP), CmdMode.ESTOP
             )
@@ -342,18 +336,17 @@ class HwCore:
     def reset_estop(self) -> str:
         """Release the estop latch; valves move again only on the next fresh valve_command."""
         with self._lock:
-            was = self._estop
-            self._estop = False
-            self._f &= ~_ESTOP
-        return "estop released" if was else "estop was not latched"
+            text = self.gate.reset_estop()
+            self._f = (self._f & _CAN_SIDE) | self.gate.bits
+        return text
 
     @property
     def estopped(self) -> bool:
-        return self._estop
+        return self.gate.estopped
 
     def set_publisher_count(self, count: int) -> None:
         """Publishers on valve_command (graph query done by the node off the loop)."""
-        self.publisher_count = count
+        self.gate.set_publisher_count(count)
 
     # --- the tick -----------------------------------------------------------------------------
     def step(self, command: CommandInput | None, now: float | None = None) -> StepResult:
@@ -367,33 +360,20 @@ class HwCore:
             if self.bus is None and t >= self._next_reopen:
                 self._open_locked(t)
             newest = self._receive_locked(t) if self.bus is not None else None
-            new_cmd = self._take_command(command, t)
+            gate = self.gate
+            u = gate.update(t, None if command is None else command.u)
+            if command is not None and not gate.fresh:
+                self.last_error = gate.last_invalid
+            self._f = (self._f & _CAN_SIDE) | gate.bits
             self._update_watchdogs(t)
-            sent = self._send_tick_locked(new_cmd)
+            # A RUN frame only for a fresh command: nothing repeats a stale one (module docstring).
+            sent = self._send_tick_locked(u.tolist() if gate.fresh else None)
             return StepResult(state=newest, sent=sent, faults=Fault(self._f))
 
-    def _take_command(self, command: CommandInput | None, t: float) -> tuple[float, ...] | None:
-        if command is None:
-            return None
-        u = command.u
-        if len(u) != self.n or not all(math.isfinite(float(v)) for v in u):
-            self._f |= _COMMAND_INVALID
-            self.counters.command_invalid += 1
-            self.last_error = f"invalid valve_command: {len(u)} values, expected {self.n} finite"
-            return None
-        self._f &= ~(_COMMAND_INVALID | _NO_COMMAND_YET)
-        self._cmd_time = t
-        clipped, _ = self.codec.clip_command(u)
-        return clipped
-
     def _update_watchdogs(self, t: float) -> None:
+        """The CAN side's watchdogs (the gate has run its own this tick)."""
         cfg = self.cfg
         f = self._f
-        if self._cmd_time is not None:
-            stale = t - self._cmd_time > cfg.command_timeout
-            if stale and not f & _COMMAND_STALE:
-                self.counters.command_timeouts += 1
-            f = f | _COMMAND_STALE if stale else f & ~_COMMAND_STALE
         if self._sensor_time is None or t - self._sensor_time > cfg.sensor_timeout:
             if not f & _SENSOR_STALE:
                 self.counters.sensor_timeouts += 1
@@ -401,10 +381,6 @@ class HwCore:
             f |= _SENSOR_STALE
         elif f & _SENSOR and self._sensor_good_streak >= cfg.recover_frames:
             f &= ~_SENSOR
-        if self.publisher_count > 1:
-            f |= _MULTIPLE_PUBLISHERS
-        else:
-            f &= ~_MULTIPLE_PUBLISHERS
         if self._foreign_time is not None and t - self._foreign_time > cfg.foreign_timeout:
             f &= ~_FOREIGN_COMMANDER
             self._foreign_time = None
@@ -431,7 +407,7 @@ class HwCore:
         self._f = f
         self._w = w
 
-    def _send_tick_locked(self, new_cmd: tuple[float, ...] | None) -> CmdMode | None:
+    def _send_tick_locked(self, new_cmd: Sequence[float] | None) -> CmdMode | None:
         if self.bus is None:
             return None
         if self._f & _ESTOP:
@@ -442,7 +418,8 @@ class HwCore:
             msg = self.codec.neutral_command(self._tx_counter, CmdMode.NEUTRAL)
         elif new_cmd is not None:
             mode = CmdMode.RUN
-            msg = self.codec.encode_command(new_cmd, self._tx_counter, CmdMode.RUN)
+            clipped, _ = self.codec.clip_command(new_cmd)
+            msg = self.codec.encode_command(clipped, self._tx_counter, CmdMode.RUN)
         else:
             return None
         return mode if self._send_locked(msg, mode) else None
@@ -688,26 +665,12 @@ class HwCore:
 
     def _build_snapshot(self, t: float) -> HwSnapshot:
         f, w = Fault(self._f), Warning_(self._w)
-        if f & ~_NO_COMMAND_YET:
-            level = 2
-        elif f or w:
-            level = 1
-        else:
-            level = 0
-        if f & _ESTOP:
-            head = "ESTOP latched: valves neutral"
-        elif f & _NEUTRAL:
-            head = "valves neutral"
-        else:
-            head = "running"
         values: dict[str, Any] = {
             "faults": describe(f),
-            "warnings": describe(Fault.NONE, w),
+            "warnings": describe(w),
             "bus_state": self.bus_state,
-            "estop": self._estop,
-            "command_age_s": (t - self._cmd_time) if self._cmd_time is not None else -1.0,
+            **self.gate.diagnostic_values(t),
             "sensor_age_s": (t - self._sensor_time) if self._sensor_time is not None else -1.0,
-            "valve_command_publishers": self.publisher_count,
             "io_state": (
                 "none"
                 if self.io_state is None
@@ -720,7 +683,8 @@ class HwCore:
         }
         values.update(self.rates)
         values.update(vars(self.counters))
-        return HwSnapshot(level=level, message=f"{head}: {describe(f, w)}", faults=f, warnings=w, values=values)
+        message = f"{headline(self._f)}: {describe(f, w)}"
+        return HwSnapshot(level=severity(self._f, self._w), message=message, faults=f, warnings=w, values=values)
 
     def refresh_snapshot(self) -> HwSnapshot:
         """Rebuild the diagnostics snapshot now, rates over the time since the last call (any

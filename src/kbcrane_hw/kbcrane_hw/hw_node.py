@@ -12,7 +12,8 @@ Thin shell around :class:`kbcrane_hw.hw_core.HwCore`:
   actuator space [rad, m, m], velocity from a filtered difference, stamped at CAN receive time);
 - ``estop`` / ``reset_estop`` (std_srvs/Trigger): neutral at once, latched until reset;
 - an executor timer counts the publishers on valve_command (a graph query, kept off the loop):
-  more than one means neutral and ERROR until one is left;
+  more than one means neutral and ERROR until one is left (the valve-command rules are
+  :class:`kbcrane_base.command_gate.CommandGate`'s, as in the sim node);
 - ``/diagnostics``: frame rates, error counters, bus state, watchdog state, loop timing.
 
 Start: ``kbcrane_hw_node --ros-args --params-file config/hmf2020k4.yaml -p interface:=socketcan
@@ -29,22 +30,25 @@ from typing import Any
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from kbcrane_base.command_gate import describe, severity
 from kbcrane_base.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, diagnostic_status
+from kbcrane_base.loop_settings import REALTIME_PARAMS, LoopSettings
 from kbcrane_base.node_params import declare_params, refuse_parameter_changes
 from kbcrane_base.node_runner import run_node
-from kbcrane_base.param_values import ConfigError, number
+from kbcrane_base.param_values import number
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import STREAM_QOS
 from kbcrane_base.realtime import PeriodicLoop
 from kbcrane_base.services import add_estop_services
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import Codec, CodecConfig
-from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore, describe
+from kbcrane_hw.hw_core import CommandInput, Fault, HwConfig, HwCore
 from kbcrane_msgs.msg import ValveCommand
 
 NODE_NAME = "kbcrane_hw_node"
 
-#: Parameters and their descriptions (defaults and validation live in the cores).
+#: Every parameter of the node, with its description (defaults and validation live in the cores:
+#: CodecConfig, HwConfig, BusParams, LoopSettings).
 PARAMS: dict[str, str] = {
     "actuator_names": "actuator names in configured order (JointState.name)",
     "position_min": "lower position limit per actuator [rad, m] (checked to fit the DBC range)",
@@ -53,7 +57,7 @@ PARAMS: dict[str, str] = {
     "channel": "python-can channel (default can0)",
     "bitrate": "bit/s for interfaces that set it themselves (default 500000; SocketCAN: ip link)",
     "udp_port": "udp_multicast port (default 43113)",
-    "dbc_path": "DBC file ('' = config/kbcrane_io.dbc)",
+    "dbc_path": "DBC file ('' = the one installed with kbcrane_bringup, share/kbcrane_bringup/config/kbcrane_io.dbc)",
     "command_id": "CAN ID of VALVE_CMD, -1 = as in the DBC",
     "sensor_id": "CAN ID of SENSOR_POS, -1 = as in the DBC",
     "status_id": "CAN ID of IO_STATUS, -1 = as in the DBC",
@@ -74,30 +78,10 @@ PARAMS: dict[str, str] = {
     "foreign_timeout": "FOREIGN_COMMANDER clears after this long without a foreign VALVE_CMD [s]",
     "send_timeout": "python-can send timeout [s] (0: never block the loop)",
     "loop_rate_hz": "loop rate [Hz] (default 1000)",
-    "rt_priority": "SCHED_FIFO priority of the loop thread, 0 = normal scheduling",
-    "cpu_affinity": "CPU to pin the loop thread to, -1 = none",
+    **REALTIME_PARAMS,
     "publisher_check_period": "period of the valve_command publisher count check [s]",
     "diagnostics_period": "period of /diagnostics [s]",
 }
-
-
-def _number(params: dict[str, Any], key: str, default: float, lo: float, hi: float) -> float:
-    return number(params, key, default, lo, hi)
-
-
-def bus_params_from(params: dict[str, Any]) -> BusParams:
-    """The bus to open, from parameters. :raises ConfigError:"""
-    d = BusParams()
-    interface = params.get("interface", d.interface)
-    channel = params.get("channel", d.channel)
-    if not isinstance(interface, str) or not interface:
-        raise ConfigError(f"parameter 'interface' must be a python-can interface name, got {interface!r}")
-    return BusParams(
-        interface=interface,
-        channel=str(channel),
-        bitrate=int(_number(params, "bitrate", d.bitrate, 10_000, 8_000_000)),
-        port=int(_number(params, "udp_port", d.port, 1, 65535)),
-    )
 
 
 class HwNode(Node):
@@ -109,12 +93,10 @@ class HwNode(Node):
         refuse_parameter_changes(self, PARAMS)  # read once here; a change would not take effect
         codec = Codec(CodecConfig.from_params(params))
         cfg = HwConfig.from_params(params)
-        self._bus_params = bus_params_from(params)
-        rate = _number(params, "loop_rate_hz", 1000.0, 10.0, 10_000.0)
-        prio = int(_number(params, "rt_priority", 0, 0, 99))
-        cpu = int(_number(params, "cpu_affinity", -1, -1, 1023))
-        check = _number(params, "publisher_check_period", 0.05, 0.001, 10.0)
-        diag = _number(params, "diagnostics_period", 0.5, 0.01, 60.0)
+        self._bus_params = BusParams.from_params(params)
+        loop = LoopSettings.from_params(params, "loop_rate_hz", 1000.0)
+        check = number(params, "publisher_check_period", 0.05, 0.001, 10.0)
+        diag = number(params, "diagnostics_period", 0.5, 0.01, 60.0)
         self._names = list(codec.config.actuator_names)
         self._hardware_id = f"{self._bus_params.interface}:{self._bus_params.channel}"
         # The loop opens the bus on its first tick (no slow work in the constructor) and
@@ -126,11 +108,9 @@ class HwNode(Node):
         self._check_timer = self.create_timer(check, self._check_graph)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, diag)
         self._last_faults: Fault | None = None
-        self._last_error = ""
         self.published = 0
-        self._loop = PeriodicLoop(
-            1.0 / rate, self._tick, name=NODE_NAME, rt_priority=prio, cpu=cpu, on_error=self._on_loop_error
-        )
+        self._loop = PeriodicLoop(loop.period_s, self._tick, name=NODE_NAME, rt_priority=loop.rt_priority,
+                                  cpu=loop.cpu_affinity, on_error=self._on_loop_error)
         self._loop_error = ""
         gc.collect()
         gc.freeze()  # long-lived objects out of the collector's walk (docs ros-from-pypi)
@@ -138,7 +118,7 @@ class HwNode(Node):
         self.get_logger().info(
             f"CAN {self._hardware_id} at {self._bus_params.bitrate} bit/s, DBC {codec.config.dbc_path}: "
             f"VALVE_CMD 0x{codec.command_id:X}, SENSOR_POS 0x{codec.sensor_id:X}, IO_STATUS 0x{codec.status_id:X}; "
-            f"loop {rate:g} Hz; command_timeout {cfg.command_timeout * 1e3:g} ms, sensor_timeout {cfg.sensor_timeout * 1e3:g} ms"
+            f"loop {loop.rate_hz:g} Hz; command_timeout {cfg.command_timeout * 1e3:g} ms, sensor_timeout {cfg.sensor_timeout * 1e3:g} ms"
         )
 
     # --- loop thread --------------------------------------------------------------------------
@@ -173,7 +153,7 @@ class HwNode(Node):
         if faults != self._last_faults:
             text = describe(faults)
             new = faults & ~(self._last_faults or Fault.NONE)
-            if new & ~Fault.NO_COMMAND_YET:
+            if severity(new) == ERROR:
                 self.get_logger().error(f"valves neutral: {text} ({self.core.last_error or 'no CAN error'})")
             elif faults == Fault.NONE:
                 self.get_logger().info("running: commands go to the valves")

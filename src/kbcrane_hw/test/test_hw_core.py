@@ -9,6 +9,8 @@ import threading
 import can
 import pytest
 
+from kbcrane_base.command_gate import GATE_BITS
+from kbcrane_base.command_gate import Fault as GateFault
 from kbcrane_hw.bus import BusFault, ErrorKind, classify_error
 from kbcrane_hw.codec import CmdMode, IoState, SensorSample
 from kbcrane_hw.hw_core import CAN_ERR_BUSOFF, Fault, HwConfig, Warning_
@@ -18,6 +20,15 @@ U = (0.1, -0.2, 0.3)
 
 def only_neutral(frames: list, mode: CmdMode = CmdMode.NEUTRAL) -> bool:
     return bool(frames) and all(f.mode is mode and f.u == (0.0, 0.0, 0.0) for f in frames)
+
+
+def test_one_fault_vocabulary_with_the_gate() -> None:
+    """The valve-command faults are the shared gate's, by name and bit; the CAN ones lie above."""
+    for f in GateFault:
+        if f.value:
+            assert int(Fault[f.name]) == int(f)
+    can_side = [f for f in Fault if f.value and f.name not in GateFault.__members__]
+    assert can_side and all(int(f) > GATE_BITS for f in can_side)
 
 
 def test_run_sends_exactly_the_command_and_publishes_state(rig) -> None:
@@ -155,8 +166,12 @@ def test_estop_latched_until_reset(rig) -> None:
     assert only_neutral(rig.frames(), CmdMode.ESTOP)
     snap = rig.core.refresh_snapshot()
     assert snap.level == 2 and snap.values["estop"] is True and snap.message.startswith("ESTOP")
-    assert rig.core.reset_estop() == "estop released"
+    assert rig.core.reset_estop() == "estop cleared; valves follow the next fresh valve_command"
+    assert rig.core.reset_estop() == "no estop was latched"
+    res = rig.tick(None)  # the commands from before the estop do not come back
+    assert res.sent is CmdMode.NEUTRAL and res.faults == Fault.NO_COMMAND_YET
     assert rig.tick(U).sent is CmdMode.RUN
+    assert rig.core.refresh_snapshot().values["estops"] == 1
 
 
 @pytest.mark.parametrize(("fault", "counter"), [(BusFault.BUS_OFF, "tx_bus_off"), (BusFault.ENOBUFS, "tx_buffer_full")])

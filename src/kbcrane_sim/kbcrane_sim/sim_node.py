@@ -8,10 +8,10 @@ Thin shell around :class:`kbcrane_sim.plant.CraneSim` and :class:`kbcrane_base.c
   clock (one 1 ms step per tick; after a late tick it catches up, at most 50 steps), and
   publishes ``actuator_state`` (sensor_msgs/JointState: names in configured order, the
   sensors' position, filtered-difference velocity and effort = cylinder force);
-- watchdog: no valve_command for ``command_timeout`` (50 ms) means neutral and ERROR;
-- exactly one publisher on valve_command (an executor timer counts them, off the loop):
-  more than one means neutral and ERROR;
-- ``estop`` / ``reset_estop`` (std_srvs/Trigger): neutral at once, latched until reset;
+- the valve-command rules of the hw node, through the same gate: no valve_command for
+  ``command_timeout`` (50 ms), an invalid one, or more than one publisher on valve_command (an
+  executor timer counts them, off the loop) means neutral and ERROR;
+  ``estop`` / ``reset_estop`` (std_srvs/Trigger): neutral at once, latched until reset;
 - ``reset_state`` (std_srvs/Trigger): back to rest at ``initial_position`` (a parameter that
   may be changed at run time, so a test can put the crane anywhere);
 - ``/diagnostics`` at 1 Hz: valve state, achieved rate, real-time factor, loop timing.
@@ -34,12 +34,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from kbcrane_base.command_gate import ERRORS, CommandGate, Fault, describe
+from kbcrane_base.command_gate import CommandGate, Fault, describe, headline, severity
 from kbcrane_base.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, diagnostic_status
 from kbcrane_base.limits import LIMIT_PARAMS
+from kbcrane_base.loop_settings import REALTIME_PARAMS, LoopSettings
 from kbcrane_base.node_params import declare_params, fixed_parameter_refusal
 from kbcrane_base.node_runner import run_node
-from kbcrane_base.param_values import integer
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import SERVICE_QOS, STREAM_QOS
 from kbcrane_base.realtime import PeriodicLoop
@@ -52,8 +52,9 @@ NODE_NAME = "kbcrane_sim_node"
 #: Most steps one tick advances to catch up with the wall clock after a stall.
 MAX_CATCH_UP = 50
 
-#: Parameters of the node (shared /** ones and its own section); defaults and validation
-#: live in SimParams.from_params, so the node and the ROS-free code read them alike.
+#: Every parameter of the node (shared /** ones and its own section), with its description;
+#: defaults and validation live in SimParams.from_params (so the node and the ROS-free code
+#: read them alike) and LoopSettings.from_params.
 _OWN = {
     "dt": "fixed simulation step [s]",
     "substeps": "integrator substeps per step",
@@ -61,8 +62,7 @@ _OWN = {
     "command_timeout": "no valve_command this long: neutral and ERROR [s]",
     "seed": "sensor-noise seed",
     "initial_position": "reset position [rad, m, m]; default the middle of each range; may change at run time",
-    "rt_priority": "SCHED_FIFO priority of the loop thread, 0 = normal scheduling",
-    "cpu_affinity": "CPU to pin the loop thread to, -1 = none",
+    **REALTIME_PARAMS,
 }
 _MODEL = (
     "area_out", "area_in", "valve_deadband_out", "valve_deadband_in", "spool_time_constant", "compensator_pressure",
@@ -84,10 +84,6 @@ PARAMS: dict[str, str] = {
 _FIXED_PARAMS = frozenset(PARAMS) - {"initial_position"}
 
 
-def _int_param(params: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
-    return integer(params, key, default, lo, hi)
-
-
 class SimNode(Node):
     """The simulation node; see the module docstring."""
 
@@ -95,8 +91,7 @@ class SimNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         raw = declare_params(self, PARAMS)
         self.params = SimParams.from_params(raw)
-        prio = _int_param(raw, "rt_priority", 0, 0, 99)
-        cpu = _int_param(raw, "cpu_affinity", -1, -1, 1023)
+        loop = LoopSettings.from_params(raw, "publish_rate_hz", 1000.0)
         p = self.params
         self._names = list(p.names)
         self._sim = CraneSim(p, k=1, seed=p.seed)
@@ -124,14 +119,13 @@ class SimNode(Node):
         self.caught_up = 0  #: extra steps run to catch up with the wall clock
         self._last_faults: Fault | None = None
         self._loop_error = ""
-        self._loop = PeriodicLoop(
-            1.0 / p.publish_rate_hz, self._tick, name=NODE_NAME, rt_priority=prio, cpu=cpu, on_error=self._on_loop_error
-        )
+        self._loop = PeriodicLoop(loop.period_s, self._tick, name=NODE_NAME, rt_priority=loop.rt_priority,
+                                  cpu=loop.cpu_affinity, on_error=self._on_loop_error)
         gc.collect()
         gc.freeze()  # long-lived objects out of the collector's walk (docs ros-from-pypi)
         self._loop.start()
         self.get_logger().info(
-            f"simulating {', '.join(self._names)} at {p.publish_rate_hz:g} Hz, dt {p.dt * 1e3:g} ms; "
+            f"simulating {', '.join(self._names)} at {loop.rate_hz:g} Hz, dt {p.dt * 1e3:g} ms; "
             f"command_timeout {p.command_timeout * 1e3:g} ms; initial position {list(p.initial_position)}"
         )
 
@@ -168,7 +162,7 @@ class SimNode(Node):
         faults = self.gate.faults
         if faults != self._last_faults:
             new = faults & ~(self._last_faults or Fault.NONE)
-            if new & ERRORS:
+            if severity(new) == ERROR:
                 self.get_logger().error(f"valves neutral: {describe(faults)}")
             elif faults == Fault.NONE:
                 self.get_logger().info("running: valve_command drives the valves")
@@ -210,22 +204,19 @@ class SimNode(Node):
 
     def _diagnostics(self) -> list[Any]:
         faults = self.gate.faults
-        level = ERROR if faults & ERRORS else (WARN if faults else OK)
         t = self._loop.stats.snapshot()
-        wall = (time.monotonic_ns() - self._t0_ns) * 1e-9 if self._t0_ns is not None else 0.0
+        now_ns = time.monotonic_ns()  # the loop's clock, which the gate runs on
+        wall = (now_ns - self._t0_ns) * 1e-9 if self._t0_ns is not None else 0.0
         values = {
-            "valves": describe(faults),
-            "valve_command_publishers": self.gate.publishers,
-            "commands": self.gate.commands,
-            "watchdog_trips": self.gate.timeouts,
-            "last_trip_after_command_ms": self.gate.last_trip_latency * 1e3,
-            "rejected_commands": self.gate.rejected,
+            "faults": describe(faults),
+            **self.gate.diagnostic_values(now_ns * 1e-9),
             "actuator_state_published": self.published,
             "sim_time": self._sim.time,
             "real_time_factor": (self._steps_done * self.params.dt / wall) if wall > 0 else 0.0,
             "catch_up_steps": self.caught_up,
         }
-        sim_status = diagnostic_status(f"{NODE_NAME}: valves", "simulation", level, describe(faults), values)
+        message = f"{headline(faults)}: {describe(faults)}"
+        sim_status = diagnostic_status(f"{NODE_NAME}: valves", "simulation", severity(faults), message, values)
         loop_level = ERROR if self._loop_error else (WARN if t.errors else OK)
         loop_values = {**t.as_dict(), "rt": self._loop.rt_status, "last_error": self._loop_error}
         loop_status = diagnostic_status(f"{NODE_NAME}: loop", "simulation", loop_level, f"{t.rate_hz:.0f} Hz", loop_values)

@@ -1,4 +1,5 @@
-"""Small pieces of kbcrane_sim: valve map, linkage, sensors, batch API, command gate."""
+"""Small pieces of kbcrane_sim: valve map, linkage, sensors, batch API (the command gate is
+kbcrane_base's: src/kbcrane_base/test/test_command_gate.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kbcrane_base.command_gate import CommandGate, Fault, describe
 from kbcrane_base.param_values import ConfigError
 from kbcrane_sim.kinematics import joint_angles, linkage_angle, linkage_length, tool_point
 from kbcrane_sim.plant import CraneSim, SimParams
@@ -127,26 +127,3 @@ def test_sensors_quantize_delay_and_differentiate(params: SimParams) -> None:
         noisy.step([0.0, 0.0, 0.0])
         samples.append(noisy.measure().position[0, 1])
     assert np.std(samples) == pytest.approx(params.position_noise[1], rel=0.3)
-
-
-def test_command_gate_rules() -> None:
-    gate = CommandGate(3, timeout=0.05)
-    assert gate.faults == Fault.NO_COMMAND_YET
-    assert np.all(gate.update(0.0, None) == 0.0)
-    np.testing.assert_array_equal(gate.update(0.01, [0.1, 0.2, 0.3]), [0.1, 0.2, 0.3])
-    np.testing.assert_array_equal(gate.update(0.05, None), [0.1, 0.2, 0.3])  # within 50 ms: held
-    assert np.all(gate.update(0.07, None) == 0.0)
-    assert gate.faults == Fault.COMMAND_TIMEOUT and gate.timeouts == 1
-    assert gate.last_trip_latency == pytest.approx(0.06)  # last command at 0.01, trip seen at 0.07
-    np.testing.assert_array_equal(gate.update(0.08, [0.4, 0.0, 0.0]), [0.4, 0.0, 0.0])
-    gate.set_publisher_count(2)
-    assert np.all(gate.update(0.09, [0.4, 0.0, 0.0]) == 0.0)
-    assert "multiple commanders" in describe(gate.faults)
-    gate.set_publisher_count(1)
-    assert np.all(gate.update(0.10, [0.1, 0.2]) == 0.0) and Fault.BAD_COMMAND in gate.faults
-    gate.estop()
-    assert np.all(gate.update(0.11, [0.4, 0.0, 0.0]) == 0.0) and Fault.ESTOP in gate.faults
-    gate.reset_estop()
-    assert gate.faults == Fault.NO_COMMAND_YET, "after reset only a fresh command drives"
-    np.testing.assert_array_equal(gate.update(0.12, [0.2, 0.0, 0.0]), [0.2, 0.0, 0.0])
-    assert describe(gate.faults) == "running"

@@ -74,7 +74,7 @@ def test_stream_motion_watchdog_and_reset(sim: Probe) -> None:
     assert list(first.name) == ["slew", "main", "knuckle"]
     assert len(first.position) == len(first.velocity) == len(first.effort) == 3
     assert first.effort[1] > 0, "the main cylinder carries the boom: positive force"
-    sim.wait_level(1, "no command yet")
+    sim.wait_level(1, "no_command_yet")
 
     # Commanded: the main cylinder extends at about Q / A.
     x0 = sim.last_position()
@@ -84,9 +84,9 @@ def test_stream_motion_watchdog_and_reset(sim: Probe) -> None:
     assert abs(x1[0] - x0[0]) < 1e-3 and abs(x1[2] - x0[2]) < 2e-3
 
     # Silence: the watchdog puts the valves neutral and reports ERROR.
-    status = sim.wait_level(2, "command timeout")
+    status = sim.wait_level(2, "command_stale")
     # At least one trip (a loaded machine can starve the test's own publishing past 50 ms).
-    assert int({kv.key: kv.value for kv in status.values}["watchdog_trips"]) >= 1
+    assert int({kv.key: kv.value for kv in status.values}["command_timeouts"]) >= 1
     # Closing the valves at speed rings the boom on its oil columns until stiction locks it: in the
     # plant core the true position last moves 0.66 s after neutral (0.27 mm between 0.55 and 1.05 s).
     # The 1 Hz diagnostics can report the trip as soon as it happens (50 ms after the last command),
@@ -144,7 +144,7 @@ def test_estop_latches_and_a_second_commander_is_a_fault(sim: Probe) -> None:
         sim.cmd.publish(msg)
         second.publish(msg)
         sim.t.spin_for(0.01)
-    status = sim.wait_level(2, "multiple commanders", timeout=3.0)
+    status = sim.wait_level(2, "multiple_publishers", timeout=3.0)
     values = {kv.key: kv.value for kv in status.values}
     assert values["valve_command_publishers"] == "2"
     x2 = sim.last_position()
