@@ -29,6 +29,14 @@ if [ ${#need_apt[@]} -gt 0 ]; then
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}"
 fi
+# The live view's browser test drives Debian's chromium (never a browser download);
+# --no-install-recommends keeps it to about 26 packages with no upgrades.
+if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
+  log "installing Debian packages: chromium chromium-driver"
+  if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends chromium chromium-driver
+fi
 
 # 2. The venv and pinned packages.
 req_hash=$(hash_of scripts/requirements.txt)
@@ -76,7 +84,7 @@ fi
 
 # 5. The Python packages, editable (their share/ files, the crane's config among them, are
 #    installed into the venv's share/ so the ament index finds them as in a colcon install).
-KB_PY_PACKAGES="kbcrane_bringup kbcrane_base kbcrane_path kbcrane_sim kbcrane_control kbcrane_hw kbcrane_cli kbcrane_testing"
+KB_PY_PACKAGES="kbcrane_bringup kbcrane_base kbcrane_path kbcrane_sim kbcrane_control kbcrane_hw kbcrane_cli kbcrane_testing kbcrane_view"
 pkgs_hash=$( (cat src/kbcrane_*/setup.py src/kbcrane_*/setup.cfg src/kbcrane_*/package.xml; ls src/kbcrane_bringup/config) 2>/dev/null | sha256sum | cut -d" " -f1)
 if [ "$(cat "$stamp_dir/pkgs" 2>/dev/null)" != "$pkgs_hash" ]; then
   log "installing kbcrane Python packages (editable)"

@@ -1,0 +1,1 @@
+"""kbcrane view: the crane live, as a Foxglove WebSocket server and an offline web page."""

@@ -1,0 +1,230 @@
+"""The ROS side of ``kbcrane view``: a client of the graph (like ``kbcrane record``), not a loop node.
+
+One rclpy node (``kbcrane_view_<pid>``, through :class:`kbcrane_cli.client.CraneClient`) takes
+the newest sample of each 1 kHz / 500 Hz stream at the frame rate (about 30 Hz) and hands plain
+data to :class:`kbcrane_view.model.ViewModel`; :class:`kbcrane_view.server.ViewServer` sends
+the frame. Why it costs little:
+
+- the streams are read with :class:`kbcrane_base.PolledSubscription` on best-effort, keep-last-1
+  subscriptions: the middleware keeps only the newest sample, so a frame takes one message per
+  topic, and the executor runs no callback per message (path_status at 10 Hz and /diagnostics at
+  1 Hz are ordinary callbacks);
+- a frame is built only for what a client watches;
+- the process lowers its own priority (``os.nice(10)``), so on a loaded machine it waits, not the
+  1 kHz loops.
+
+Commands (``--allow-commands``): the HTTP and Foxglove threads queue ``stop`` / ``estop``; this
+thread calls the service (rclpy entities are used from this one thread only) and hands the reply
+back.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import sys
+import threading
+import time
+from concurrent.futures import Future
+from typing import Any
+
+from kbcrane_view.model import StatusInfo, ViewModel
+from kbcrane_view.scene import CraneGeometry
+from kbcrane_view.server import ViewServer
+
+#: Niceness the view gives itself (the README's advice for observers on a PC with few cores).
+NICE = 10
+
+
+def _stamp(header: Any) -> dict[str, int]:
+    return {"sec": int(header.stamp.sec), "nanosec": int(header.stamp.nanosec)}
+
+
+def state_json(msg: Any) -> dict[str, Any]:
+    """sensor_msgs/JointState as the JSON channel carries it (the message's fields)."""
+    return {"header": {"stamp": _stamp(msg.header), "frame_id": msg.header.frame_id}, "name": list(msg.name),
+            "position": list(msg.position), "velocity": list(msg.velocity), "effort": list(msg.effort)}
+
+
+def setpoint_json(msg: Any) -> dict[str, Any]:
+    return {"header": {"stamp": _stamp(msg.header)}, "position": list(msg.position), "velocity": list(msg.velocity),
+            "goal_id": int(msg.goal_id), "segment": int(msg.segment), "moving": bool(msg.moving)}
+
+
+def command_json(msg: Any) -> dict[str, Any]:
+    return {"header": {"stamp": _stamp(msg.header)}, "u": list(msg.u), "u_raw": list(msg.u_raw),
+            "state": int(msg.state), "position_reference": _finite(msg.position_reference),
+            "velocity_reference": _finite(msg.velocity_reference), "position_error": _finite(msg.position_error)}
+
+
+def status_json(msg: Any) -> dict[str, Any]:
+    return {"header": {"stamp": _stamp(msg.header)}, "state": int(msg.state), "goal_id": int(msg.goal_id),
+            "segment": int(msg.segment), "segment_count": int(msg.segment_count), "elapsed": float(msg.elapsed),
+            "planned": float(msg.planned), "message": str(msg.message)}
+
+
+def diagnostics_json(msg: Any) -> dict[str, Any]:
+    return {"header": {"stamp": _stamp(msg.header)}, "status": [
+        {"level": int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level),
+         "name": s.name, "message": s.message, "hardware_id": s.hardware_id,
+         "values": [{"key": kv.key, "value": kv.value} for kv in s.values]} for s in msg.status]}
+
+
+def _finite(values: Any) -> list[float | None]:
+    # JSON has no NaN (x_ref is NaN in NEUTRAL)
+    return [v if v == v and abs(v) != float("inf") else None for v in values]
+
+
+class ViewNode:
+    """The view's graph side: subscriptions, the frame loop, the command hand-off.
+
+    :param crane: a :class:`kbcrane_cli.client.CraneClient` (owns the node and executor).
+    :param server_factory: builds the :class:`ViewServer` given the model and topic names.
+    """
+
+    def __init__(self, crane: Any, model: ViewModel, rate_hz: float = 30.0) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        from kbcrane_base.polled import PolledSubscription
+        from kbcrane_base.qos import LISTEN_QOS, STATUS_QOS
+        from kbcrane_cli.client import join_name
+        from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus, ValveCommand
+
+        self.crane = crane
+        self.model = model
+        self.rate_hz = rate_hz
+        node = crane.node
+        ns = crane.namespace
+        # Best effort matches the reliable writers and sends no acknowledgements; keep-last 1:
+        # the reader holds only the newest sample, which is all a frame needs.
+        newest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                            durability=DurabilityPolicy.VOLATILE)
+        self.topic_names = {
+            "state": join_name(ns, "actuator_state"),
+            "setpoint": join_name(ns, "setpoint"),
+            "command": join_name(ns, "valve_command"),
+            "status": join_name(ns, "path_status"),
+            "diagnostics": "/diagnostics",
+        }
+        self._state = PolledSubscription(node, JointState, self.topic_names["state"], newest)
+        self._setpoint = PolledSubscription(node, ActuatorSetpoint, self.topic_names["setpoint"], newest)
+        self._command = PolledSubscription(node, ValveCommand, self.topic_names["command"], newest)
+        self._latest: dict[str, dict[str, Any]] = {}
+        self._status_stamp = -1
+        node.create_subscription(PathStatus, "path_status", self._on_status, STATUS_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, LISTEN_QOS)
+        self._requests: queue.Queue[tuple[str, Future]] = queue.Queue()
+
+    # -- callbacks (executor, this thread) ----------------------------------------------------
+    def _on_status(self, msg: Any) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if stamp < self._status_stamp:
+            return  # transient local: a late joiner first gets older samples; the newest wins
+        self._status_stamp = stamp
+        self.model.update_status(StatusInfo(int(msg.state), int(msg.goal_id), int(msg.segment),
+                                            int(msg.segment_count), float(msg.elapsed), float(msg.planned),
+                                            str(msg.message)))
+        self._latest[self.topic_names["status"]] = status_json(msg)
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        value = diagnostics_json(msg)
+        self.model.update_diagnostics(value["status"])
+        self._latest["/diagnostics"] = value
+
+    # -- commands (any thread) ----------------------------------------------------------------
+    def command(self, name: str, timeout: float = 5.0) -> tuple[bool, str]:
+        """Run ``stop`` / ``estop`` on this node's thread; blocks the caller until the reply."""
+        fut: Future = Future()
+        self._requests.put((name, fut))
+        return fut.result(timeout=timeout)
+
+    def _serve_commands(self) -> None:
+        while True:
+            try:
+                name, fut = self._requests.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                res = self.crane.stop(timeout=2.0) if name == "stop" else self.crane.estop(timeout=2.0)
+                fut.set_result((bool(res.success), str(res.message)))
+            except Exception as exc:  # noqa: BLE001 - the page shows why
+                fut.set_exception(exc)
+
+    # -- the frame ----------------------------------------------------------------------------
+    def take_frame(self) -> dict[str, dict[str, Any]]:
+        """Take the newest sample of each stream into the model; returns the JSON of each topic
+        that has a value (the slow topics' newest too)."""
+        got = self._state.take_latest()
+        if got is not None:
+            msg = got[0]
+            self.model.update_state(msg.position, msg.velocity)
+            self._latest[self.topic_names["state"]] = state_json(msg)
+        got = self._setpoint.take_latest()
+        if got is not None:
+            msg = got[0]
+            self.model.update_setpoint(msg.position, int(msg.goal_id), bool(msg.moving))
+            self._latest[self.topic_names["setpoint"]] = setpoint_json(msg)
+        got = self._command.take_latest()
+        if got is not None:
+            msg = got[0]
+            self.model.update_command(msg.u, msg.position_error, int(msg.state))
+            self._latest[self.topic_names["command"]] = command_json(msg)
+        return self._latest
+
+    def run(self, server: ViewServer, interrupt: threading.Event, duration: float = 0.0) -> int:
+        """The frame loop until ``interrupt`` (or ``duration`` s); returns frames sent."""
+        from kbcrane_view.model import RateLimiter
+
+        limiter = RateLimiter(self.rate_hz)
+        end = time.monotonic() + duration if duration > 0 else float("inf")
+        frames = 0
+        while not interrupt.is_set():
+            now = time.monotonic()
+            if now >= end:
+                break
+            self._serve_commands()
+            if limiter.due(now):
+                values = self.take_frame()
+                server.publish(time.time_ns(), values)
+                frames += 1
+            # callbacks (path_status, diagnostics, service replies) until the next frame is due
+            self.crane.spin_once(min(0.05, max(0.001, limiter.wait_time(time.monotonic()))))
+        return frames
+
+
+def run_view(args: Any, interrupt: threading.Event) -> int:
+    """``kbcrane view``: serve until Ctrl-C / SIGTERM (or ``--duration``)."""
+    from kbcrane_base.command import EXIT_OK, UsageError
+    from kbcrane_base.params_file import load_node_params
+    from kbcrane_cli.client import CraneClient
+
+    try:
+        os.nice(NICE)
+    except OSError:
+        pass  # already nicer, or not allowed: run as we are
+    try:
+        geom = CraneGeometry.load(args.params, rope_length=args.rope_length)
+        shared = load_node_params("kbcrane_path_node", args.params)
+    except Exception as exc:  # noqa: BLE001 - names the file and key
+        raise UsageError(f"crane parameters: {exc}") from None
+    names = tuple(shared.get("actuator_names", ("slew", "main", "knuckle")))
+    model = ViewModel(geom, names=names, allow_commands=args.allow_commands)
+    with CraneClient(args.ns, timeout=args.timeout, interrupt=interrupt,
+                     node_name=f"kbcrane_view_{os.getpid()}") as crane:
+        view = ViewNode(crane, model, rate_hz=args.rate)
+        try:
+            server = ViewServer(model, list(view.topic_names.values()), host=args.bind, port=args.port,
+                                http_port=args.http_port, commands=view.command if args.allow_commands else None)
+        except OSError as exc:
+            raise UsageError(f"cannot listen on {args.bind}: {exc}") from None
+        try:
+            print(f"kbcrane view: Foxglove WebSocket ws://{args.bind}:{server.port} (open connection in Foxglove), "
+                  f"page http://{args.bind}:{server.http_port}/"
+                  + (" (commands allowed)" if args.allow_commands else ""), file=sys.stderr, flush=True)
+            print(f"serving ws_port={server.port} http_port={server.http_port}", flush=True)
+            view.run(server, interrupt, args.duration)
+        finally:
+            server.close()
+    return EXIT_OK
