@@ -13,8 +13,12 @@ the protocol on a 500 kbit/s bus.
    stuffing) times (a) the design rates (VALVE_CMD and SENSOR_POS 1 kHz, IO_STATUS 10 Hz) and
    (b) the measured rates, at 500 kbit/s.
 3. In-process costs: codec encode/decode and one HwCore tick (virtual bus), in microseconds.
+4. Fault flags and the valve-command gate: one IntFlag ``|``/``&~``/``&`` round against the same
+   on plain ints (why HwCore and CommandGate keep their fault word as an int), and one
+   ``CommandGate.update`` with a fresh command, in microseconds.
 
-Prints figures; ``--json PATH`` writes them. Re-runs itself in the private namespace if needed.
+Prints figures; ``--json PATH`` writes them; ``--in-process`` runs only 3 and 4 (no processes).
+Re-runs itself in the private namespace if needed.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchlib import CONFIG, VENV_BIN, Proc, ensure_isolated
+from benchlib import VENV_BIN, Proc, ensure_isolated
 
 NS = "/benchhw"
 
@@ -74,6 +78,36 @@ def in_process_costs() -> dict[str, float]:
     return {"encode_command_us": enc, "decode_sensor_us": dec, "hw_core_tick_us": busy / m * 1e6}
 
 
+def flag_costs() -> dict[str, float]:
+    """One set/clear/test round on the fault word, IntFlag against int, and one gate update [us]."""
+    from kbcrane_base.command_gate import CommandGate
+    from kbcrane_hw.hw_core import Fault
+
+    n = 200_000
+    f, a, b = Fault.SENSOR_STALE, Fault.BUS_ERROR, Fault.COMMAND_STALE
+    t = time.perf_counter()
+    for _ in range(n):
+        f = (f | a) & ~b
+        if f & b:
+            pass
+    flag = (time.perf_counter() - t) / n * 1e6
+    i, ia, ib = int(f), int(a), int(b)
+    t = time.perf_counter()
+    for _ in range(n):
+        i = (i | ia) & ~ib
+        if i & ib:
+            pass
+    plain = (time.perf_counter() - t) / n * 1e6
+    gate = CommandGate(3, 0.05)
+    u = [0.1, -0.2, 0.3]
+    m = 50_000
+    t = time.perf_counter()
+    for k in range(m):
+        gate.update(k * 1e-3, u)
+    upd = (time.perf_counter() - t) / m * 1e6
+    return {"intflag_round_us": flag, "int_round_us": plain, "gate_update_us": upd}
+
+
 def bus_load_figures(rates: dict[str, float], bitrate: float) -> dict[str, float]:
     from kbcrane_hw.busload import frame_bits
 
@@ -99,6 +133,7 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
     from kbcrane_base.params_file import load_node_params
     from kbcrane_base.qos import STREAM_QOS
     from kbcrane_base.realtime import PeriodicLoop
+    from kbcrane_base.share import default_crane_file
     from kbcrane_hw.bus import ensure_multicast_route
     from kbcrane_hw.codec import CmdMode, Codec, CodecConfig
     from kbcrane_msgs.msg import ValveCommand
@@ -132,7 +167,7 @@ def run_graph(duration: float, warmup: float) -> dict[str, Any]:
             "-r",
             f"__ns:={NS}",
             "--params-file",
-            str(CONFIG),
+            str(default_crane_file()),
             "-p",
             "interface:=udp_multicast",
             "-p",
@@ -262,14 +297,18 @@ def main() -> int:
     ap.add_argument("--warmup", type=float, default=3.0)
     ap.add_argument("--bitrate", type=float, default=500_000.0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--in-process", action="store_true", help="only the in-process costs (3 and 4)")
     args = ap.parse_args()
-    ensure_isolated()
+    if not args.in_process:
+        ensure_isolated()
     figures: dict[str, Any] = {"machine_cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0]}
     figures.update(in_process_costs())
-    g = run_graph(args.duration, args.warmup)
-    rates = g.pop("_rates")
-    figures.update(g)
-    figures.update(bus_load_figures(rates, args.bitrate))
+    figures.update(flag_costs())
+    if not args.in_process:
+        g = run_graph(args.duration, args.warmup)
+        rates = g.pop("_rates")
+        figures.update(g)
+        figures.update(bus_load_figures(rates, args.bitrate))
     width = max(len(k) for k in figures)
     for k, v in figures.items():
         print(f"{k:<{width}}  {v:.4g}" if isinstance(v, float) else f"{k:<{width}}  {v}")
