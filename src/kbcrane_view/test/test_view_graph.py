@@ -1,0 +1,150 @@
+"""``kbcrane view`` against real nodes, as its own process (niced, decimated): a Foxglove
+WebSocket client sees the channels and the sim's positions; the page in Debian's headless chromium
+follows a moving crane and its Stop button stops the goal (path_status STOPPING, then DONE or
+ABORTED). The page's screenshot is kept as a test artifact (``runs/test-artifacts/``)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:
+    from kbcrane_base.testing.processes import Graph, NodeProcess
+except ImportError:  # the layout before kbcrane_testing moved into kbcrane_base
+    from kbcrane_testing.processes import Graph, NodeProcess
+
+from kbcrane_view.server import PAGE_TOPIC, SCENE_TOPIC
+from kbcrane_view.testing import browser_available, free_port, headless_chromium, view_cmd, wait_listening
+from kbcrane_view.ws_client import FoxgloveClient, decode_protobuf
+
+ARTIFACTS = Path(os.environ.get("KBCRANE_TEST_ARTIFACTS", Path(__file__).resolve().parents[3] / "runs" / "test-artifacts"))
+
+
+def _start_view(tmp_path: Path, ns: str, *extra: str) -> tuple[NodeProcess, int, int]:
+    port, http_port = free_port(), free_port()
+    proc = NodeProcess("view", view_cmd(ns, port, http_port, *extra), tmp_path)
+    assert wait_listening(port, 40.0) and wait_listening(http_port, 5.0), proc.log_text()
+    return proc, port, http_port
+
+
+def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_node, tmp_path):
+    from sensor_msgs.msg import JointState
+
+    from kbcrane_base.qos import LISTEN_QOS
+
+    ns = "/view_ws"
+    launch("kbcrane_sim_node", ns=ns)
+    view, port, _ = _start_view(tmp_path, ns)
+    try:
+        states: list[np.ndarray] = []
+        node = test_node  # a RosTestNode in the test's namespace? subscribe by absolute name
+        node.node.create_subscription(JointState, f"{ns}/actuator_state",
+                                      lambda m: states.append(np.array(m.position)), LISTEN_QOS)
+        assert node.spin_until(lambda: len(states) > 50, 30.0), "no actuator_state from the sim"
+        topics = [SCENE_TOPIC, PAGE_TOPIC, f"{ns}/actuator_state", f"{ns}/setpoint", f"{ns}/valve_command",
+                  f"{ns}/path_status", "/diagnostics", "/tf"]
+        with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
+            assert client.wait_channels(topics, 10.0), client.topics()
+            client.subscribe([SCENE_TOPIC, PAGE_TOPIC, f"{ns}/actuator_state"])
+            got = list(client.messages(2.0))
+        node.spin_for(0.2)
+        pages = [m.json() for m in got if m.topic == PAGE_TOPIC and m.json()["position"] is not None]
+        assert len(pages) >= 30, f"{len(pages)} page frames in 2 s (about 30 Hz expected)"
+        assert len(pages) <= 75  # decimated: about 30 Hz, never the 1 kHz of the stream
+        rest = np.mean(states[-200:], axis=0)
+        for page in pages[-5:]:
+            np.testing.assert_allclose(page["position"], rest, atol=2e-3)  # the sim at rest, sensor noise
+        state_msgs = [m.json() for m in got if m.topic == f"{ns}/actuator_state"]
+        assert state_msgs and state_msgs[-1]["name"] == ["slew", "main", "knuckle"]
+        np.testing.assert_allclose(state_msgs[-1]["position"], rest, atol=2e-3)
+        scene = next(m for m in reversed(got) if m.topic == SCENE_TOPIC)
+        tool = next(e for e in decode_protobuf(scene.channel, scene.payload).entities if e.id == "tool")
+        assert tool.spheres[0].pose.position.z > 1.0
+    finally:
+        view.stop()
+    assert view.proc.returncode == 0, view.log_text()
+
+
+@pytest.mark.e2e
+def test_page_in_a_browser_follows_the_crane_and_stop_stops_the_goal(ros_isolated, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    from kbcrane_cli.client import CraneClient
+
+    missing = browser_available()
+    if missing:
+        pytest.fail(missing)
+    ns = "/view_e2e"
+    graph = Graph(tmp_path, ns=ns, nodes=("sim", "control", "path"))
+    view = driver = None
+    try:
+        view, _, http_port = _start_view(tmp_path, ns, "--allow-commands")
+        driver = headless_chromium(tmp_path / "chromium-profile")
+        driver.get(f"http://127.0.0.1:{http_port}/")
+
+        def text(element_id: str) -> str:
+            return driver.find_element(By.ID, element_id).text
+
+        def page_slew() -> float | None:
+            try:
+                return float(text("pos-slew"))
+            except ValueError:
+                return None
+
+        with CraneClient(ns, timeout=20.0, node_name="view_e2e_client") as crane:
+            end = time.monotonic() + 40.0
+            while (page_slew() is None or crane.latest_status(0.0) is None) and time.monotonic() < end:
+                crane.spin_for(0.2)
+            assert page_slew() is not None, "the page shows no position:\n" + graph.logs() + view.log_text()
+            assert text("status") == "IDLE", text("status")
+            crane.spin_for(1.0)  # the controller locks onto the hold setpoint
+            start = page_slew()
+            res = crane.move([[0.8, 1.55, 1.35]])
+            assert res.accepted, res.message
+            # the numbers follow the moving crane
+            seen: list[float] = []
+            end = time.monotonic() + 20.0
+            while time.monotonic() < end:
+                crane.spin_for(0.1)
+                v = page_slew()
+                if v is not None and (not seen or v != seen[-1]):
+                    seen.append(v)
+                if v is not None and v > start + 0.1 and text("status") == "MOVING":
+                    break
+            assert seen and seen[-1] > start + 0.1, f"page slew {seen[-5:]} did not follow the goal"
+            assert len(seen) >= 5  # it moved in steps, frame by frame
+            assert np.all(np.diff(seen) > -0.01), seen  # slewing one way
+            for n in ("main", "knuckle"):
+                assert 1.2 < float(text(f"pos-{n}")) < 1.7
+            ARTIFACTS.mkdir(parents=True, exist_ok=True)
+            driver.save_screenshot(str(tmp_path / "kbcrane_view_moving.png"))
+            shutil.copy(tmp_path / "kbcrane_view_moving.png", ARTIFACTS / "kbcrane_view_moving.png")
+            # Stop: the controlled stop, then the goal is over
+            states: list[str] = []
+            driver.find_element(By.ID, "btn-stop").click()
+            final = crane.wait_done(res.goal_id, timeout=20.0, on_progress=lambda s: states.append(s.state_name))
+            page_states = set()
+            end = time.monotonic() + 5.0
+            while time.monotonic() < end and text("status") not in ("DONE", "ABORTED"):
+                page_states.add(text("status"))
+                crane.spin_for(0.1)
+            page_states.add(text("status"))
+        assert "STOPPING" in states, states
+        assert final.state_name in ("DONE", "ABORTED"), final.describe()
+        assert states.index("STOPPING") < len(states) - 1 or final.state_name != "STOPPING"
+        assert text("status") == final.state_name, (text("status"), page_states)
+        assert "stop: ok" in text("command-reply"), text("command-reply")
+        driver.save_screenshot(str(tmp_path / "kbcrane_view_page.png"))
+        shutil.copy(tmp_path / "kbcrane_view_page.png", ARTIFACTS / "kbcrane_view_page.png")
+        assert graph.all_alive(), graph.logs()
+    finally:
+        if driver is not None:
+            driver.quit()
+        if view is not None:
+            view.stop()
+        graph.stop()
