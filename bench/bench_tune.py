@@ -13,14 +13,11 @@ Figures (all measured here, printed; ``--json PATH`` writes them):
   the share the controller + objective add is the difference;
 - ``generation_wall_s_threads1`` / ``_threads2``: one generation (50 individuals) on one and
   on two threads; ``numpy_loop_us_per_step_k50``: the numpy closed loop of
-  kbcrane_control.closed_loop for the same batch, per 1 ms step (why the compiled loop);
+  kbcrane_control.tuning.closed_loop for the same batch, per 1 ms step (why the compiled loop);
 - ``load_average_start``: the 1-minute load when the bench started (a busy machine inflates
   the wall times; the CPU figures are less sensitive).
 
-Measured (2 cores, load ~1.9 from other sessions), before -> after the sim kernel work:
-tune_wall_s 114 (the figure before this work) -> 69.5 s; sim kernel 0.5-0.55 -> 0.28 us
-per crane-step; the whole loop 0.59 us. generation_wall_s_threads1 == _threads2 (2.88 s) on that
-loaded box: the second thread found no free core, so the target was missed by 9.5 s there.
+The latest figures are in ``bench/results.md`` (``bench/run_all.sh``).
 
 Usage: ``.venv/bin/python bench/bench_tune.py [--quick] [--json PATH] [--out RUN_DIR]``.
 ``--quick``: population 10 x 3 generations (a smoke run).

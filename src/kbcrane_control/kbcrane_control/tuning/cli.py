@@ -59,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     ga.add_argument("--mutation-factor", type=float, default=0.2, metavar="K_M",
                     help="k_m of eq 32 in [0, 1]: the mutation range is k_m * (HI - LO) (default 0.2, "
-                    "chosen by measurement: see kbcrane_control.tuning.ga.GaConfig)")
+                    "chosen by a sweep: docs/tuning.md)")
     ga.add_argument(
         "--max-error", type=float, nargs="*", metavar="E", default=None,
         help="beyond the paper: minimize eq 30 only over gain sets whose max |x_ref - x| stays within E "

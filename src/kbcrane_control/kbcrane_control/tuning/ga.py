@@ -67,9 +67,8 @@ class GaConfig:
     lower: tuple[float, ...]  #: l_b of eq 32, per gene
     upper: tuple[float, ...]  #: u_b of eq 32, per gene
     population: int = 50  #: individuals per generation, >= 2
-    #: k_m of eq 32, in [0, 1]. The paper gives no value; 0.2 by measurement (bench_tune, 50 x 30
-    #: on the demo path, seed 0): k_m 0.02 / 0.05 / 0.1 / 0.2 reached f = 0.840 / 0.510 / 0.4014 /
-    #: 0.4013, 0.2 within 0.5 % of its final value by generation 12, 0.1 by generation 21.
+    #: k_m of eq 32, in [0, 1]. The paper gives no value; 0.2 converged fastest of a sweep of
+    #: k_m on the demo path (figures in docs/tuning.md, "the choices where the paper is ambiguous").
     mutation_factor: float = 0.2
     mutation_fraction: float = MUTATION_FRACTION  #: share of individuals mutated
     elite_fraction: float = ELITE_FRACTION  #: share copied unchanged (at least 1)

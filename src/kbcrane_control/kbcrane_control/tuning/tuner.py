@@ -308,12 +308,12 @@ def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[flo
       outside the path generator's goal tolerance (kbcrane_path_node ``goal_tolerance``), so a
       goal could never be DONE. Eq 30 alone rewards low gains on a noisy sensor (its du/dt term
       is mostly noise times k_p), so without this bound the GA ran to u~ / 0.04 rad and
-      u~ / 0.01 m and the standstill band grew to 40 mrad / 10 mm (measured). Where a goal
+      u~ / 0.01 m and the standstill band grew to 40 mrad / 10 mm (docs/tuning.md). Where a goal
       tolerance is 0 (check off) the paper's error limits (0.04 rad, 0.01 m) stand in.
       HMF 2020K4 with goal_tolerance [0.01 rad, 3 mm, 3 mm]: 1 1/rad, 3.33 1/m, 3.33 1/m.
     - upper = omega_n / max(v_max_out, v_max_in) (Tables 1, 2): the P loop's crossover
       k_p v_max then stays below the lowest natural frequency the path generator assumes; above
-      it the measured sweep saturates the valves (slew: u_raw at 1 from k_p ~ 11.6 1/rad).
+      it a gain sweep saturates the valves (docs/tuning.md).
       HMF 2020K4: 10 1/rad, 87 1/m, 106 1/m.
 
     Table 4 (4.68, 4.72, 19.71) lies inside.
