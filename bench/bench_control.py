@@ -1,24 +1,27 @@
 """Benchmark of kbcrane_control_node: 1 kHz loop timing with the whole graph running.
 
     scripts/isolated.sh .venv/bin/python bench/bench_control.py [--duration 60] [--graph sim|fake]
-        [--compare SECONDS] [--json PATH]
+        [--rt-priority PRIO] [--json PATH]
 
 Default (``--graph sim``): starts kbcrane_sim_node, kbcrane_control_node and kbcrane_path_node as
 separate processes, sends the demo waypoint list (demo_path.yaml of kbcrane_bringup) as a goal so the
 controller runs in RUN, and measures over ``--duration`` seconds after a warm-up:
 
-- the controller's loop (its own /diagnostics, statistics window = the whole measurement):
-  rate, period p50 / p99 / max, overruns (> 2 ms), compute time, longest gap;
+- the controller's loop, from its own /diagnostics (1 Hz, each over the node's last 4096 ticks):
+  rate (mean of the windows), period p50 (median of the windows) / p99 (the worst
+  window) / max, overruns (> 2 ms, counted over the measurement), compute time;
 - state-to-command latency p50 / p99 (the controller measures from the state's measurement
-  stamp to its command's publish, both on this machine's clock);
+  stamp to its command's publish, both on this machine's clock; median / worst window);
 - valve_command as received by a 1 kHz listener in this process (as the sim node takes it):
   rate, inter-arrival p99, longest gap;
 - CPU of every node process.
 
 ``--graph fake``: one stand-in process plays both the sim (a first-order valve/cylinder model,
 taking valve_command in its own 1 kHz loop) and the path generator (slow sinusoids), for when
-those nodes are not available. ``--compare SECONDS``: the measurement behind the node's design
-choices: each of loop_mode {thread, timer} x input_mode {take_raw, take, callback} for SECONDS.
+those nodes are not available. The node runs its measured winner only (the loop thread, polled
+raw takes decoded by kbcrane_base.cdr, best-effort inputs); the comparison that chose it (rclpy
+timer, message objects, executor callbacks, reliable inputs) is recorded in
+``docs/control-node-design.md``.
 
 Targets (issue 4): rate >= 999 Hz, period p99 <= 1.2 ms, no gap over 5 ms. Prints figures;
 ``--json PATH`` writes them. It re-runs itself in the private network namespace when needed.
@@ -151,6 +154,7 @@ class Listener:
         self.cmd = PolledSubscription(self.node, ValveCommand, "valve_command")
         self.diag: dict[str, str] = {}
         self.diag_count = 0
+        self.diag_during: list[dict[str, str]] = []  #: every controller status while recording
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -167,6 +171,8 @@ class Listener:
             if "kbcrane_control_node" in s.name:
                 self.diag = {kv.key: kv.value for kv in s.values}
                 self.diag_count += 1
+                if self.recording:
+                    self.diag_during.append(self.diag)
 
     def _tick(self, _now: int) -> None:
         got = self.cmd.take_latest()
@@ -201,32 +207,60 @@ class Listener:
         self.rclpy.try_shutdown()
 
 
-#: The controller configurations compared by --compare (loop, input path, input QoS).
-#: The first is the node's default (chosen by this comparison; README has the figures).
-COMPARE = [
-    {"loop_mode": "thread", "input_mode": "take_raw", "input_reliability": "best_effort"},
-    {"loop_mode": "thread", "input_mode": "take_raw", "input_reliability": "reliable"},
-    {"loop_mode": "timer", "input_mode": "take_raw", "input_reliability": "reliable"},
-    {"loop_mode": "thread", "input_mode": "take", "input_reliability": "reliable"},
-    {"loop_mode": "thread", "input_mode": "callback", "input_reliability": "reliable"},
-]
+def over_run(snapshots: list[dict[str, str]], first: dict[str, str], last: dict[str, str]) -> dict[str, float]:
+    """The controller's figures over a whole measurement from its 1 Hz diagnostics, each a
+    snapshot of its last 4096 ticks: counters as differences between the ``first`` and ``last``
+    snapshot; window figures as the median (p50s) or the worst window (p99s, maxima)."""
+    import numpy as np
+
+    def col(key: str) -> list[float]:
+        vals = []
+        for d in snapshots:
+            try:
+                vals.append(float(d[key]))
+            except (KeyError, ValueError):
+                pass
+        return vals
+
+    def delta(key: str) -> float:
+        try:
+            return float(last[key]) - float(first[key])
+        except (KeyError, ValueError):
+            return math.nan
+
+    def agg(key: str, how: Any) -> float:
+        vals = col(key)
+        return float(how(vals)) if vals else math.nan
+
+    return {
+        "ticks": delta("ticks"),
+        "states_taken": delta("states_taken"),
+        "overruns": delta("overruns"),
+        "state_watchdog_trips": delta("state_watchdog_trips"),
+        "rate_hz": agg("rate_hz", np.mean),
+        "period_p50_ms": agg("period_p50_ms", np.median),
+        "period_p99_ms": agg("period_p99_ms", max),
+        "period_max_ms": agg("period_max_ms", max),
+        "compute_p50_ms": agg("compute_p50_ms", np.median),
+        "compute_max_ms": agg("compute_max_ms", max),
+        "latency_state_to_command_p50_ms": agg("latency_state_to_command_p50_ms", np.median),
+        "latency_state_to_command_p99_ms": agg("latency_state_to_command_p99_ms", max),
+    }
 
 
-def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, log_dir: Path,
+def measure(graph: str, duration: float, warmup: float, log_dir: Path,
             listener: Listener, tag: str = "", rt_priority: int = 0) -> dict[str, Any]:
     """Run one configuration; returns its figures. ``rt_priority`` > 0: every node's loop
     thread asks for SCHED_FIFO at that priority (its ``rt_priority`` parameter)."""
     import numpy as np
 
-    window = int(duration * 1000)
     procs: dict[str, Proc] = {}
     note = ""
     load0 = os.getloadavg()[0]
-    loop_mode, input_mode = mode["loop_mode"], mode["input_mode"]
     try:
-        name = f"control_{tag}{loop_mode}_{input_mode}_{mode['input_reliability']}"
+        name = f"control_{tag}"
         rt = {"rt_priority": rt_priority} if rt_priority > 0 else {}
-        params = params_with(log_dir, name, "kbcrane_control_node", {**mode, "stats_window": window, **rt})
+        params = params_with(log_dir, name, "kbcrane_control_node", rt) if rt else CONFIG
         procs["control"] = Proc(name, node_cmd("kbcrane_control_node", params), log_dir)
         if graph == "sim":
             for node in ("sim", "path"):
@@ -245,18 +279,21 @@ def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, lo
         cpu0 = {n: p.cpu_s() for n, p in procs.items()}
         listener.rx.clear()
         listener.states.clear()
+        listener.diag_during.clear()
+        first = dict(listener.diag)
         listener.recording = True
         t0 = time.monotonic()
         time.sleep(duration)
         listener.recording = False
         elapsed = time.monotonic() - t0
         cpu = {n: (p.cpu_s() - cpu0[n]) / elapsed * 100 for n, p in procs.items()}
-        # The diagnostics published after the measurement cover its window.
+        # One more status after the measurement covers its last ticks.
         n_diag = listener.diag_count
         end = time.monotonic() + 3
         while listener.diag_count < n_diag + 1 and time.monotonic() < end:
             time.sleep(0.05)
         d = dict(listener.diag)
+        run = over_run([*listener.diag_during, d], first, d)
     finally:
         for p in procs.values():
             p.stop()
@@ -270,24 +307,23 @@ def measure(graph: str, duration: float, mode: dict[str, str], warmup: float, lo
         except (KeyError, ValueError):
             return math.nan
 
-    ticks = f("ticks")
+    ticks = run["ticks"]
     return {
-        **mode,
         "graph": graph,
         "load_avg_1min": round((load0 + os.getloadavg()[0]) / 2, 2),
-        "state_taken_per_tick": f("states_taken") / ticks if ticks else math.nan,
+        "state_taken_per_tick": run["states_taken"] / ticks if ticks else math.nan,
         "note": note,
         "duration_s": round(elapsed, 1),
-        "rate_hz": f("rate_hz"),
-        "period_p50_ms": f("period_p50_ms"),
-        "period_p99_ms": f("period_p99_ms"),
-        "period_max_ms": f("period_max_ms"),
-        "overruns_over_2ms": f("overruns"),
-        "compute_p50_ms": f("compute_p50_ms"),
-        "compute_max_ms": f("compute_max_ms"),
-        "latency_state_to_command_p50_ms": f("latency_state_to_command_p50_ms"),
-        "latency_state_to_command_p99_ms": f("latency_state_to_command_p99_ms"),
-        "state_watchdog_trips": f("state_watchdog_trips"),
+        "rate_hz": run["rate_hz"],
+        "period_p50_ms": run["period_p50_ms"],
+        "period_p99_ms": run["period_p99_ms"],
+        "period_max_ms": run["period_max_ms"],
+        "overruns_over_2ms": run["overruns"],
+        "compute_p50_ms": run["compute_p50_ms"],
+        "compute_max_ms": run["compute_max_ms"],
+        "latency_state_to_command_p50_ms": run["latency_state_to_command_p50_ms"],
+        "latency_state_to_command_p99_ms": run["latency_state_to_command_p99_ms"],
+        "state_watchdog_trips": run["state_watchdog_trips"],
         "gc_collections_gen0_1_2": d.get("gc_collections_gen0_1_2", "?"),
         "gc_max_pause_ms": f("gc_max_pause_ms"),
         "controller_state_at_end": d.get("state", "?"),
@@ -304,8 +340,7 @@ def print_result(r: dict[str, Any]) -> None:
     if "error" in r:
         print(f"  ERROR: {r['error']}")
         return
-    print(f"  [{r['graph']} graph, loop {r['loop_mode']}, inputs by {r['input_mode']} ({r['input_reliability']}), "
-          f"{r['duration_s']} s, load avg {r['load_avg_1min']}] {r['note']}")
+    print(f"  [{r['graph']} graph, {r['duration_s']} s, load avg {r['load_avg_1min']}] {r['note']}")
     print(f"  loop: rate {r['rate_hz']:.1f} Hz, period p50 {r['period_p50_ms']:.3f} / p99 {r['period_p99_ms']:.3f} / "
           f"max {r['period_max_ms']:.2f} ms, overruns {r['overruns_over_2ms']:.0f}, compute p50 {r['compute_p50_ms']:.3f} "
           f"/ max {r['compute_max_ms']:.2f} ms")
@@ -319,34 +354,11 @@ def print_result(r: dict[str, Any]) -> None:
           f"controller loop scheduling: {r['controller_realtime']}")
 
 
-def summarize(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Median figures per configuration over the rounds."""
-    import numpy as np
-
-    keys = ["rate_hz", "period_p99_ms", "period_max_ms", "overruns_over_2ms", "compute_p50_ms",
-            "latency_state_to_command_p50_ms", "latency_state_to_command_p99_ms", "commands_received_per_s",
-            "command_interarrival_p99_ms", "command_max_gap_ms", "state_taken_per_tick", "load_avg_1min"]
-    rows = []
-    for mode in COMPARE:
-        mine = [r for r in runs if "error" not in r and all(r.get(k) == v for k, v in mode.items())]
-        row: dict[str, Any] = {**mode, "runs": len(mine)}
-        for k in keys:
-            vals = [r[k] for r in mine if isinstance(r.get(k), (int, float)) and not math.isnan(r[k])]
-            row[k] = round(float(np.median(vals)), 3) if vals else math.nan
-        cpu = [r["cpu_pct"].get("control", math.nan) for r in mine]
-        row["control_cpu_pct"] = round(float(np.median(cpu)), 1) if cpu else math.nan
-        rows.append(row)
-    return rows
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=60.0, help="measurement time [s] (default 60)")
     ap.add_argument("--warmup", type=float, default=4.0, help="time before measuring [s]")
     ap.add_argument("--graph", choices=("sim", "fake"), default="sim")
-    ap.add_argument("--compare", type=float, default=0.0, metavar="SECONDS",
-                    help="also measure loop_mode x input_mode, SECONDS each")
-    ap.add_argument("--rounds", type=int, default=2, help="rounds of --compare (default 2)")
     ap.add_argument("--rt-priority", type=int, default=0, metavar="PRIO",
                     help="also measure with every loop thread at SCHED_FIFO PRIO (a tuned robot PC); runs "
                          "the graph in a network namespace that keeps root's CAP_SYS_NICE")
@@ -364,12 +376,11 @@ def main() -> int:
     results: dict[str, Any] = {"log_dir": str(log_dir)}
     try:
         print(f"bench_control: main run ({graph} graph, {args.duration:g} s)")
-        default = COMPARE[0]
-        main_run = measure(graph, args.duration, default, args.warmup, log_dir, listener)
+        main_run = measure(graph, args.duration, args.warmup, log_dir, listener)
         if "error" in main_run and graph == "sim":
             print(f"  sim graph failed ({main_run['error']}); falling back to the fake graph")
             graph = "fake"
-            main_run = measure(graph, args.duration, default, args.warmup, log_dir, listener)
+            main_run = measure(graph, args.duration, args.warmup, log_dir, listener)
         print_result(main_run)
         results["main"] = main_run
         targets = {"rate_hz": ">= 999", "period_p99_ms": "<= 1.2", "period_max_ms": "<= 5"}
@@ -377,25 +388,10 @@ def main() -> int:
         if args.rt_priority > 0:
             print(f"bench_control: SCHED_FIFO run (every loop thread at priority {args.rt_priority}, "
                   f"{args.duration:g} s)")
-            rt_run = measure(graph, args.duration, default, args.warmup, log_dir, listener, tag="rt_",
+            rt_run = measure(graph, args.duration, args.warmup, log_dir, listener, tag="rt_",
                              rt_priority=args.rt_priority)
             print_result(rt_run)
             results["rt"] = rt_run
-        if args.compare > 0:
-            # Rounds of every configuration in turn, so a background load on this shared machine
-            # hits all of them alike; medians per configuration.
-            runs: list[dict[str, Any]] = []
-            for rnd in range(args.rounds):
-                for mode in COMPARE:
-                    print(f"bench_control: compare round {rnd + 1}/{args.rounds} {mode} ({args.compare:g} s)")
-                    r = measure(graph, args.compare, mode, args.warmup, log_dir, listener, tag=f"r{rnd}_")
-                    print_result(r)
-                    runs.append(r)
-            results["compare_runs"] = runs
-            results["compare"] = summarize(runs)
-            print("bench_control: medians per configuration")
-            for row in results["compare"]:
-                print("  " + ", ".join(f"{k} {v}" for k, v in row.items()))
     finally:
         listener.close()
     if args.json:

@@ -129,15 +129,6 @@
     rt_priority: 0
     # CPU to pin the loop thread to; -1 = no affinity.
     cpu_affinity: -1
-    # How the loop runs and gets its inputs (src/kbcrane_control/README.md has the measurements):
-    # thread = dedicated thread on absolute deadlines (timer = rclpy timer);
-    # take_raw = the loop takes the newest sample as bytes (take = as objects, callback = executor).
-    loop_mode: thread
-    input_mode: take_raw
-    # QoS reliability of the actuator_state / setpoint subscriptions (best_effort or reliable).
-    input_reliability: best_effort
-    # Ticks in the /diagnostics timing and latency statistics window.
-    stats_window: 4096
 
 /**/kbcrane_sim_node:
   ros__parameters:

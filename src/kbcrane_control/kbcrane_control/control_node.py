@@ -3,16 +3,15 @@
 Thin shell around :class:`kbcrane_control.controller.Controller`:
 
 - subscribes ``actuator_state`` (sensor_msgs/JointState) and ``setpoint``
-  (kbcrane_msgs/ActuatorSetpoint); the 1 kHz loop takes the newest of each itself on its tick,
-  as serialized bytes decoded by :mod:`kbcrane_base.cdr` (``input_mode: take_raw``, default;
-  ~18 us per take instead of ~90 us for a message object). ``take`` uses
-  :class:`kbcrane_base.PolledSubscription` (message objects) and ``callback`` executor
-  callbacks into a one-slot hand-off; both kept for the measurement in the README;
+  (kbcrane_msgs/ActuatorSetpoint) as :class:`kbcrane_base.polled.PolledSubscription` s: the
+  loop thread takes the newest of each itself on its tick, as serialized bytes, and decodes
+  only the fields it needs (:mod:`kbcrane_base.cdr`); building message objects per take cost
+  several times more (the comparison is in ``bench/results.md``);
 - publishes ``valve_command`` (kbcrane_msgs/ValveCommand: u, u_raw, state, and the reference
   and error the cycle used) every cycle;
 - runs the loop on a dedicated thread on absolute deadlines
-  (:class:`kbcrane_base.realtime.PeriodicLoop`, optional SCHED_FIFO + affinity; ``loop_mode:
-  timer`` switches to an rclpy timer, kept for the measurement);
+  (:class:`kbcrane_base.realtime.PeriodicLoop`, optional SCHED_FIFO + affinity from
+  :class:`kbcrane_base.loop_settings.LoopSettings`);
 - gains and deadbands are parameters changeable at runtime (validated as a whole, applied
   atomically between two cycles); timeouts, rates and the actuator set are fixed at start;
 - ``/diagnostics`` at 1 Hz: rate, period p50/p99/max, overruns (> 2 ms), compute time, state-to-
@@ -24,6 +23,9 @@ as ages measured against the system clock at the tick, so a system-clock step ca
 stale state look fresh for longer than one tick. A setpoint whose stamp is not within
 [-10 ms, setpoint_timeout] of its receive time (another clock, e.g. sim time) is extrapolated
 from its receive time instead, and counted (``stamp_mismatch``).
+
+Imports neither numba nor kbcrane_sim (``test_control_node_imports.py``): the tuning
+subpackage, which needs them, is not part of the robot's runtime.
 """
 
 from __future__ import annotations
@@ -35,7 +37,6 @@ from typing import Any
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -44,14 +45,13 @@ from sensor_msgs.msg import JointState
 from kbcrane_base.cdr import CdrError, decode_actuator_setpoint, decode_joint_state
 from kbcrane_base.diagnostics import DiagnosticsPublisher, diagnostic_status
 from kbcrane_base.limits import LIMIT_PARAMS, ActuatorLimits
+from kbcrane_base.loop_settings import REALTIME_PARAMS, LoopSettings
 from kbcrane_base.node_params import declare_params
 from kbcrane_base.node_runner import run_node
-from kbcrane_base.param_values import ConfigError
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import STREAM_QOS
-from kbcrane_base.realtime import LoopStats, PeriodicLoop
-from kbcrane_base.slot import LatestSlot
-from kbcrane_base.stamps import stamp_from_ns, stamp_to_ns
+from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.stamps import stamp_from_ns
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
 from .controller import (
@@ -68,135 +68,40 @@ from .controller import (
 
 _NS = 1_000_000_000
 
-#: Parameters and their descriptions (defaults and validation live in the cores).
-PARAMS: dict[str, str] = {
-    **LIMIT_PARAMS,
+#: Parameters that may change while running (all of them feed eq 29 / eq 34 only).
+RUNTIME_PARAMS: dict[str, str] = {
     "k_p": "eq 29 proportional gain per actuator [1/rad, 1/m]; runtime-changeable",
     "deadband_out": "eq 34 deadband u+ per actuator, [0, 1); runtime-changeable",
     "deadband_in": "eq 34 deadband u- per actuator, (-1, 0]; runtime-changeable",
     "u_tilde": "eq 34 small deadband; runtime-changeable",
     "deadband_compensation": "eq 34 on per actuator (false: the valve driver compensates); runtime-changeable",
+}
+
+#: Every parameter the node declares, with its description (defaults and validation live in
+#: the cores' ``from_params``, so the ROS-free tools read the crane file the same way).
+PARAMS: dict[str, str] = {
+    **LIMIT_PARAMS,
+    **RUNTIME_PARAMS,
     "extrapolation_horizon": "longest setpoint extrapolation [s]",
     "setpoint_timeout": "setpoint older than this: HOLD, P only, WARN [s]",
     "state_timeout": "actuator state older than this: every valve 0, ERROR [s]",
     "resume_tolerance": "max |x_ref - x| to resume after a state fault [rad, m]",
     "control_rate_hz": "loop rate [Hz]",
-    "rt_priority": "SCHED_FIFO priority of the loop thread, 0 = normal scheduling",
-    "cpu_affinity": "CPU to pin the loop thread to, -1 = none",
-    "loop_mode": "'thread' (dedicated thread, absolute deadlines; default) or 'timer' (rclpy timer)",
-    "input_mode": "'take_raw' (loop takes the newest sample as bytes; default), 'take' (as objects) or 'callback'",
-    "stats_window": "ticks in the timing / latency statistics window of /diagnostics (default 4096)",
-    "input_reliability": "QoS reliability of the actuator_state / setpoint subscriptions: 'best_effort' or 'reliable'",
+    **REALTIME_PARAMS,
 }
 
-#: Reliability of the input subscriptions unless the parameter says otherwise (see README).
-DEFAULT_INPUT_RELIABILITY = "best_effort"
+#: Ticks in the timing and latency statistics of /diagnostics (about 4 s at 1 kHz).
+STATS_WINDOW = 4096
 
-#: Parameters that may change while running (all of them feed eq 29 / eq 34 only).
-RUNTIME_PARAMS = frozenset({"k_p", "deadband_out", "deadband_in", "u_tilde", "deadband_compensation"})
-
-
-def input_qos(reliability: str) -> QoSProfile:
-    """QoS of the 1 kHz input subscriptions: keep-last 1, volatile, the given reliability.
-
-    Both match the reliable keep-last-1 writers of the sim / hw / path nodes (STREAM_QOS); a
-    best-effort reader asks for no retransmission of samples the loop would drop anyway.
-    """
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.BEST_EFFORT if reliability == "best_effort" else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
-
-
-def _node_settings(params: dict[str, Any]) -> tuple[float, int, int, str, str, int]:
-    """Loop settings from parameters; :raises ConfigError: naming the bad one."""
-    try:
-        rate = float(params.get("control_rate_hz", 1000.0))
-        prio = int(params.get("rt_priority", 0))
-        cpu = int(params.get("cpu_affinity", -1))
-        window = int(params.get("stats_window", 4096))
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"control_rate_hz / rt_priority / cpu_affinity / stats_window must be numbers: {exc}") from exc
-    if not 16 <= window <= 10_000_000:
-        raise ConfigError(f"parameter 'stats_window' must be in [16, 1e7], got {window}")
-    if not (math.isfinite(rate) and 1.0 <= rate <= 10_000.0):
-        raise ConfigError(f"parameter 'control_rate_hz' must be in [1, 10000], got {rate}")
-    if not 0 <= prio <= 99:
-        raise ConfigError(f"parameter 'rt_priority' must be in [0, 99], got {prio}")
-    loop_mode = str(params.get("loop_mode", "thread"))
-    if loop_mode not in ("thread", "timer"):
-        raise ConfigError(f"parameter 'loop_mode' must be 'thread' or 'timer', got {loop_mode!r}")
-    input_mode = str(params.get("input_mode", "take_raw"))
-    if input_mode not in ("take_raw", "take", "callback"):
-        raise ConfigError(f"parameter 'input_mode' must be 'take_raw', 'take' or 'callback', got {input_mode!r}")
-    reliability = str(params.get("input_reliability", DEFAULT_INPUT_RELIABILITY))
-    if reliability not in ("best_effort", "reliable"):
-        raise ConfigError(f"parameter 'input_reliability' must be 'best_effort' or 'reliable', got {reliability!r}")
-    return rate, prio, cpu, loop_mode, input_mode, window
-
-
-class _NeverExecuted(CallbackGroup):
-    """A callback group the executor never executes: the loop thread owns the subscription."""
-
-    def can_execute(self, entity: Any) -> bool:
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:
-        return False
-
-    def ending_execution(self, entity: Any) -> None:
-        pass
-
-
-class RawPolledSubscription:
-    """Like :class:`kbcrane_base.PolledSubscription`, but takes serialized bytes.
-
-    ``take_latest`` drains the reader and returns ``(bytes, received_ns)`` of the newest, or
-    None. Decoding is left to :mod:`kbcrane_base.cdr` (only the needed fields).
-    """
-
-    def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile = STREAM_QOS) -> None:
-        self._group = _NeverExecuted()
-        self._sub = node.create_subscription(msg_type, topic, lambda _m: None, qos, callback_group=self._group)
-        self._type = msg_type
-        self.taken = 0
-
-    def take_latest(self, max_drain: int = 64) -> tuple[bytes, int] | None:
-        newest = None
-        handle = self._sub.handle
-        try:
-            with handle:
-                for _ in range(max_drain):
-                    got = handle.take_message(self._type, True)
-                    if got is None:
-                        break
-                    newest = got
-                    self.taken += 1
-        except Exception:  # noqa: BLE001 - handle destroyed at shutdown: nothing new
-            return None
-        if newest is None:
-            return None
-        data, info = newest
-        received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
-        return data, int(received) if received else time.time_ns()
-
-
-class _CallbackInput:
-    """Executor-callback input: each message goes into a one-slot hand-off with its receive time."""
-
-    def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile = STREAM_QOS) -> None:
-        self._slot: LatestSlot[tuple[Any, int]] = LatestSlot()
-        self.taken = 0
-        node.create_subscription(msg_type, topic, self._on_msg, qos)
-
-    def _on_msg(self, msg: Any) -> None:
-        self.taken += 1
-        self._slot.put((msg, time.time_ns()))
-
-    def take_latest(self) -> tuple[Any, int] | None:
-        return self._slot.take()
+#: The input subscriptions: keep-last 1, volatile, best effort. They match the reliable
+#: keep-last-1 writers of the sim / hw / path nodes (STREAM_QOS), and a best-effort reader asks
+#: for no retransmission of samples the loop would drop anyway.
+INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 class ControlNode(Node):
@@ -207,8 +112,8 @@ class ControlNode(Node):
         params = declare_params(self, PARAMS)
         limits = ActuatorLimits.from_params(params)
         cfg = ControllerConfig.from_params(params, limits)
-        rate, prio, cpu, self._loop_mode, self._input_mode, window = _node_settings(params)
-        self._lat_window = window
+        loop = LoopSettings.from_params(params, "control_rate_hz", 1000.0)
+        self._lat_window = STATS_WINDOW
         self._names = list(limits.names)
         self._n = limits.n
         self._controller = Controller(cfg)
@@ -223,7 +128,7 @@ class ControlNode(Node):
         self.bad_state_msgs = 0
         self.bad_setpoint_msgs = 0
         self.commands = 0
-        self._latency = np.zeros(window, dtype=np.int64)
+        self._latency = np.zeros(STATS_WINDOW, dtype=np.int64)
         self._lat_i = 0
         self._lat_n = 0
         self._msg = ValveCommand()
@@ -231,35 +136,15 @@ class ControlNode(Node):
         self._last_reason = Reason.NO_STATE
 
         self._pub = self.create_publisher(ValveCommand, "valve_command", STREAM_QOS)
-        self._raw = self._input_mode == "take_raw"
-        self._reliability = str(params.get("input_reliability", DEFAULT_INPUT_RELIABILITY))
-        qos = input_qos(self._reliability)
-        self._state_in: Any
-        self._sp_in: Any
-        if self._raw:
-            self._state_in = RawPolledSubscription(self, JointState, "actuator_state", qos)
-            self._sp_in = RawPolledSubscription(self, ActuatorSetpoint, "setpoint", qos)
-        elif self._input_mode == "take":
-            self._state_in = PolledSubscription(self, JointState, "actuator_state", qos)
-            self._sp_in = PolledSubscription(self, ActuatorSetpoint, "setpoint", qos)
-        else:
-            self._state_in = _CallbackInput(self, JointState, "actuator_state", qos)
-            self._sp_in = _CallbackInput(self, ActuatorSetpoint, "setpoint", qos)
+        self._state_in = PolledSubscription(self, JointState, "actuator_state", INPUT_QOS, raw=True)
+        self._sp_in = PolledSubscription(self, ActuatorSetpoint, "setpoint", INPUT_QOS, raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, 1.0)
-
-        period = 1.0 / rate
-        self._loop: PeriodicLoop | None = None
-        self._timer = None
-        if self._loop_mode == "thread":
-            self._loop = PeriodicLoop(
-                period, self._tick, name="kbcrane_control", rt_priority=prio, cpu=cpu, window=window
-            )
-            self._stats = self._loop.stats
-        else:
-            self._stats = LoopStats(window=window)
-            self._timer_last = 0
-            self._timer = self.create_timer(period, self._on_timer)
+        self._loop = PeriodicLoop(
+            loop.period_s, self._tick, name="kbcrane_control", rt_priority=loop.rt_priority,
+            cpu=loop.cpu_affinity, window=STATS_WINDOW,
+        )
+        self._stats = self._loop.stats
         # Everything built so far lives as long as the node: move it out of the collector's
         # sight so a gen-2 pass does not walk it while the loop runs (docs ros-from-pypi).
         gc.collect()
@@ -268,10 +153,9 @@ class ControlNode(Node):
         self.gc_max_pause_ms = 0.0
         self._gc_t0 = 0
         gc.callbacks.append(self._on_gc)
-        if self._loop is not None:
-            self._loop.start()
+        self._loop.start()
         self.get_logger().info(
-            f"controller at {rate:g} Hz ({self._loop_mode}, inputs by {self._input_mode}); k_p {list(cfg.k_p)}, "
+            f"controller at {loop.rate_hz:g} Hz; k_p {list(cfg.k_p)}, "
             f"deadband compensation {list(cfg.deadband_compensation)}"
         )
 
@@ -285,14 +169,6 @@ class ControlNode(Node):
             self.gc_max_pause_ms = max(self.gc_max_pause_ms, pause)
 
     # -- the 1 kHz cycle -------------------------------------------------------------------
-    def _on_timer(self) -> None:
-        start = time.monotonic_ns()
-        self._tick(start)
-        end = time.monotonic_ns()
-        if self._timer_last:
-            self._stats.record(start - self._timer_last, end - start)
-        self._timer_last = start
-
     def _tick(self, now_ns: int) -> None:
         """Take the newest inputs, step the controller, publish the command. Never raises
         on bad messages (they are counted and ignored)."""
@@ -329,15 +205,12 @@ class ControlNode(Node):
         """now - then [s] on the system clock, clipped to [0, 1 s] (bounded effect of clock steps)."""
         return min(max((now_sys - then_sys) / _NS, 0.0), 1.0)
 
-    def _take_state(self, msg: Any, rx_ns: int, now: float, now_sys: int) -> None:
-        if self._raw:
-            try:
-                stamp, names, position, _velocity = decode_joint_state(msg)
-            except CdrError:
-                self.bad_state_msgs += 1
-                return
-        else:
-            stamp, names, position = stamp_to_ns(msg.header.stamp), msg.name, msg.position
+    def _take_state(self, data: bytes, rx_ns: int, now: float, now_sys: int) -> None:
+        try:
+            stamp, names, position, _velocity = decode_joint_state(data)
+        except CdrError:
+            self.bad_state_msgs += 1
+            return
         if len(position) < self._n:
             self.bad_state_msgs += 1
             return
@@ -359,15 +232,12 @@ class ControlNode(Node):
         self._state = StateSample(received=now - self._age(now_sys, rx_ns), position=pos)
         self._state_stamp_ns = stamp if stamp > 0 else rx_ns
 
-    def _take_setpoint(self, msg: Any, rx_ns: int, now: float, now_sys: int) -> None:
-        if self._raw:
-            try:
-                stamp_ns, position, velocity, _moving, _goal = decode_actuator_setpoint(msg)
-            except CdrError:
-                self.bad_setpoint_msgs += 1
-                return
-        else:
-            stamp_ns, position, velocity = stamp_to_ns(msg.header.stamp), msg.position, msg.velocity
+    def _take_setpoint(self, data: bytes, rx_ns: int, now: float, now_sys: int) -> None:
+        try:
+            stamp_ns, position, velocity, _moving, _goal = decode_actuator_setpoint(data)
+        except CdrError:
+            self.bad_setpoint_msgs += 1
+            return
         if len(position) != self._n or len(velocity) != self._n:
             self.bad_setpoint_msgs += 1
             return
@@ -420,7 +290,7 @@ class ControlNode(Node):
         n = self._lat_n
         lat = self._latency[:n] if n else np.zeros(1, dtype=np.int64)
         lat_p50, lat_p99 = (float(v) / 1e6 for v in np.percentile(lat, [50, 99]))
-        rt = self._loop.rt_status if self._loop is not None else "rclpy timer (no real-time settings)"
+        rt = self._loop.rt_status
         if "refused" in rt and level == 0:
             level = 1
         message = f"{self._last_status.name} ({self._last_reason.name.lower().replace('_', ' ')})"
@@ -443,9 +313,6 @@ class ControlNode(Node):
             "gc_max_pause_ms": self.gc_max_pause_ms,
             "states_taken": self._state_in.taken,
             "setpoints_taken": self._sp_in.taken,
-            "loop_mode": self._loop_mode,
-            "input_mode": self._input_mode,
-            "input_reliability": self._reliability,
             "realtime": rt,
         }
         return [diagnostic_status(f"{self.get_fully_qualified_name()}: controller", "kbcrane", level, message, values)]
@@ -453,12 +320,9 @@ class ControlNode(Node):
     def close(self) -> None:
         """Stop the loop thread, then command neutral once (the valve watchdogs downstream
         would do it after their timeout; this makes a clean stop immediate)."""
-        if self._loop is not None:
-            self._loop.stop()
+        self._loop.stop()
         if self._on_gc in gc.callbacks:
             gc.callbacks.remove(self._on_gc)
-        if self._timer is not None:
-            self.destroy_timer(self._timer)
         try:
             msg = ValveCommand()
             msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_from_ns(time.time_ns())

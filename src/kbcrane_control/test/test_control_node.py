@@ -31,8 +31,8 @@ from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import STREAM_QOS
 from kbcrane_base.share import default_crane_file
 from kbcrane_base.stamps import stamp_from_ns, stamp_to_ns
-from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 from kbcrane_base.testing.processes import kbcrane_cli
+from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
 NS = "/ctltest"
 CONFIG = default_crane_file()
