@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from kbcrane_base.params_file import load_node_params
+from kbcrane_base.share import default_crane_file
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
 REPO = Path(__file__).resolve().parents[1]
@@ -112,7 +113,7 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
         f"/**/kbcrane_path_node:\n  ros__parameters:\n    publish_rate_hz: {rate}\n    state_input: {state_input}\n"
         "    path_tolerance: [0.0, 0.0, 0.0]\n"
     )
-    cmd = [str(exe), "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(REPO / "config" / "hmf2020k4.yaml"),
+    cmd = [str(exe), "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(default_crane_file()),
            "--params-file", str(overlay)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True)
     ctx = Context()

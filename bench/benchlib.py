@@ -12,8 +12,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from kbcrane_base.share import default_crane_file
+
 REPO = Path(__file__).resolve().parents[1]
-CONFIG = REPO / "config" / "hmf2020k4.yaml"
+#: The installed crane file (share/kbcrane_bringup/config/, found by the ament index).
+CONFIG = default_crane_file()
 VENV_BIN = Path(sys.executable).parent
 ISOLATED = REPO / "scripts" / "isolated.sh"
 

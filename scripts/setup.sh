@@ -15,6 +15,10 @@ PY="${KBCRANE_PYTHON:-python3.11}"
 command -v "$PY" >/dev/null 2>&1 || PY=python3
 stamp_dir="$VENV/.kbcrane"
 log() { printf '[setup] %s\n' "$*" >&2; }
+# One set-up at a time: a second run (another terminal, a test) waits for the first to end
+# instead of building into the same folders.
+exec 9>"$here/.setup.lock"
+flock 9
 
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
 
@@ -82,9 +86,9 @@ if [ "$(cat "$stamp_dir/msgs" 2>/dev/null)" != "$msgs_hash" ] \
   echo "$msgs_hash" > "$stamp_dir/msgs"
 fi
 
-# 5. The Python packages, editable (their share/ files, the crane's config among them, are
-#    installed into the venv's share/ so the ament index finds them as in a colcon install).
-KB_PY_PACKAGES="kbcrane_bringup kbcrane_base kbcrane_path kbcrane_sim kbcrane_control kbcrane_hw kbcrane_cli kbcrane_testing kbcrane_view"
+# 5. The Python packages, editable; their share/ files (the crane's config among them) are
+#    linked into the venv's share/ below, so the ament index finds them as in a colcon install.
+KB_PY_PACKAGES="kbcrane_bringup kbcrane_base kbcrane_path kbcrane_sim kbcrane_control kbcrane_hw kbcrane_cli kbcrane_view"
 pkgs_hash=$( (cat src/kbcrane_*/setup.py src/kbcrane_*/setup.cfg src/kbcrane_*/package.xml; ls src/kbcrane_bringup/config) 2>/dev/null | sha256sum | cut -d" " -f1)
 if [ "$(cat "$stamp_dir/pkgs" 2>/dev/null)" != "$pkgs_hash" ]; then
   log "installing kbcrane Python packages (editable)"

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kbcrane_base.testing.processes import Graph, NodeProcess, graph_cmd, wait_until
 from kbcrane_cli.client import CraneClient
 from kbcrane_cli.recording import load_run
-from kbcrane_testing.e2e import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
-from kbcrane_testing.processes import Graph, NodeProcess, graph_cmd, wait_until
+from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
 
 pytestmark = [pytest.mark.e2e]
 

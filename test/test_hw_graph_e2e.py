@@ -10,9 +10,9 @@ import signal
 import pytest
 
 from kbcrane_base.share import default_crane_file
+from kbcrane_base.testing.processes import Graph, Proc, executable
+from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
 from kbcrane_hw.bus import ensure_multicast_route
-from kbcrane_testing.e2e import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
-from kbcrane_testing.processes import Graph, Proc, executable
 
 pytestmark = [pytest.mark.e2e]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from kbcrane_testing.processes import wait_until
+from kbcrane_base.testing.processes import wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 

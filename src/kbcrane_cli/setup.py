@@ -12,6 +12,18 @@ setup(
     ],
     entry_points={
         "console_scripts": ["kbcrane = kbcrane_cli.main:main"],
+        # kbcrane's own subcommands, in the group any package adds its own to (kbcrane_base.command).
+        "kbcrane.command": [
+            "move = kbcrane_cli.goal_commands:MOVE",
+            "stop = kbcrane_cli.goal_commands:STOP",
+            "status = kbcrane_cli.goal_commands:STATUS",
+            "estop = kbcrane_cli.goal_commands:ESTOP",
+            "reset-estop = kbcrane_cli.goal_commands:RESET_ESTOP",
+            "echo = kbcrane_cli.echo_command:ECHO",
+            "record = kbcrane_cli.record_command:RECORD",
+            "plot = kbcrane_cli.plot_command:PLOT",
+            "param = kbcrane_cli.param_command:PARAM",
+        ],
     },
     install_requires=["setuptools"],
     zip_safe=True,

@@ -20,5 +20,6 @@ setup(
         "console_scripts": [
             "kbcrane_path_node = kbcrane_path.path_node:main",
         ],
+        "kbcrane.command": ["plan = kbcrane_path.plan_command:PLAN"],
     },
 )

@@ -13,7 +13,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>kbcrane_msgs</exec_depend>
-  <exec_depend>kbcrane_path</exec_depend>
+  <exec_depend>kbcrane_base</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

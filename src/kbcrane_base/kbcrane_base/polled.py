@@ -21,6 +21,10 @@ from kbcrane_base.qos import STREAM_QOS
 T = TypeVar("T")
 
 
+def _never_called(_msg: Any) -> None:
+    """Callback of a polled subscription: its group never lets the executor run it."""
+
+
 class LoopOwnedGroup(CallbackGroup):
     """A callback group whose entities the executor never waits on nor executes."""
 
@@ -35,47 +39,81 @@ class LoopOwnedGroup(CallbackGroup):
 
 
 class PolledSubscription(Generic[T]):
-    """A subscription the loop thread reads itself: :meth:`take_latest` drains and returns the newest.
+    """A subscription its owner reads itself: :meth:`take_latest` drains and returns the newest,
+    :meth:`take_all` returns every waiting message (the recorder, ``kbcrane echo``).
 
     :param node: owning node.
     :param msg_type: message class.
     :param topic: topic name (relative names follow the node's namespace).
     :param qos: QoS profile (default :data:`STREAM_QOS`).
+    :param raw: take the serialized CDR bytes instead of message objects; building a Python
+        message per take costs far more than reading a few fields (``kbcrane_base.cdr``).
     """
 
-    def __init__(self, node: Node, msg_type: type[T], topic: str, qos: QoSProfile = STREAM_QOS) -> None:
+    def __init__(self, node: Node, msg_type: type[T], topic: str, qos: QoSProfile = STREAM_QOS,
+                 raw: bool = False) -> None:
         self._group = LoopOwnedGroup()
-        self._sub = node.create_subscription(msg_type, topic, lambda _msg: None, qos, callback_group=self._group)
+        self._node = node
+        self._sub = node.create_subscription(msg_type, topic, _never_called, qos, raw=raw, callback_group=self._group)
         self._msg_type = msg_type
+        self._raw = raw
         self.taken = 0  #: messages taken since start (including drained older ones)
 
     @property
     def topic_name(self) -> str:
         return self._sub.topic_name
 
-    def take_latest(self, max_drain: int = 64) -> tuple[T, int] | None:
-        """Take every waiting message and return the newest with its receive time.
+    @property
+    def msg_type(self) -> type[T]:
+        return self._msg_type
 
-        :returns: ``(msg, received_ns)`` or None when nothing new arrived. ``received_ns`` is
-            the middleware's receive timestamp (system clock, ns) when available, else now.
-        """
-        newest = None
+    def _take(self, limit: int, keep_all: bool) -> list[tuple[Any, dict[str, int]]]:
+        out: list[tuple[Any, dict[str, int]]] = []
         handle = self._sub.handle
         try:
             with handle:
-                for _ in range(max_drain):
-                    got = handle.take_message(self._msg_type, False)
+                for _ in range(limit):
+                    got = handle.take_message(self._msg_type, self._raw)
                     if got is None:
                         break
-                    newest = got
+                    if keep_all or not out:
+                        out.append(got)
+                    else:
+                        out[0] = got
                     self.taken += 1
         except Exception:  # noqa: BLE001 - handle destroyed at shutdown: report nothing new
+            return out
+        return out
+
+    def take_latest(self, max_drain: int = 64) -> tuple[T, int] | None:
+        """Take every waiting message (up to ``max_drain``) and return the newest.
+
+        :returns: ``(msg, received_ns)`` (``msg`` as bytes when ``raw``) or None when nothing new
+            arrived. ``received_ns`` is the middleware's receive timestamp (system clock, ns)
+            when available, else now.
+        """
+        got = self._take(max_drain, keep_all=False)
+        if not got:
             return None
-        if newest is None:
-            return None
-        msg, info = newest
+        msg, info = got[0]
         received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
         return msg, int(received) if received else time.time_ns()
+
+    def take_all(self, max_take: int = 10_000) -> list[tuple[Any, int, int]]:
+        """Take every waiting message (up to ``max_take``), oldest first.
+
+        :returns: ``(msg, received_ns, source_ns)`` per message; a missing timestamp is now
+            (received) or the received time (source).
+        """
+        out = []
+        for msg, info in self._take(max_take, keep_all=True):
+            received = int(info.get("received_timestamp") or 0) or time.time_ns()
+            out.append((msg, received, int(info.get("source_timestamp") or 0) or received))
+        return out
+
+    def destroy(self) -> None:
+        """Destroy the subscription (nothing more is queued)."""
+        self._node.destroy_subscription(self._sub)
 
     def publisher_count(self) -> int:
         """Number of publishers matched on this topic (graph query; call it off the 1 kHz path)."""

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import collections
 import threading
-import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -220,24 +219,6 @@ class RecordTopic:
     qos: Any
 
 
-def polled_group() -> Any:
-    """A callback group the executor never waits on nor executes: :meth:`Recorder.poll`
-    takes the messages itself (as ``kbcrane_base.PolledSubscription`` does)."""
-    from rclpy.callback_groups import CallbackGroup
-
-    class PolledGroup(CallbackGroup):
-        def can_execute(self, entity: Any) -> bool:
-            return False
-
-        def beginning_execution(self, entity: Any) -> bool:
-            return False
-
-        def ending_execution(self, entity: Any) -> None:
-            pass
-
-    return PolledGroup()
-
-
 class Recorder:
     """Raw subscriptions on ``node`` for each topic; :meth:`poll` moves what arrived to ``sink``.
 
@@ -257,19 +238,16 @@ class Recorder:
         topics: Sequence[RecordTopic],
         on_first_message: Callable[[str], None] | None = None,
     ) -> None:
+        from kbcrane_base.polled import PolledSubscription
         from kbcrane_cli.msg_defs import type_name_of
 
         self.node = node
         self.sink = sink
         self._on_first = on_first_message
-        self._group = polled_group()
         self._entries: list[list[Any]] = []  # [topic, subscription, slot, count]
         for t in topics:
             complete_definition(type_name_of(t.msg_type))  # a missing .msg fails now, before recording
-            sub = node.create_subscription(
-                t.msg_type, t.name, never_called, t.qos, raw=True, callback_group=self._group
-            )
-            self._entries.append([t, sub, -1, 0])
+            self._entries.append([t, PolledSubscription(node, t.msg_type, t.name, t.qos, raw=True), -1, 0])
 
     def _register(self, topic: RecordTopic) -> int:
         from kbcrane_cli.msg_defs import type_name_of
@@ -292,30 +270,17 @@ class Recorder:
 
     def poll(self, max_per_topic: int = 10_000) -> int:
         """Take every message waiting on every subscription; returns how many were taken."""
-        from rclpy.exceptions import InvalidHandle
-
         taken = 0
         put = self.sink.put
         for entry in self._entries:
             topic, sub, slot, count = entry
-            handle = sub.handle
-            n = 0
-            try:
-                with handle:
-                    while n < max_per_topic:
-                        got = handle.take_message(topic.msg_type, True)
-                        if got is None:
-                            break
-                        data, info = got
-                        if slot < 0:
-                            slot = entry[2] = self._register(topic)
-                        received = info.get("received_timestamp") or time.time_ns()
-                        put(slot, received, info.get("source_timestamp") or received, data)
-                        n += 1
-            except InvalidHandle:  # subscription destroyed at shutdown
-                continue
-            entry[3] = count + n
-            taken += n
+            got = sub.take_all(max_per_topic)
+            if got and slot < 0:
+                slot = entry[2] = self._register(topic)
+            for data, received, source in got:
+                put(slot, received, source, data)
+            entry[3] = count + len(got)
+            taken += len(got)
         return taken
 
     @property
@@ -327,9 +292,5 @@ class Recorder:
         """Take what is left, then destroy the subscriptions (nothing more is queued)."""
         self.poll()
         for entry in self._entries:
-            self.node.destroy_subscription(entry[1])
+            entry[1].destroy()
         self._entries = []
-
-
-def never_called(_msg: Any) -> None:
-    """Callback of a polled subscription (the executor never runs it)."""

@@ -1,4 +1,4 @@
-"""What the end-to-end tests check on a recorded goal: the paper's tracking bounds (Section 5.2),
+"""Test support of the end-to-end tests (used by tests only). What they check on a recorded goal: the paper's tracking bounds (Section 5.2),
 eq 29's valve-input bound, and the crane at rest at the last waypoint."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from kbcrane_base.share import default_crane_file
+from kbcrane_base.testing.processes import Graph
 from kbcrane_cli.client import CraneClient
-from kbcrane_testing.processes import Graph
 
 #: The closed-valve band of eq 34 with Table 4 gains: |u_raw| < u~ means |e| < u~ / k_p.
 #: Plus sensor noise and quantization; see kbcrane_sim_node's sensor section in the config.

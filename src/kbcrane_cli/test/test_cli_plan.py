@@ -144,7 +144,22 @@ def test_cli_bad_input_names_the_problem(argv, rc, where, message, capsys) -> No
     assert message in (captured.out if where == "out" else captured.err)
 
 
-def test_cli_from_is_required(capsys) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["plan", "0.4,1.56,1.34"])
-    assert exc.value.code == 2 and "--from" in capsys.readouterr().err
+def test_cli_from_is_required_unless_the_file_has_a_start(capsys, tmp_path) -> None:
+    assert main(["plan", "0.4,1.56,1.34"]) == 2
+    assert "--from X,Y,Z is needed" in capsys.readouterr().err
+    no_start = tmp_path / "w.yaml"
+    no_start.write_text("waypoints:\n  - [0.4, 1.56, 1.34]\n")
+    assert main(["plan", "--file", str(no_start)]) == 2
+
+
+def test_cli_plans_a_file_from_its_start(capsys) -> None:
+    """The installed demo path carries its start: ``kbcrane plan --file`` needs no --from."""
+    from kbcrane_base.share import demo_path_file
+    from kbcrane_path.waypoints_file import load_demo_path
+
+    demo = load_demo_path()
+    assert main(["plan", "--file", str(demo_path_file()), "--json"]) == 0
+    from_file = json.loads(capsys.readouterr().out)
+    assert main(["plan", "--file", str(demo_path_file()), "--from", ",".join(map(str, demo.start)), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == from_file
+    assert len(from_file["segments"]) == 7

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kbcrane_base.command import EXIT_OK, EXIT_USAGE
+
 HERE = Path(__file__).resolve().parent
 KBCRANE = str(Path(sys.executable).parent / "kbcrane")
 
@@ -162,12 +164,12 @@ def test_plot_moving_window_and_pluggable_tool_point(
     monkeypatch.setitem(sys.modules, "kb_fake_fk", types.SimpleNamespace(fk=fk))
     out = tmp_path / "p"
     code = cli.main(["plot", str(recording), "-o", str(out), "--settle", "0.1", "--tool-point", "kb_fake_fk:fk"])
-    assert code == cli.EXIT_OK
+    assert code == EXIT_OK
     assert (out / "tool_point_path.png").stat().st_size > 10_000
     assert calls and calls[0] == (101, 3)
     doc = json.loads((out / "summary.json").read_text())
     assert (doc["t_start"], doc["t_end"]) == pytest.approx((0.2, 0.8))
-    assert cli.main(["plot", str(recording), "-o", str(out), "--tool-point", "nosuchmodule:f"]) == cli.EXIT_USAGE
+    assert cli.main(["plot", str(recording), "-o", str(out), "--tool-point", "nosuchmodule:f"]) == EXIT_USAGE
 
 
 @pytest.mark.parametrize("content", [b"", b"not an mcap file at all"])
@@ -176,9 +178,9 @@ def test_plot_bad_recording_is_usage_error(tmp_path: Path, content: bytes, capsy
 
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(content)
-    assert cli.main(["plot", str(bad), "-o", str(tmp_path / "o")]) == cli.EXIT_USAGE
+    assert cli.main(["plot", str(bad), "-o", str(tmp_path / "o")]) == EXIT_USAGE
     assert "not a readable MCAP file" in capsys.readouterr().err
-    assert cli.main(["plot", str(tmp_path / "missing.mcap")]) == cli.EXIT_USAGE
+    assert cli.main(["plot", str(tmp_path / "missing.mcap")]) == EXIT_USAGE
 
 
 def test_schemas_decode_what_rclpy_serialized() -> None:

@@ -53,7 +53,7 @@ from kbcrane_base.node_runner import run_node
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import SERVICE_QOS, STATUS_QOS, STREAM_QOS
 from kbcrane_base.realtime import PeriodicLoop
-from kbcrane_base.stamps import stamp_from_ns
+from kbcrane_base.stamps import StampClock, stamp_from_ns
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
 from kbcrane_msgs.srv import MoveWaypoints
@@ -183,30 +183,6 @@ class StateInput:
         if latest is None:
             return math.inf
         return max(0.0, (now_sys_ns - latest[1]) / _NS)
-
-
-class StampClock:
-    """System-clock time of a monotonic instant, for stamping setpoints with the time they refer to.
-
-    The plan is sampled at the loop's monotonic tick time; reading ``time.time_ns()`` after the
-    sampling would stamp it late whenever the thread loses the GIL in between (seen: several
-    ms). The offset system - monotonic is re-measured every tick from back-to-back reads and
-    kept only when the pair was tight, so it follows clock slews and steps.
-    """
-
-    def __init__(self) -> None:
-        self.offset = time.time_ns() - time.monotonic_ns()
-        self.update()
-
-    def update(self) -> None:
-        m1 = time.monotonic_ns()
-        wall = time.time_ns()
-        m2 = time.monotonic_ns()
-        if m2 - m1 < 50_000:
-            self.offset = wall - (m1 + m2) // 2
-
-    def system_ns(self, mono_ns: int) -> int:
-        return mono_ns + self.offset
 
 
 @dataclass

@@ -31,6 +31,7 @@ skipped too.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import math
@@ -39,6 +40,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+
+from kbcrane_base.command import UsageError
 
 Waypoint = tuple[float, ...]
 
@@ -246,3 +249,45 @@ def load_demo_path() -> WaypointList:
     from kbcrane_base.share import demo_path_file
 
     return load_waypoints_file(demo_path_file())
+
+
+def add_goal_arguments(p: argparse.ArgumentParser) -> None:
+    """The goal's arguments, as ``kbcrane move`` and ``kbcrane plan`` take it: inline waypoints,
+    ``--file``, ``--speed-scale``."""
+    p.add_argument(
+        "waypoints",
+        nargs="*",
+        metavar="X,Y,Z",
+        help="waypoint positions in actuator order [rad, m, m], one argument per waypoint",
+    )
+    p.add_argument("-f", "--file", help="YAML or CSV file of waypoints (see kbcrane_path.waypoints_file)")
+    p.add_argument(
+        "-s",
+        "--speed-scale",
+        type=float,
+        default=None,
+        help="scale of the velocity limits in (0, 1] (default: the file's, else 1)",
+    )
+
+
+def load_goal(args: argparse.Namespace) -> WaypointList:
+    """The goal of :func:`add_goal_arguments`' arguments: waypoints, the speed scale in effect
+    (``--speed-scale``, else the file's, else 1) and the file's ``start`` (None when it has none).
+
+    :raises UsageError: none or both of inline and --file, or a bad waypoint (named).
+    """
+    try:
+        if args.file and args.waypoints:
+            raise UsageError("give waypoints inline or with --file, not both")
+        if args.file:
+            wl = load_waypoints_file(args.file)
+        elif args.waypoints:
+            wl = parse_inline(args.waypoints)
+        else:
+            raise UsageError("no waypoints: give them inline (kbcrane move 0.5,1.5,1.4 ...) or with --file")
+    except WaypointsFileError as exc:
+        raise UsageError(str(exc)) from None
+    speed = (
+        args.speed_scale if args.speed_scale is not None else (wl.speed_scale if wl.speed_scale is not None else 1.0)
+    )
+    return WaypointList(wl.waypoints, float(speed), wl.start)

@@ -169,9 +169,7 @@ def test_goals_over_the_service(crane_node, capsys) -> None:
     assert resp.duration == pytest.approx(expected.duration, rel=1e-12)
     assert "goal 1: 2 waypoints" in resp.message
     # `kbcrane plan` (offline, the same parameters file) predicts what the node answered.
-    from kbcrane_cli.main import main as kbcrane
-
-    assert kbcrane(["plan", "--from", ",".join(map(str, START)), "--json", *(",".join(map(str, w)) for w in wps)]) == 0
+    assert _plan_command(["--from", ",".join(map(str, START)), "--json", *(",".join(map(str, w)) for w in wps)]) == 0
     assert json.loads(capsys.readouterr().out)["duration"] == pytest.approx(resp.duration, rel=1e-12)
     crane.wait_status(1, 1, 5.0)  # MOVING
     done = crane.wait_status(3, 1, expected.duration + 5.0)  # DONE
@@ -194,6 +192,20 @@ def test_goals_over_the_service(crane_node, capsys) -> None:
     res = crane.tn.set_parameter("/kbcrane/kbcrane_path_node", "publish_rate_hz", 250.0)
     assert not res.successful and res.reason == "'publish_rate_hz' is read at start only; restart the node to change it"
     assert proc.alive
+
+
+def _plan_command(argv: list[str]) -> int:
+    """``kbcrane plan ARGV`` as the command line runs it: this package's subcommand, parsed by its
+    own arguments (the command line package is not needed to test it)."""
+    import argparse
+    import threading
+
+    from kbcrane_path.plan_command import PLAN
+
+    parser = argparse.ArgumentParser(prog="kbcrane plan")
+    parser.add_argument("--ns")
+    PLAN.add_arguments(parser)
+    return PLAN.run(parser.parse_args(argv), threading.Event())
 
 
 def test_stop_and_preemption(crane_node) -> None:

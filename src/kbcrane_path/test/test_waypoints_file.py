@@ -1,10 +1,9 @@
-"""Waypoint parsers of ``kbcrane move``: inline, YAML and CSV, and their error messages."""
+"""Waypoint lists (kbcrane_path.waypoints_file): inline, YAML and CSV, ``start``, and their error messages."""
 
 from __future__ import annotations
 
 import pytest
 
-from kbcrane_cli.main import protect_negative_numbers
 from kbcrane_path.waypoints_file import (
     WaypointsFileError,
     load_waypoints_file,
@@ -34,21 +33,6 @@ def test_inline_errors(args: list[str], needle: str) -> None:
     with pytest.raises(WaypointsFileError, match=None) as info:
         parse_inline(args)
     assert needle in str(info.value)
-
-
-def test_negative_numbers_stay_positional() -> None:
-    # argparse would take "-0.5,1.6,1.3" for an unknown option.
-    assert protect_negative_numbers(["move", "-0.5,1.6,1.3", "--no-wait", "-.5,1,1", "-q"]) == [
-        "move",
-        " -0.5,1.6,1.3",
-        "--no-wait",
-        " -.5,1,1",
-        "-q",
-    ]
-    from kbcrane_cli.main import build_parser
-
-    args = build_parser().parse_args(protect_negative_numbers(["move", "0.1,1,1", "-0.5,1.6,1.3", "--no-wait"]))
-    assert [w.strip() for w in args.waypoints] == ["0.1,1,1", "-0.5,1.6,1.3"] and args.no_wait
 
 
 YAML_CASES = {
@@ -117,3 +101,18 @@ def test_load_file_by_suffix(tmp_path) -> None:
     assert load_waypoints_file(tmp_path / "a.yaml").waypoints == ((1.0, 2.0, 3.0),)
     with pytest.raises(WaypointsFileError, match="cannot read the file"):
         load_waypoints_file(tmp_path / "missing.yaml")
+
+
+def test_yaml_start_is_read_and_checked() -> None:
+    wl = parse_yaml_text("start: [0.0, 1.5, 1.4]\nwaypoints:\n  - [0.5, 1.5, 1.4]\n")
+    assert wl.start == (0.0, 1.5, 1.4) and wl.waypoints == ((0.5, 1.5, 1.4),)
+    with pytest.raises(WaypointsFileError, match="line 1: start has 2 values, the waypoints 3"):
+        parse_yaml_text("start: [0.0, 1.5]\nwaypoints:\n  - [0.5, 1.5, 1.4]\n", "f.yaml")
+    assert parse_yaml_text("- [0.5, 1.5, 1.4]\n").start is None
+
+
+def test_the_installed_demo_path() -> None:
+    from kbcrane_path.waypoints_file import load_demo_path
+
+    demo = load_demo_path()
+    assert demo.start == (0.0, 1.5, 1.4) and len(demo.waypoints) == 7 and demo.waypoints[-1] == demo.start

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from kbcrane_base.params_file import load_node_params
+from kbcrane_base.testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
 from kbcrane_sim.plant import SimParams
-from kbcrane_testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
 
 
 @pytest.fixture(scope="session")

@@ -12,8 +12,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from kbcrane_base.qos import STREAM_QOS
+from kbcrane_base.testing.processes import kbcrane_cli
 from kbcrane_msgs.msg import ValveCommand
-from kbcrane_testing.processes import kbcrane_cli
 
 NS = "/simtest"
 

@@ -14,7 +14,7 @@ from typing import Callable, Iterator
 import pytest
 
 from kbcrane_base.share import default_crane_file
-from kbcrane_testing.processes import NodeProcess, executable, override_params_file
+from kbcrane_base.testing.processes import NodeProcess, executable, override_params_file
 
 
 def _isolated() -> bool:
