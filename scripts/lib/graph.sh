@@ -65,12 +65,13 @@ kb_crane_file() {
 
 # kb_start NAME PACKAGE EXECUTABLE [ARGS...]: one node process, output in $RUN_DIR/logs/NAME.log
 kb_start() {
-  local name="$1" pkg="$2" exe="$3"; shift 3
-  "$(kb_exe "$pkg" "$exe")" "$@" --ros-args -r "__ns:=$NS" --params-file "$PARAMS" ${KB_ROS_ARGS[@]+"${KB_ROS_ARGS[@]}"} \
+  local name="$1" pkg="$2" exe="$3" cmd; shift 3
+  cmd="$(kb_exe "$pkg" "$exe")"
+  "$cmd" "$@" --ros-args -r "__ns:=$NS" --params-file "$PARAMS" ${KB_ROS_ARGS[@]+"${KB_ROS_ARGS[@]}"} \
     > "$RUN_DIR/logs/$name.log" 2>&1 &
   KB_PIDS+=("$!")
   KB_NAMES+=("$name")
-  kb_log "started $name (pid $!), log $RUN_DIR/logs/$name.log"
+  kb_log "started $name: $cmd (pid $!), log $RUN_DIR/logs/$name.log"
 }
 
 # kb_stop_all: SIGINT each node by PID (they go neutral / hold and exit), then SIGKILL stragglers.
