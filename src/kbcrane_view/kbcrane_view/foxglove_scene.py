@@ -114,8 +114,10 @@ def scene_update(
     trail: Sequence[Sequence[float]],
     plan: Sequence[Sequence[float]],
     stamp_ns: int,
+    with_paths: bool = True,
 ) -> SceneUpdate:
-    """The whole scene for one frame (entities replace those of the previous frame by id)."""
+    """The scene for one frame: entities replace those of an earlier frame by id, so the trail and
+    plan, left out when not ``with_paths``, stay as last sent."""
     ts = timestamp(stamp_ns)
     pts = pose.to_base()
     cylinders = [cylinder_between(pts[names[0]], pts[names[-1]], *BODY_STYLE[body])
@@ -136,11 +138,11 @@ def scene_update(
         SceneEntity(timestamp=ts, frame_id=FRAME, id="crane", cylinders=cylinders, spheres=spheres, cubes=cubes),
         SceneEntity(timestamp=ts, frame_id=FRAME, id="tool", spheres=[_sphere(pts["tool"], 0.12, (0.9, 0.1, 0.1, 1.0))]),
     ]
-    # Always sent, empty too: an entity left out would stay drawn as it last was.
-    entities.append(SceneEntity(timestamp=ts, frame_id=FRAME, id="trail",
-                                lines=[_line(trail, (0.9, 0.1, 0.1, 0.9), 3.0)]))
-    entities.append(SceneEntity(timestamp=ts, frame_id=FRAME, id="plan",
-                                lines=[_line(plan, (0.1, 0.7, 0.2, 0.8), 2.0)]))
+    if with_paths:  # sent empty too, so a cleared plan is cleared in the app
+        entities.append(SceneEntity(timestamp=ts, frame_id=FRAME, id="trail",
+                                    lines=[_line(trail, (0.9, 0.1, 0.1, 0.9), 3.0)]))
+        entities.append(SceneEntity(timestamp=ts, frame_id=FRAME, id="plan",
+                                    lines=[_line(plan, (0.1, 0.7, 0.2, 0.8), 2.0)]))
     return SceneUpdate(entities=entities)
 
 

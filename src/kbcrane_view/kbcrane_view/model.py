@@ -8,9 +8,11 @@ the page and the Foxglove scene are drawn from.
 **The planned path.** The path node publishes no topic with the whole plan (only ``setpoint``,
 500 Hz, and ``path_status``), and the goal's waypoints travel in the ``move_waypoints`` request,
 which a bystander does not see. So the view draws the plan *as the setpoint stream unfolds it*:
-the tool point of ``x_ref`` from the goal's first setpoint on, reset when a new goal starts. It
-runs ahead of the measured trail by the tracking lag and shows where the controller is told to
-go; it does not show the part of the goal not yet reached (a re-plan would need the waypoints).
+the tool point of ``x_ref`` (valve_command's ``position_reference``: the setpoint as the controller
+used it, so the view needs no 500 Hz setpoint subscription of its own) while path_status says the
+goal is MOVING or STOPPING, reset when a new goal starts. It shows where the controller is told
+to go next to where the crane went; not the part of the goal not yet reached (a re-plan would
+need the waypoints).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from kbcrane_view.scene import CraneGeometry, CranePose, crane_pose, side_view, 
 
 #: path_status state names (kbcrane_msgs/msg/PathStatus.msg).
 STATE_NAMES = {0: "IDLE", 1: "MOVING", 2: "STOPPING", 3: "DONE", 4: "ABORTED", 5: "REJECTED"}
+MOVING, STOPPING = 1, 2
 #: valve_command state names (kbcrane_msgs/msg/ValveCommand.msg).
 VALVE_STATE_NAMES = {0: "RUN", 1: "HOLD", 2: "NEUTRAL"}
 #: diagnostic_msgs/DiagnosticStatus levels.
@@ -132,14 +135,15 @@ class ViewModel:
     names: tuple[str, ...] = ("slew", "main", "knuckle")
     units: tuple[str, ...] = ("rad", "m", "m")
     allow_commands: bool = False
-    trail: PointTrail = field(default_factory=lambda: PointTrail(600, 0.005))
-    plan: PointTrail = field(default_factory=lambda: PointTrail(3000, 0.005))
+    # 2 cm between kept points: finer than a pixel of the page's views of a 6 m crane, and the
+    # demo path's 20 m of tool travel stays within the bound
+    trail: PointTrail = field(default_factory=lambda: PointTrail(600, 0.02))
+    plan: PointTrail = field(default_factory=lambda: PointTrail(1500, 0.02))
     position: list[float] | None = None
     velocity: list[float] | None = None
     state_time: float = -math.inf  #: monotonic [s] of the newest actuator_state
-    setpoint: list[float] | None = None
-    setpoint_goal: int = 0
-    setpoint_moving: bool = False
+    setpoint: list[float] | None = None  #: x_ref of the newest valve_command
+    plan_goal: int = 0  #: the goal the planned path belongs to
     u: list[float] | None = None
     error: list[float] | None = None
     valve_state: str = ""
@@ -158,22 +162,25 @@ class ViewModel:
             self.pose = crane_pose(self.geom, self.position)
             self.trail.add(self.pose.tool)
 
-    def update_setpoint(self, position: Sequence[float], goal_id: int, moving: bool) -> None:
-        """The newest setpoint (x_ref) of the path node; a moving setpoint of a new goal restarts
-        the planned path."""
-        self.setpoint = [float(v) for v in position]
-        if moving and goal_id != self.setpoint_goal:
-            self.plan.clear()
-            self.setpoint_goal = int(goal_id)
-        self.setpoint_moving = bool(moving)
-        if moving and len(self.setpoint) >= 3 and all(math.isfinite(v) for v in self.setpoint[:3]):
-            self.plan.add(crane_pose(self.geom, self.setpoint).tool)
+    def update_command(self, u: Sequence[float], position_error: Sequence[float], state: int,
+                       position_reference: Sequence[float] = ()) -> None:
+        """The newest valve_command: inputs u (-1..1), e = x_ref - x [rad, m], RUN/HOLD/NEUTRAL, and
+        x_ref as the controller used it (the setpoint extrapolated to the cycle; NaN in NEUTRAL).
 
-    def update_command(self, u: Sequence[float], position_error: Sequence[float], state: int) -> None:
-        """The newest valve_command: inputs u (-1..1), e = x_ref - x [rad, m], RUN/HOLD/NEUTRAL."""
+        While path_status says a goal is MOVING or STOPPING, x_ref's tool point extends that goal's
+        planned path (a new goal id starts it afresh)."""
         self.u = [float(v) for v in u]
         self.error = [float(v) for v in position_error]
         self.valve_state = VALVE_STATE_NAMES.get(int(state), f"STATE_{int(state)}")
+        self.setpoint = [float(v) for v in position_reference] if len(position_reference) else None
+        st = self.status
+        if st is None or st.state not in (MOVING, STOPPING) or self.setpoint is None:
+            return
+        if st.goal_id != self.plan_goal:
+            self.plan.clear()
+            self.plan_goal = st.goal_id
+        if len(self.setpoint) >= 3 and all(math.isfinite(v) for v in self.setpoint[:3]):
+            self.plan.add(crane_pose(self.geom, self.setpoint).tool)
 
     def update_status(self, status: StatusInfo) -> None:
         self.status = status
@@ -191,12 +198,14 @@ class ViewModel:
             self.diagnostics.pop(next(iter(self.diagnostics)))
 
     # -- rendering -----------------------------------------------------------------------------
-    def page_state(self, now: float | None = None) -> dict[str, Any]:
+    def page_state(self, now: float | None = None, with_paths: bool = True) -> dict[str, Any]:
         """The page's state: numbers for its text, polylines for its two views, one JSON object.
 
         Positions, setpoint, error and u are in actuator order; views in m: ``side`` (r, z) in the
         column's plane, ``top`` (x, y) from above; ``trail`` the measured tool point, ``plan`` the
-        current goal's setpoint tool point; ``state_age`` s since the newest actuator_state.
+        current goal's setpoint tool point (only ``with_paths``: they change slowly and are the
+        bulk of the frame, so the server sends them a few times a second and the page keeps the
+        last); ``state_age`` s since the newest actuator_state.
         """
         now = time.monotonic() if now is None else now
         self.frames += 1
@@ -221,8 +230,9 @@ class ViewModel:
             out["tool"] = [round(float(v), 4) for v in self.pose.tool]
             out["side"] = side_view(self.pose)
             out["top"] = top_view(self.pose)
-        out["trail"] = _views(self.trail.points())
-        out["plan"] = _views(self.plan.points())
+        if with_paths:
+            out["trail"] = _views(self.trail.points())
+            out["plan"] = _views(self.plan.points())
         return out
 
 

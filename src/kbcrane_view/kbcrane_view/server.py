@@ -112,6 +112,9 @@ class ViewServer:
     ) -> None:
         self.model = model
         self.commands = commands
+        #: the trail and plan (the bulk of a frame, slow to change) go with every n-th frame
+        self.paths_every = 15
+        self._frame = 0
         self.context = foxglove.Context()
         self.subs = _Subscriptions()
         self.scene = SceneUpdateChannel(SCENE_TOPIC, context=self.context)
@@ -150,16 +153,19 @@ class ViewServer:
 
     # -- publishing (the caller's thread, at the frame rate) ----------------------------------
     def publish(self, stamp_ns: int, topic_values: dict[str, dict[str, Any]] | None = None) -> None:
-        """Send one frame: the scene, the page's state and each topic's newest value, each only
-        when a client watches it."""
+        """Send one frame: the scene, the page's state and the topics' new values, each only when
+        a client watches it. The trail and plan go with every :attr:`paths_every`-th frame."""
         m = self.model
         watched = self.subs.watched
+        with_paths = self._frame % self.paths_every == 0
+        self._frame += 1
         if m.pose is not None and watched(SCENE_TOPIC):
-            self.scene.log(scene_update(m.pose, m.trail.points(), m.plan.points(), stamp_ns), log_time=stamp_ns)
-        if watched(TF_TOPIC):
+            update = scene_update(m.pose, m.trail.points(), m.plan.points(), stamp_ns, with_paths)
+            self.scene.log(update, log_time=stamp_ns)
+        if with_paths and watched(TF_TOPIC):  # a static transform: twice a second is plenty
             self.tf.log(base_transform(stamp_ns), log_time=stamp_ns)
         if watched(PAGE_TOPIC):
-            self.page.log(json.dumps(m.page_state()).encode(), log_time=stamp_ns)
+            self.page.log(json.dumps(m.page_state(with_paths=with_paths)).encode(), log_time=stamp_ns)
         for topic, value in (topic_values or {}).items():
             ch = self.topics.get(topic)
             if ch is not None and watched(topic):

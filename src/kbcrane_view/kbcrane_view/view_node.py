@@ -9,7 +9,9 @@ the frame. Why it costs little:
   subscriptions: the middleware keeps only the newest sample, so a frame takes one message per
   topic, and the executor runs no callback per message (path_status at 10 Hz and /diagnostics at
   1 Hz are ordinary callbacks);
-- a frame is built only for what a client watches;
+- a frame is built only for what a client watches, and ``setpoint`` (500 Hz) is subscribed only
+  while a client watches its channel (the page and the planned path take x_ref from
+  valve_command);
 - the process lowers its own priority (``os.nice(10)``), so on a loaded machine it waits, not the
   1 kHz loops.
 
@@ -25,6 +27,7 @@ import queue
 import sys
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
 
@@ -108,10 +111,17 @@ class ViewNode:
             "status": join_name(ns, "path_status"),
             "diagnostics": "/diagnostics",
         }
+        self._newest_qos = newest
+        self._polled_cls = PolledSubscription
+        self._setpoint_type = ActuatorSetpoint
         self._state = PolledSubscription(node, JointState, self.topic_names["state"], newest)
-        self._setpoint = PolledSubscription(node, ActuatorSetpoint, self.topic_names["setpoint"], newest)
         self._command = PolledSubscription(node, ValveCommand, self.topic_names["command"], newest)
-        self._latest: dict[str, dict[str, Any]] = {}
+        # setpoint (500 Hz) only while a client watches its channel: the page and the planned path
+        # take x_ref from valve_command, and every stream received costs the middleware CPU
+        self._setpoint: Any = None
+        #: does a client watch this topic? (the server's; until then: nobody)
+        self.watched: Callable[[str], bool] = lambda _topic: False
+        self._fresh: dict[str, dict[str, Any]] = {}  # topic -> JSON of a sample new since the last frame
         self._status_stamp = -1
         node.create_subscription(PathStatus, "path_status", self._on_status, STATUS_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, LISTEN_QOS)
@@ -126,12 +136,14 @@ class ViewNode:
         self.model.update_status(StatusInfo(int(msg.state), int(msg.goal_id), int(msg.segment),
                                             int(msg.segment_count), float(msg.elapsed), float(msg.planned),
                                             str(msg.message)))
-        self._latest[self.topic_names["status"]] = status_json(msg)
+        if self.watched(self.topic_names["status"]):
+            self._fresh[self.topic_names["status"]] = status_json(msg)
 
     def _on_diagnostics(self, msg: Any) -> None:
         value = diagnostics_json(msg)
         self.model.update_diagnostics(value["status"])
-        self._latest["/diagnostics"] = value
+        if self.watched("/diagnostics"):
+            self._fresh["/diagnostics"] = value
 
     # -- commands (any thread) ----------------------------------------------------------------
     def command(self, name: str, timeout: float = 5.0) -> tuple[bool, str]:
@@ -155,23 +167,33 @@ class ViewNode:
     # -- the frame ----------------------------------------------------------------------------
     def take_frame(self) -> dict[str, dict[str, Any]]:
         """Take the newest sample of each stream into the model; returns the JSON of each topic
-        that has a value (the slow topics' newest too)."""
+        with a sample new since the last frame (path_status and /diagnostics only when they came)."""
+        names, watched = self.topic_names, self.watched
         got = self._state.take_latest()
         if got is not None:
             msg = got[0]
             self.model.update_state(msg.position, msg.velocity)
-            self._latest[self.topic_names["state"]] = state_json(msg)
-        got = self._setpoint.take_latest()
-        if got is not None:
-            msg = got[0]
-            self.model.update_setpoint(msg.position, int(msg.goal_id), bool(msg.moving))
-            self._latest[self.topic_names["setpoint"]] = setpoint_json(msg)
+            if watched(names["state"]):
+                self._fresh[names["state"]] = state_json(msg)
         got = self._command.take_latest()
         if got is not None:
             msg = got[0]
-            self.model.update_command(msg.u, msg.position_error, int(msg.state))
-            self._latest[self.topic_names["command"]] = command_json(msg)
-        return self._latest
+            self.model.update_command(msg.u, msg.position_error, int(msg.state), msg.position_reference)
+            if watched(names["command"]):
+                self._fresh[names["command"]] = command_json(msg)
+        if watched(names["setpoint"]) != (self._setpoint is not None):
+            if self._setpoint is None:
+                self._setpoint = self._polled_cls(self.crane.node, self._setpoint_type, names["setpoint"],
+                                                  self._newest_qos)
+            else:
+                self.crane.node.destroy_subscription(self._setpoint._sub)  # PolledSubscription has no close
+                self._setpoint = None
+        if self._setpoint is not None:
+            got = self._setpoint.take_latest()
+            if got is not None:
+                self._fresh[names["setpoint"]] = setpoint_json(got[0])
+        fresh, self._fresh = self._fresh, {}
+        return fresh
 
     def run(self, server: ViewServer, interrupt: threading.Event, duration: float = 0.0) -> int:
         """The frame loop until ``interrupt`` (or ``duration`` s); returns frames sent."""
@@ -219,6 +241,7 @@ def run_view(args: Any, interrupt: threading.Event) -> int:
                                 http_port=args.http_port, commands=view.command if args.allow_commands else None)
         except OSError as exc:
             raise UsageError(f"cannot listen on {args.bind}: {exc}") from None
+        view.watched = server.subs.watched
         try:
             print(f"kbcrane view: Foxglove WebSocket ws://{args.bind}:{server.port} (open connection in Foxglove), "
                   f"page http://{args.bind}:{server.http_port}/"

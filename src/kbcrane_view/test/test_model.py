@@ -36,16 +36,26 @@ def test_trail_keeps_points_a_step_apart_and_is_bounded():
     assert trail.points()[-1] == pytest.approx((0.58, 0, 0))
 
 
-def test_planned_path_follows_the_moving_setpoint_and_restarts_with_a_new_goal(geom):
+def test_planned_path_follows_x_ref_while_a_goal_moves_and_restarts_with_a_new_goal(geom):
     m = ViewModel(geom)
-    m.update_setpoint([0.0, 1.5, 1.4], goal_id=0, moving=False)  # hold: no plan
+    hold = ([0.0] * 3, [0.0] * 3, 1)
+    m.update_command(*hold, [0.0, 1.5, 1.4])  # no status yet: no plan
+    m.update_status(StatusInfo(state=0, goal_id=0))
+    m.update_command(*hold, [0.0, 1.5, 1.4])  # idle: no plan
     assert len(m.plan) == 0
+    m.update_status(StatusInfo(state=1, goal_id=1))
     for k in range(20):
-        m.update_setpoint([0.01 * k, 1.5, 1.4], goal_id=1, moving=True)
+        m.update_command(*hold, [0.01 * k, 1.5, 1.4])
     assert len(m.plan) == 20
-    m.update_setpoint([0.19, 1.5, 1.4], goal_id=1, moving=False)  # goal over: the plan stays drawn
-    assert len(m.plan) == 20
-    m.update_setpoint([0.2, 1.5, 1.4], goal_id=2, moving=True)
+    assert m.setpoint == [0.19, 1.5, 1.4]
+    m.update_status(StatusInfo(state=2, goal_id=1))  # stopping: still this goal's path
+    m.update_command(*hold, [0.2, 1.5, 1.4])
+    m.update_status(StatusInfo(state=3, goal_id=1))  # done: the plan stays drawn
+    m.update_command(*hold, [0.3, 1.5, 1.4])
+    assert len(m.plan) == 21
+    m.update_command([0.0] * 3, [0.0] * 3, 2, [math.nan] * 3)  # NEUTRAL: x_ref is NaN
+    m.update_status(StatusInfo(state=1, goal_id=2))
+    m.update_command(*hold, [0.2, 1.5, 1.4])
     assert len(m.plan) == 1
 
 
@@ -54,13 +64,14 @@ def test_page_state_is_json_with_the_positions_status_and_views(geom):
     s = m.page_state(now=0.0)
     assert s["position"] is None and s["status"] is None and "side" not in s
     m.update_state([0.25, 1.51, 1.39], [0.1, 0.0, 0.0], now=10.0)
-    m.update_command([0.5, 0.0, -0.1], [0.001, math.nan, 0.0], state=0)
+    m.update_command([0.5, 0.0, -0.1], [0.001, math.nan, 0.0], state=0, position_reference=[0.251, 1.51, 1.39])
     m.update_status(StatusInfo(state=2, goal_id=3, segment=1, segment_count=4, elapsed=1.0, planned=9.0))
     m.update_diagnostics([{"name": "kbcrane_control_node: loop", "level": 1, "message": "slow"}])
     s = json.loads(json.dumps(m.page_state(now=10.5), allow_nan=False))
     assert s["position"] == [0.25, 1.51, 1.39]
     assert s["error"] == [0.001, None, 0.0]  # NaN is null in JSON
     assert s["valve_state"] == "RUN"
+    assert s["setpoint"] == [0.251, 1.51, 1.39]
     assert s["status"]["state"] == "STOPPING" and s["status"]["goal_id"] == 3
     assert s["state_age"] == pytest.approx(0.5)
     assert s["commands"] is True

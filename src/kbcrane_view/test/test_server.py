@@ -47,19 +47,27 @@ def test_channels_advertised_scene_decodes_and_positions_match(served):
         client.subscribe([SCENE_TOPIC, PAGE_TOPIC, "/kbcrane/actuator_state", TF_TOPIC])
         time.sleep(0.3)  # the subscription reaches the server
         xs = [(0.1 * k, 1.45 + 0.01 * k, 1.40) for k in range(6)]
+        server.paths_every = 1  # the trail with every frame (default: every 15th)
         _frames(model, server, xs)
+        server.paths_every = 15
+        _frames(model, server, [xs[-1]] * 2)
         got = list(client.messages(1.0))
     last = {m.topic: m for m in got}
     assert set(last) == {SCENE_TOPIC, PAGE_TOPIC, TF_TOPIC, "/kbcrane/actuator_state"}
     scene = decode_protobuf(last[SCENE_TOPIC].channel, last[SCENE_TOPIC].payload)
     entities = {e.id: e for e in scene.entities}
-    assert set(entities) == {"crane", "tool", "trail", "plan"}
     assert all(e.frame_id == "base" for e in entities.values())
     tool = entities["tool"].spheres[0].pose.position
     assert (tool.x, tool.y, tool.z) == pytest.approx(tuple(model.pose.tool), abs=1e-9)
     assert len(entities["crane"].cylinders) == 6  # mast, arm, two booms, two cylinders
-    assert len(entities["trail"].lines[0].points) == len(xs)
+    assert set(entities) == {"crane", "tool"}  # between path frames: the trail and plan stay as sent
+    with_paths = [decode_protobuf(m.channel, m.payload) for m in got if m.topic == SCENE_TOPIC]
+    trails = [e for u in with_paths for e in u.entities if e.id == "trail"]
+    assert len(trails[len(xs) - 1].lines[0].points) == len(xs)
     page = last[PAGE_TOPIC].json()
+    assert "trail" not in page
+    assert [m.json() for m in got if m.topic == PAGE_TOPIC][len(xs) - 1]["trail"]["top"][-1] == pytest.approx(
+        list(model.pose.tool[:2]), abs=1e-4)
     assert page["position"] == pytest.approx(list(xs[-1]))
     assert last["/kbcrane/actuator_state"].json()["position"] == pytest.approx(list(xs[-1]))
     tf = decode_protobuf(last[TF_TOPIC].channel, last[TF_TOPIC].payload)

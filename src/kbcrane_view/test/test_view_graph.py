@@ -28,7 +28,8 @@ ARTIFACTS = Path(os.environ.get("KBCRANE_TEST_ARTIFACTS", Path(__file__).resolve
 def _start_view(tmp_path: Path, ns: str, *extra: str) -> tuple[NodeProcess, int, int]:
     port, http_port = free_port(), free_port()
     proc = NodeProcess("view", view_cmd(ns, port, http_port, *extra), tmp_path)
-    assert wait_listening(port, 40.0) and wait_listening(http_port, 5.0), proc.log_text()
+    # the HTTP port opens after the WebSocket one (a bare TCP probe of the latter logs a failed handshake)
+    assert wait_listening(http_port, 40.0), proc.log_text()
     return proc, port, http_port
 
 

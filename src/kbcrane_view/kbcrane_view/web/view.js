@@ -56,7 +56,11 @@ function onControl(msg) {
   }
 }
 
+let paths = { trail: { side: [], top: [] }, plan: { side: [], top: [] } };
+
 function onFrame(s) {
+  // the trail and plan come with every 15th frame: keep the last ones between
+  if (s.trail) paths = { trail: s.trail, plan: s.plan };
   lastFrame = s;
   NAMES.forEach((n, i) => {
     $("pos-" + n).textContent = s.position ? fmt(s.position[i], 4) : "-";
@@ -184,8 +188,8 @@ function draw() {
   const s = lastFrame;
   if (!s) return;
   const R = s.reach;
-  drawView("side", s.side, s.trail.side, s.plan.side, [-0.5, R, -0.5, s.hinge_height + R * 0.75], true);
-  drawView("top", s.top, s.trail.top, s.plan.top, [-R, R, -R, R], false);
+  drawView("side", s.side, paths.trail.side, paths.plan.side, [-0.5, R, -0.5, s.hinge_height + R * 0.75], true);
+  drawView("top", s.top, paths.trail.top, paths.plan.top, [-R, R, -R, R], false);
   drawPlot("plot-error", plot.e, null);
   drawPlot("plot-u", plot.u, [-1, 1]);
 }
