@@ -9,9 +9,9 @@ Node (needs ROS, so run it inside the private network namespace):
 For each publish rate (``--rates``) the node runs as its own process, fed a 1 kHz
 actuator_state stream from this process, while it follows a long goal: the setpoint rate and
 inter-arrival times seen by a subscriber (middleware receive stamps), the node's CPU share,
-and the move_waypoints round trip for 1,000 waypoints (target < 50 ms). ``--state-inputs``
-compares reading actuator_state on demand ("poll") with an executor callback ("callback").
-``--no-node`` runs the core part only.
+and the move_waypoints round trip for 1,000 waypoints (target < 50 ms). The node reads
+actuator_state on demand (its only input mode; the executor-callback input it replaced is in
+docs/measurements.md). ``--no-node`` runs the core part only.
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def bench_node(rate: float, state_input: str, window: float, calls: int) -> dict
     # stands still while the goal runs: path tolerance off, or the goal would abort after ~1 s.
     overlay = Path(tempfile.mkdtemp()) / "overlay.yaml"
     overlay.write_text(
-        f"/**/kbcrane_path_node:\n  ros__parameters:\n    publish_rate_hz: {rate}\n    state_input: {state_input}\n"
+        f"/**/kbcrane_path_node:\n  ros__parameters:\n    publish_rate_hz: {rate}\n"
         "    path_tolerance: [0.0, 0.0, 0.0]\n"
     )
     cmd = [str(exe), "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(default_crane_file()),
@@ -239,7 +239,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=20, help="planning repetitions (min and median reported)")
     ap.add_argument("--no-node", action="store_true", help="core figures only (no ROS)")
     ap.add_argument("--rates", default="250,500,1000", help="publish rates to run the node at [Hz]")
-    ap.add_argument("--state-inputs", default="poll,callback", help="actuator_state inputs to compare at 1 kHz state")
     ap.add_argument("--window", type=float, default=5.0, help="measurement window per node run [s]")
     ap.add_argument("--calls", type=int, default=10, help="move_waypoints calls with 1000 waypoints per run")
     args = ap.parse_args(argv)
@@ -261,7 +260,6 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         runs = []
         configs = [(float(r), "poll") for r in args.rates.split(",") if r]
-        configs += [(1000.0, s) for s in args.state_inputs.split(",") if s and s != "poll"]
         print("== node: setpoints seen by a subscriber while following a goal, 1 kHz actuator_state in")
         print(f"{'rate':>6} {'input':>8} {'recv Hz':>8} {'gap p50':>8} {'p99':>6} {'max':>6} {'>5ms':>5} "
               f"{'CPU %':>6} {'rtt1000 med/max ms':>19} {'in node max ms':>14} {'tick p50/max ms':>16}")

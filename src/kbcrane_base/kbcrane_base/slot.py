@@ -19,6 +19,15 @@ class LatestSlot(Generic[T]):
         with self._lock:
             self._value = value
 
+    def put_if_empty(self, value: T) -> bool:
+        """Put ``value`` only when the slot is empty; returns whether it was put (a pending
+        value of higher priority is never replaced)."""
+        with self._lock:
+            if self._value is not None:
+                return False
+            self._value = value
+            return True
+
     def take(self) -> T | None:
         """Return the value and empty the slot (None when empty)."""
         with self._lock:

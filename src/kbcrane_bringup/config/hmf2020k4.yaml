@@ -87,12 +87,6 @@
     # Optional pump-flow budget (beyond the paper): 0 disables it.
     # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.
     pump_flow_max: 0.0
-    # How actuator_state is read: "poll" = the newest sample is taken on demand (goal
-    # arrival, 10 Hz status, and 100 Hz in the setpoint loop while a goal runs, for the
-    # tolerances); "callback" = an executor callback per message. Measured at 1 kHz state:
-    # node 19 % CPU with poll, 85 % with callback (the 100 Hz supervision take: 500 Hz poll
-    # measured 12.4 % with it, 12 % before).
-    state_input: poll
     # Real-time scheduling of the setpoint loop thread (applied where the OS permits): 0 = off.
     rt_priority: 0
     # CPU to pin the setpoint loop thread to; -1 = no affinity.
@@ -198,9 +192,10 @@
     cb_pilot_ratio: [1.2, 1.5, 1.5]
     cb_delta_p: 10.0e5              # closed to fully open [Pa], 10 bar (paper)
     # ASSUMPTION: poppet first-order lag [s] and drop when fully open at full flow [Pa]. The
-    # lag is phase lag inside the pilot feedback loop: 10 ms (a small cartridge poppet) keeps
-    # that loop stable at every pose; 20 ms with rho 1.5 still left subcritical limit cycles
-    # (a started motion at the upper poses fell into one, docs/sim-fidelity.md).
+    # lag is phase lag inside the pilot feedback loop: from ~50 ms on it destabilizes the
+    # loop again; 10 ms (a small cartridge poppet) rather than 20 ms gives margin, so that
+    # with a 500 kg payload a motion started at the upper poses does not fall into the CB
+    # limit cycle either (docs/sim-fidelity.md).
     cb_time_constant: 0.01
     cb_open_pressure_drop: 5.0e5
     # --- friction in actuator space: stiction, Coulomb [N m, N, N], viscous [N m s/rad, N s/m]

@@ -6,7 +6,7 @@ one-slot hand-off (:meth:`request_stop`, :meth:`start`, :meth:`init_hold`). Only
 thread changes the schedule, so the setpoint stream is continuous by construction: a stop is
 computed by the loop at its own tick from the exact state it last published.
 
-Behaviour (documented in the README, section "kbcrane_path_node"):
+Behaviour (for users: the README, section "What happens to a goal"):
 
 - Idle: the hold setpoint (the first measured position, then the end of the last goal or
   stop) is published continuously, so the controller always has a fresh one.
@@ -61,6 +61,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from kbcrane_base.slot import LatestSlot
 from kbcrane_path.planner import Plan, PlannerConfig
 
 _NS = 1_000_000_000
@@ -175,26 +176,6 @@ class _InitHold:
     position: np.ndarray
 
 
-class _Slot:
-    """One-slot hand-off (the pure twin of kbcrane_base.LatestSlot)."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._value: object | None = None
-
-    def put(self, value: object, only_if_empty: bool = False) -> bool:
-        with self._lock:
-            if only_if_empty and self._value is not None:
-                return False
-            self._value = value
-            return True
-
-    def take(self) -> object | None:
-        with self._lock:
-            value, self._value = self._value, None
-        return value
-
-
 class PathExecutive:
     """The loop-side schedule: which plan is sampled, since when, for which goal.
 
@@ -210,7 +191,7 @@ class PathExecutive:
     ) -> None:
         self.cfg = cfg
         self._notify = notify or (lambda: None)
-        self._slot = _Slot()
+        self._slot: LatestSlot[object] = LatestSlot()
         self.events: deque[Event] = deque(maxlen=1000)
         self._plan: Plan | None = None
         self._t0 = 0
@@ -262,7 +243,7 @@ class PathExecutive:
     # ------------------------------------------------------------------ requests (any thread)
     def init_hold(self, position: np.ndarray) -> None:
         """Hold ``position`` (the first measured one) until the first goal; ignored later."""
-        self._slot.put(_InitHold(np.array(position, dtype=float)), only_if_empty=True)
+        self._slot.put_if_empty(_InitHold(np.array(position, dtype=float)))
 
     def start(self, goal: Goal) -> None:
         """Run ``goal`` now, or after the stop in progress (its plan starts at that stop's end)."""

@@ -4,11 +4,10 @@ Thin shell: messages <-> arrays, the planning core (:mod:`kbcrane_path.planner`)
 state machine (:mod:`kbcrane_path.executive`). All names are relative, so
 ``--ros-args -r __ns:=/crane2`` runs a second crane.
 
-- ``actuator_state`` (sensor_msgs/JointState, by name): read on demand (``state_input:
-  poll``, a :class:`~kbcrane_base.PolledSubscription` taken by the executor thread
-  when a goal arrives and by the 10 Hz status timer, and by the loop thread at
-  ``STATE_POLL_RATE_HZ`` while a goal runs), so the 1 kHz state stream costs this node no
-  Python callback per message; ``callback`` is kept for the measurement (README).
+- ``actuator_state`` (sensor_msgs/JointState, by name): read on demand
+  (:class:`~kbcrane_path.state_input.StateInput`, taken by the executor thread when a goal
+  arrives and by the 10 Hz status timer, and by the loop thread at ``STATE_POLL_RATE_HZ`` while
+  a goal runs), so the 1 kHz state stream costs this node no Python callback per message.
 - Goal supervision (:class:`~kbcrane_path.executive.Tolerances`): ``path_tolerance``,
   ``goal_tolerance``, ``stopped_velocity_tolerance``, ``goal_time`` and ``state_timeout``; an abort holds the measured
   position so the controller can resume (see :mod:`kbcrane_path.executive`).
@@ -32,7 +31,6 @@ from __future__ import annotations
 import gc
 import itertools
 import math
-import threading
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -43,14 +41,13 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from kbcrane_base.diagnostics import OK, WARN, DiagnosticsPublisher, diagnostic_status
 from kbcrane_base.limits import LIMIT_PARAMS
+from kbcrane_base.loop_settings import REALTIME_PARAMS
 from kbcrane_base.node_params import declare_params, refuse_parameter_changes
 from kbcrane_base.node_runner import run_node
-from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import SERVICE_QOS, STATUS_QOS, STREAM_QOS
 from kbcrane_base.realtime import PeriodicLoop
 from kbcrane_base.stamps import StampClock, stamp_from_ns
@@ -60,6 +57,7 @@ from kbcrane_msgs.srv import MoveWaypoints
 from kbcrane_path.executive import AbortKind, Event, Goal, PathExecutive, PathState, Tolerances
 from kbcrane_path.path_settings import NODE_NAME, STATE_POLL_RATE_HZ, STATUS_RATE_HZ, NodeSettings
 from kbcrane_path.planner import PlanError, PlannerConfig, plan_waypoints
+from kbcrane_path.state_input import StateInput
 from kbcrane_path.validation import check_speed_scale, check_waypoints
 
 _NS = 1_000_000_000
@@ -80,109 +78,8 @@ PARAMS: dict[str, str] = {
     "goal_time": "time after the plan's end to get within goal_tolerance, else ABORTED [s]; 0 = no limit",
     "stopped_velocity_tolerance": "per actuator: max |measured velocity| for DONE, checked with goal_tolerance "
                                   "[rad/s, m/s]; 0 = off",
-    "rt_priority": "SCHED_FIFO priority of the setpoint loop thread, 0 = normal scheduling",
-    "cpu_affinity": "CPU to pin the setpoint loop thread to, -1 = none",
-    "state_input": "'poll' (take the newest actuator_state on demand; default) or 'callback'",
+    **REALTIME_PARAMS,
 }
-
-
-class StateInput:
-    """The newest actuator_state in configured actuator order, with its receive time.
-
-    ``poll``: a PolledSubscription drained on demand. ``callback``: an executor callback per
-    message that only stores the reference (converted on demand). :meth:`update` is called by
-    the executor thread (goal arrival, status timer) and by the loop thread (while a goal
-    runs); a lock serializes them, and :attr:`latest` is replaced as one tuple so a reader
-    never pairs a position with another message's receive time.
-    """
-
-    def __init__(self, node: Node, names: list[str], mode: str, with_velocity: bool = False) -> None:
-        self._names = names
-        self._n = len(names)
-        self._mode = mode
-        self._with_velocity = with_velocity  #: convert velocity too (only the standstill check uses it)
-        self._lock = threading.Lock()
-        self._index: np.ndarray | None = None
-        self._index_for: list[str] | None = None
-        self._raw: tuple[JointState, int] | None = None
-        #: Newest valid (position (N,), receive time [ns, system clock], velocity (N,) or None
-        #: when not wanted or the message carries no usable one); None before the first.
-        self.latest: tuple[np.ndarray, int, np.ndarray | None] | None = None
-        self.problem = "no actuator_state received"  #: why the newest message was unusable
-        self.messages = 0
-        if mode == "poll":
-            self._sub: PolledSubscription[JointState] | None = PolledSubscription(node, JointState, "actuator_state")
-        else:
-            self._sub = None
-            node.create_subscription(JointState, "actuator_state", self._on_msg, STREAM_QOS)
-
-    def _on_msg(self, msg: JointState) -> None:
-        self._raw = (msg, time.time_ns())
-        self.messages += 1
-
-    @property
-    def position(self) -> np.ndarray | None:
-        """Newest valid position (N,) [rad, m] (do not modify it)."""
-        latest = self.latest
-        return None if latest is None else latest[0]
-
-    @property
-    def received_ns(self) -> int:
-        """Receive time of :attr:`position` (system clock) [ns], 0 before the first."""
-        latest = self.latest
-        return 0 if latest is None else latest[1]
-
-    def update(self) -> None:
-        """Take the newest message, if any, and convert it (thread-safe)."""
-        with self._lock:
-            self._update()
-
-    def _update(self) -> None:
-        if self._sub is not None:
-            got = self._sub.take_latest()
-            if got is not None:
-                self.messages = self._sub.taken
-        else:
-            got, self._raw = self._raw, None
-        if got is None:
-            return
-        msg, received = got
-        names = list(msg.name)
-        pos = np.asarray(msg.position, dtype=float)
-        vel = np.asarray(msg.velocity, dtype=float) if self._with_velocity else None
-        if names and names != self._names:
-            if names != self._index_for:
-                try:
-                    self._index = np.array([names.index(a) for a in self._names])
-                except ValueError:
-                    self._index = None
-                self._index_for = names
-            if self._index is None or pos.size != len(names):
-                missing = [a for a in self._names if a not in names]
-                self.problem = f"actuator_state lacks {missing}" if missing else "actuator_state is malformed"
-                return
-            pos = pos[self._index]
-            if vel is not None:
-                vel = vel[self._index] if vel.size == len(names) else None
-        elif pos.size != self._n:
-            self.problem = f"actuator_state has {pos.size} positions, expected {self._n}"
-            return
-        if not np.all(np.isfinite(pos)):
-            self.problem = "actuator_state has NaN or inf positions"
-            return
-        # Velocity is optional in a JointState: without one (or a broken one) only the
-        # stopped-velocity check cannot pass; position supervision goes on.
-        if vel is not None and not (vel.size == self._n and np.all(np.isfinite(vel))):
-            vel = None
-        self.latest = (pos, received, vel)
-        self.problem = ""
-
-    def age(self, now_sys_ns: int) -> float:
-        """Seconds since the newest valid state arrived (inf when none)."""
-        latest = self.latest
-        if latest is None:
-            return math.inf
-        return max(0.0, (now_sys_ns - latest[1]) / _NS)
 
 
 @dataclass
@@ -215,7 +112,7 @@ class PathNode(Node):
         self._actions: dict[int, _ActionGoal] = {}
         self._pending_action: dict[int, tuple[np.ndarray, float]] = {}
 
-        self._state = StateInput(self, self._names, self._settings.state_input,
+        self._state = StateInput(self, self._names,
                                  with_velocity=any(v > 0.0 for v in self._settings.stopped_velocity_tolerance))
         self._events_gc = self.create_guard_condition(self._on_events)
         self._exec = PathExecutive(self._cfg, notify=self._events_gc.trigger, tolerances=Tolerances(
@@ -244,8 +141,8 @@ class PathNode(Node):
         self._stamps = StampClock()
         self.published = 0
         self._loop = PeriodicLoop(
-            1.0 / s.publish_rate_hz, self._tick, name="kbcrane_path", rt_priority=s.rt_priority, cpu=s.cpu_affinity,
-            overrun_s=max(0.002, 2.0 / s.publish_rate_hz),
+            s.loop.period_s, self._tick, name="kbcrane_path", rt_priority=s.loop.rt_priority,
+            cpu=s.loop.cpu_affinity, overrun_s=max(0.002, 2.0 * s.loop.period_s),
         )
         # Everything built so far lives as long as the node: keep it out of the collector's
         # gen-2 passes, which otherwise stall the loop thread (docs ros-from-pypi).
@@ -253,9 +150,9 @@ class PathNode(Node):
         gc.freeze()
         self._loop.start()
         self.get_logger().info(
-            f"path generator for {self._names}: setpoints at {s.publish_rate_hz:g} Hz, "
+            f"path generator for {self._names}: setpoints at {s.loop.rate_hz:g} Hz, "
             f"max_waypoints {self._cfg.max_waypoints}, pump budget "
-            f"{self._cfg.pump_flow_max if self._cfg.budget_enabled else 'off'}, state input {s.state_input}; "
+            f"{self._cfg.pump_flow_max if self._cfg.budget_enabled else 'off'}; "
             f"path_tolerance {self._tolerance_text(s.path_tolerance)}, goal_tolerance "
             f"{self._tolerance_text(s.goal_tolerance)}, stopped_velocity_tolerance "
             f"{self._tolerance_text(s.stopped_velocity_tolerance, '/s')}, goal_time {s.goal_time:g} s, "
@@ -538,9 +435,9 @@ class PathNode(Node):
         if age > self._settings.state_timeout:
             level = WARN
             problems.append(f"actuator_state stale ({self._state.problem or f'{age:.2f} s old'})")
-        if timing.ticks > 100 and timing.rate_hz < 0.9 * self._settings.publish_rate_hz:
+        if timing.ticks > 100 and timing.rate_hz < 0.9 * self._settings.loop.rate_hz:
             level = WARN
-            problems.append(f"setpoint rate {timing.rate_hz:.0f} Hz < 90 % of {self._settings.publish_rate_hz:g} Hz")
+            problems.append(f"setpoint rate {timing.rate_hz:.0f} Hz < 90 % of {self._settings.loop.rate_hz:g} Hz")
         if timing.errors:
             level = WARN
             problems.append(f"{timing.errors} loop errors")
@@ -550,7 +447,7 @@ class PathNode(Node):
             "goal_id": snap.last_goal_id,
             **timing.as_dict(),
             "setpoints_published": self.published,
-            "publish_rate_hz_set": self._settings.publish_rate_hz,
+            "publish_rate_hz_set": self._settings.loop.rate_hz,
             "state_age_s": age if math.isfinite(age) else -1.0,
             "state_messages": self._state.messages,
             "goals_accepted": self.accepted,

@@ -11,28 +11,23 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from kbcrane_base.param_values import ConfigError, integer, number
+from kbcrane_base.loop_settings import LoopSettings
+from kbcrane_base.param_values import ConfigError, number
 
 NODE_NAME = "kbcrane_path_node"
 
-#: Default setpoint rate [Hz]; the measurement behind it is in config/hmf2020k4.yaml and the
-#: README (bench/bench_path.py --rates).
+#: Default setpoint rate [Hz]: the controller extrapolates a setpoint for up to 20 ms, so 500 Hz
+#: is far inside it at half the CPU of 1 kHz (the crane file's comment; bench/bench_path.py --rates).
 DEFAULT_PUBLISH_RATE_HZ = 500.0
 
-#: path_status is published on every change and at this fixed rate [Hz] (issue 3).
+#: path_status is published on every change and at this fixed rate [Hz].
 STATUS_RATE_HZ = 10.0
 
-STATE_INPUTS = ("poll", "callback")
-
 #: While a goal runs, the setpoint loop takes the newest actuator_state at this rate [Hz] for
-#: the path tolerance check (not every tick: a take plus conversion costs ~80 us, measured, i.e.
-#: 4 % of a core at 500 Hz, 1 % at 100 Hz). In 10 ms the setpoint moves at most 0.8 mrad
-#: (slew) / 0.37 mm (main, retracting), 1 % of the default path tolerances.
+#: the path tolerance check, not every tick: a take plus conversion costs a few percent of a core
+#: at 500 Hz (docs/measurements.md). In 10 ms the setpoint moves at most 0.8 mrad (slew) /
+#: 0.37 mm (main, retracting) at the Table 2 top speeds, 1 % of the default path tolerances.
 STATE_POLL_RATE_HZ = 100.0
-
-
-def _number(params: Mapping[str, Any], key: str, default: float) -> float:
-    return number(params, key, default)
 
 
 def _tolerance(params: Mapping[str, Any], key: str, n: int | None) -> tuple[float, ...]:
@@ -58,19 +53,13 @@ def _tolerance(params: Mapping[str, Any], key: str, n: int | None) -> tuple[floa
     return values
 
 
-def _integer(params: Mapping[str, Any], key: str, default: int) -> int:
-    return integer(params, key, default)
-
-
 @dataclass(frozen=True)
 class NodeSettings:
     """Fixed at start. Units: Hz, s."""
 
-    publish_rate_hz: float = DEFAULT_PUBLISH_RATE_HZ  #: setpoint stream rate
+    #: The setpoint loop: ``publish_rate_hz`` (the stream's rate), rt_priority, cpu_affinity.
+    loop: LoopSettings = LoopSettings(DEFAULT_PUBLISH_RATE_HZ)
     state_timeout: float = 0.5  #: no actuator_state within it: goals are rejected, a running goal aborts
-    rt_priority: int = 0  #: SCHED_FIFO priority of the setpoint loop thread, 0 = normal
-    cpu_affinity: int = -1  #: CPU for the loop thread, -1 = any
-    state_input: str = "poll"  #: how actuator_state is read: "poll" (on demand) or "callback"
     #: Per actuator: max |setpoint - measured| while a goal runs [rad, m]; 0 = off; () = all off.
     path_tolerance: tuple[float, ...] = ()
     #: Per actuator: max |last waypoint - measured| for DONE [rad, m]; 0 = off; () = all off.
@@ -85,25 +74,14 @@ class NodeSettings:
         :raises ConfigError: naming the bad parameter."""
         if n is None and isinstance(params.get("actuator_names"), Sequence):
             n = len(params["actuator_names"])
-        rate = _number(params, "publish_rate_hz", DEFAULT_PUBLISH_RATE_HZ)
-        if not 1.0 <= rate <= 10_000.0:
-            raise ConfigError(f"parameter 'publish_rate_hz' must be in [1, 10000] Hz, got {rate:g}")
-        timeout = _number(params, "state_timeout", 0.5)
+        loop = LoopSettings.from_params(params, "publish_rate_hz", DEFAULT_PUBLISH_RATE_HZ)
+        timeout = number(params, "state_timeout", 0.5)
         if not timeout > 0.0:
             raise ConfigError(f"parameter 'state_timeout' must be > 0 s, got {timeout:g}")
-        prio = _integer(params, "rt_priority", 0)
-        if not 0 <= prio <= 99:
-            raise ConfigError(f"parameter 'rt_priority' must be in [0, 99], got {prio}")
-        cpu = _integer(params, "cpu_affinity", -1)
-        if cpu < -1:
-            raise ConfigError(f"parameter 'cpu_affinity' must be >= -1, got {cpu}")
-        mode = str(params.get("state_input", "poll"))
-        if mode not in STATE_INPUTS:
-            raise ConfigError(f"parameter 'state_input' must be one of {STATE_INPUTS}, got {mode!r}")
         path_tol = _tolerance(params, "path_tolerance", n)
         goal_tol = _tolerance(params, "goal_tolerance", n)
-        goal_time = _number(params, "goal_time", 0.0)
+        goal_time = number(params, "goal_time", 0.0)
         if goal_time < 0.0:
             raise ConfigError(f"parameter 'goal_time' must be >= 0 s (0 = no limit), got {goal_time:g}")
         stopped = _tolerance(params, "stopped_velocity_tolerance", n)
-        return cls(rate, timeout, prio, cpu, mode, path_tol, goal_tol, goal_time, stopped)
+        return cls(loop, timeout, path_tol, goal_tol, goal_time, stopped)
