@@ -1,27 +1,30 @@
 #!/usr/bin/env bash
 # The main job: run the simulated HMF 2020K4 through the demo path and report.
-#   scripts/demo.sh [--short] [--run-dir DIR] [--speed-scale S]
+#   scripts/demo.sh [--short] [--run-dir DIR] [--speed-scale S] [--override FILE ...]
 # Sets up when needed, starts the sim graph (path + control + sim nodes) inside a private
 # network namespace, records every kbcrane topic to MCAP, sends the demo waypoint list through
 # move_waypoints, waits, prints the summary table (per actuator: max |e|, RMS e, max |u|,
 # RMS du/dt, duration), writes the paper-like PNG plots (Figs 13-17 and the tool-point path),
 # then shuts the graph down. --short runs the first two segments only (the test suite uses it).
+# --override FILE (repeatable): a parameters file read after the crane file by every node, e.g. a
+# variant of the crane beside it in kbcrane_bringup/config/.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-short=0; run_dir=""; speed=""
+short=0; run_dir=""; speed=""; overrides=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --short) short=1; shift ;;
     --run-dir) run_dir="$2"; shift 2 ;;
     --speed-scale) speed="$2"; shift 2 ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    --override) overrides+=(--override "$(realpath "$2")"); shift 2 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
 "$here/scripts/setup.sh"
 if [ -z "${KBCRANE_NETNS:-}" ]; then
   exec "$here/scripts/isolated.sh" "$0" $([ "$short" = 1 ] && echo --short) \
-    ${run_dir:+--run-dir "$run_dir"} ${speed:+--speed-scale "$speed"}
+    ${run_dir:+--run-dir "$run_dir"} ${speed:+--speed-scale "$speed"} ${overrides[@]+"${overrides[@]}"}
 fi
 export MPLBACKEND=Agg
 [ -n "$run_dir" ] || run_dir="$here/runs/$(date +%Y%m%d-%H%M%S)-demo"
@@ -50,7 +53,7 @@ cleanup() {
 trap 'say "interrupted"; cleanup; exit 130' INT TERM
 
 say "run folder $run_dir"
-"$here/scripts/run_sim.sh" --run-dir "$run_dir" > "$run_dir/graph.log" 2>&1 &
+"$here/scripts/run_sim.sh" --run-dir "$run_dir" ${overrides[@]+"${overrides[@]}"} > "$run_dir/graph.log" 2>&1 &
 graph_pid=$!
 # The graph is ready when the path node streams its hold setpoint (it has actuator_state then).
 ready=0

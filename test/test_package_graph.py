@@ -94,3 +94,26 @@ def test_package_xml_declares_every_imported_package() -> None:
         declared = {e.text for e in xml if e.tag in ("depend", "exec_depend", "build_depend")}
         missing = set(deps) - declared
         assert not missing, f"{package}/package.xml lacks exec_depend {sorted(missing)} (imported by {deps})"
+
+
+def _modules_matching(pattern: str) -> set[str]:
+    import re
+
+    rx = re.compile(pattern, re.M)
+    return {str(m.relative_to(SRC)) for p in PYTHON_PACKAGES for m in (SRC / p / p).rglob("*.py")
+            if rx.search(m.read_text())}
+
+
+def test_each_idea_is_implemented_once() -> None:
+    """The copies the layout review found (loop-owned callback group, the take_message loop,
+    the numba wrapper, the one-slot buffer, the CDR message decoders, the valve-command gate)
+    each live in one module of the base package."""
+    assert _modules_matching(r"^class \w+\(CallbackGroup\)") == {"kbcrane_base/kbcrane_base/polled.py"}
+    assert _modules_matching(r"\.take_message\(") == {"kbcrane_base/kbcrane_base/polled.py"}
+    assert _modules_matching(r"^\s*(from numba import|import numba)") == {"kbcrane_base/kbcrane_base/jit.py"}
+    assert _modules_matching(r"^class \w*Slot\b") == {"kbcrane_base/kbcrane_base/slot.py"}
+    assert _modules_matching(r"^def decode_(joint_state|actuator_setpoint|valve_command)\(") == {
+        "kbcrane_base/kbcrane_base/cdr.py"}
+    assert _modules_matching(r"^class CommandGate\b") == {"kbcrane_base/kbcrane_base/command_gate.py"}
+    gate_users = _modules_matching(r"from kbcrane_base\.command_gate import")
+    assert {"kbcrane_sim/kbcrane_sim/sim_node.py", "kbcrane_hw/kbcrane_hw/hw_core.py"} <= gate_users, gate_users
