@@ -14,6 +14,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        # the Foxglove layout also where ROS users look for a package's files (colcon install)
+        ("share/" + package_name, ["kbcrane_view/web/kbcrane_layout.json"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

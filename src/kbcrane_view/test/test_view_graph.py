@@ -98,8 +98,10 @@ def test_page_in_a_browser_follows_the_crane_and_stop_stops_the_goal(ros_isolate
                 return None
 
         with CraneClient(ns, timeout=20.0, node_name="view_e2e_client") as crane:
-            end = time.monotonic() + 40.0
-            while (page_slew() is None or crane.latest_status(0.0) is None) and time.monotonic() < end:
+            # the nodes first compile their numba kernels when a source changed since set-up
+            assert crane.latest_status(120.0) is not None, "no path_status:\n" + graph.logs()
+            end = time.monotonic() + 120.0
+            while page_slew() is None and time.monotonic() < end and graph.all_alive():
                 crane.spin_for(0.2)
             assert page_slew() is not None, "the page shows no position:\n" + graph.logs() + view.log_text()
             assert text("status") == "IDLE", text("status")
