@@ -24,11 +24,11 @@ def use_udp_user_traffic_by_default() -> str:
 
     Why: over Fast DDS shared memory, a peer process killed (SIGKILL, a crash) while it holds
     the inter-process mutex of its receive port leaves that mutex locked. Every writer that then
-    publishes to the dead peer blocks inside ``publish()`` on that lock, about 1 s per attempt
-    and 1-3 s in all. Caught here with py-spy: the sim's loop thread stood 1.9 s in
-    ``SharedMemManager::Port::try_push -> interprocess_mutex::lock`` after the path node was
-    killed. rclpy's ``publish()`` holds the GIL, so the whole survivor stalls, its watchdogs
-    too. Over UDP a dead peer only means datagrams nobody reads (``bench/bench_kill.py``).
+    publishes to the dead peer blocks inside ``publish()`` on that lock
+    (``SharedMemManager::Port::try_push -> interprocess_mutex::lock``) for up to seconds (figures:
+    docs/measurements.md, 'Shared-memory transport after a kill'). rclpy's ``publish()`` holds
+    the GIL, so the whole survivor stalls, its watchdogs too. Over UDP a dead peer only means
+    datagrams nobody reads (``bench/bench_kill.py``).
 
     How: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` makes rmw_fastrtps register a shared
     memory and a UDP transport itself (so ``FASTDDS_BUILTIN_TRANSPORTS`` has no effect there);

@@ -1,9 +1,9 @@
-"""numba when it is installed, plain Python otherwise (same results, about 100x slower).
+"""numba when it is installed, plain Python otherwise (same results, far slower).
 
 Why numba: the plant is a few hundred scalar operations per crane and step with branches
-(deadband, counterbalance, stiction, end stops). Vectorized NumPy pays ~1 us per array
-operation whatever the size, so one crane or a batch of 64 is overhead-bound; the measured
-figures are in ``bench/bench_sim.py --compare``. Compiled functions are cached on disk
+(deadband, counterbalance, stiction, end stops). Vectorized NumPy pays a fixed overhead per
+array operation whatever the size, so one crane or a batch of 64 is overhead-bound (figures:
+docs/measurements.md, 'numba and the sim kernel'). Compiled functions are cached on disk
 (``cache=True``), so only the first process after a change pays the compile time.
 Set ``KBCRANE_SIM_NO_JIT=1`` to run the plain-Python path (debugging, coverage).
 """
@@ -31,8 +31,8 @@ def jit(fn: F | None = None, *, inline: bool = False) -> Any:
 
     ``@jit(inline=True)``: inline the function at numba-IR level into its compiled callers.
     The kernel's helpers (valve, hydraulics, mechanics, the substep) take array views; called
-    as functions, each call passed the array structs and paid atomic reference-count updates
-    on them (measured: 0.42 -> 0.33 us per crane-step, bench_sim). Called from
+    as functions, each call passes the array structs and pays atomic reference-count updates
+    on them (figures: docs/measurements.md, 'numba and the sim kernel'). Called from
     Python an inlined function still compiles and runs on its own.
     """
     if fn is None:
@@ -41,5 +41,6 @@ def jit(fn: F | None = None, *, inline: bool = False) -> Any:
         return fn
     # No fastmath: strict IEEE rounding keeps results reproducible across machines. The
     # error model "numpy" drops the per-division zero checks (every divisor is validated
-    # non-zero by SimParams.validate); results are bit-identical, ~10 % faster (measured).
+    # non-zero by SimParams.validate); results are bit-identical and faster (figures:
+    # docs/measurements.md, 'numba and the sim kernel').
     return _njit(cache=True, nogil=True, error_model="numpy", inline="always" if inline else "never")(fn)

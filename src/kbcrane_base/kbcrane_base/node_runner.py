@@ -18,8 +18,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin a SingleThreadedExecutor, shut down cleanly.
 
     Why SingleThreadedExecutor: Jazzy's MultiThreadedExecutor busy-loops on queued tasks
-    (rclpy 1452), measured here to burn a core. SIGTERM ends the spin like Ctrl-C. A bad
-    configuration ends the process with exit code 2 and one clear line naming the problem.
+    (rclpy 1452) and burns a core (figures: docs/measurements.md, 'Executors'). SIGTERM ends
+    the spin like Ctrl-C. A bad configuration ends the process with exit code 2 and one clear
+    line naming the problem.
 
     :returns: process exit code (0 clean, 2 configuration error).
     """

@@ -2,16 +2,15 @@
 
 Why not an rclpy timer: Python timers and executors are costly (rclpy issues 520, 1389, 1452)
 and a timer shares its thread with every other callback of the node; a dedicated thread that
-sleeps to absolute deadlines keeps the period even when services or parameter changes run.
-Measured on this machine (docs ros-from-pypi): rclpy timer p99 1.32 ms, max 4.1 ms; a plain
-loop on absolute deadlines p99 1.07 ms, max 3.4 ms.
+sleeps to absolute deadlines keeps the period even when services or parameter changes run,
+and its period jitters less than a timer's (figures: docs/measurements.md, 'Loop timing: rclpy
+timer against a deadline loop').
 
 The GIL: another thread of the process (the executor, a service) holding the GIL when the loop
 wakes keeps it until it blocks or until Python's switch interval asks it to let go, 5 ms by
 default, five periods. :class:`PeriodicLoop` sets the process's switch interval to half its period
-(never longer than it was). Measured with the sim graph on this machine (60 s runs): the
-controller took a new state on 96-98 % of its ticks in four runs with it, against 81 % in one
-without; its own period p99 and overruns varied more from run to run than between the two.
+(never longer than it was): with it the controller takes a new state on more of its ticks
+(figures: docs/measurements.md, 'The GIL switch interval of the loop thread').
 
 This module imports no rclpy: nodes and the CAN emulator share it.
 """

@@ -28,10 +28,10 @@ class StampClock:
 
     The offset the stamps use moves by at most :attr:`SLEW_NS` per update towards the measured
     one: a measured offset jitters by up to half the read window (25 us), and taken as it is it
-    made the stamp differences of 2 ms ticks differ from the profile's time steps by up to 2.5 %
-    (a setpoint velocity step then looked faster than a_max allows). 1 us per tick follows a
-    clock that NTP slews (at most 500 ppm: 1 us per 2 ms tick); a step of the system clock
-    beyond :attr:`STEP_NS` is taken at once.
+    would make the stamp differences of 2 ms ticks differ from the profile's time steps by up to
+    2.5 % (2 x 25 us in 2 ms; a setpoint velocity step then looks faster than a_max allows).
+    1 us per tick follows a clock that NTP slews (at most 500 ppm: 1 us per 2 ms tick); a step
+    of the system clock beyond :attr:`STEP_NS` is taken at once.
     """
 
     #: Largest change of the offset per update [ns] while following a slewed clock.

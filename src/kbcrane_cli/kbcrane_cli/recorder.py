@@ -4,8 +4,8 @@ Why this shape (the 1 kHz streams are three of the five topics):
 
 - Subscriptions are ``raw=True``: rclpy hands the callback the CDR bytes as received, with no
   deserialization to a Python message and no re-serialization (``mcap_ros2``'s ``Writer``
-  only encodes Python objects: measured ~28 us to decode plus ~13 us to serialize per message
-  here, versus one ``deque.append`` for raw bytes).
+  only encodes Python objects: a decode plus a serialize per message, each costing far more
+  than the one ``deque.append`` for raw bytes; figures: docs/measurements.md, 'Recording').
 - :meth:`Recorder.poll` (the CLI's main loop, every ~2 ms) takes every waiting message from
   the subscriptions itself, bypassing the executor, and appends ``(channel, log_time,
   publish_time, bytes)`` to a deque; a writer thread drains it, compresses chunks (zstd) and writes the file, so the executor is
@@ -222,11 +222,11 @@ class RecordTopic:
 class Recorder:
     """Raw subscriptions on ``node`` for each topic; :meth:`poll` moves what arrived to ``sink``.
 
-    Why polled, not executor callbacks: measured here (``bench/bench_record.py``; 2 cores,
-    shared), recording three 1 kHz streams for 5 s took the whole process to ~98 % of a core
-    with raw executor callbacks and ~25-29 % polled, with no message lost in either (rclpy's
-    executor costs far more per message than the take itself). Under heavy load from other
-    processes the gap narrows. Depth-100 queues hold 0.1 s of a 1 kHz stream between polls.
+    Why polled, not executor callbacks: rclpy's executor costs far more per message than the
+    take itself, so recording three 1 kHz streams with raw executor callbacks takes several
+    times the CPU of polling, with no message lost in either; under heavy load from other
+    processes the gap narrows (``bench/bench_record.py``; figures: docs/measurements.md,
+    'Recording'). Depth-100 queues hold 0.1 s of a 1 kHz stream between polls.
 
     Call :meth:`poll` often (every 1-5 ms), and :meth:`close` before ``sink.close()``.
     """

@@ -195,7 +195,8 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
             names: tuple[str, ...] = ()
             decoders: dict[int, _ChannelDecoder] = {}
             # File order, not log-time order: the rows are sorted by stamp below anyway, and the
-            # reader's time-ordered merge cost a fifth of the load time (profiled).
+            # reader's time-ordered merge is a sizeable part of the load time (figures:
+            # docs/measurements.md, 'Recording').
             for schema, channel, message in reader.iter_messages(topics=list(want), log_time_order=False):
                 dec = decoders.get(channel.id)
                 if dec is None:

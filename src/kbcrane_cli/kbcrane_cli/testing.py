@@ -19,8 +19,8 @@ CLOSED_VALVE_BAND = np.array([0.01 / 4.68, 0.01 / 4.72, 0.01 / 19.71])
 #: Sensor noise + quantization allowance on top of the closed-valve band [rad, m, m].
 SENSOR_ALLOWANCE = np.array([1.0e-3, 0.5e-3, 0.5e-3])
 
-#: A multi-waypoint path of the e2e tests (4 segments, planned 36.4 s from the sim's start pose,
-#: measured): every actuator both ways, one triangle segment.
+#: A multi-waypoint path of the e2e tests (4 segments; its planned duration: ``kbcrane plan``, and
+#: docs/measurements.md, 'End-to-end test path'): every actuator both ways, one triangle segment.
 E2E_WAYPOINTS = [
     [0.4, 1.56, 1.34],
     [0.3, 1.44, 1.46],

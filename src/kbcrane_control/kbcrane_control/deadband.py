@@ -50,8 +50,9 @@ def compensate(
     -------
     u_hat in [-1, 1], the broadcast shape of the inputs.
     """
-    # np.minimum/np.maximum and np.where rather than np.clip / boolean indexing: a few
-    # microseconds less per call on (3,) arrays, which matters at 1 kHz.
+    # np.minimum/np.maximum and np.where rather than np.clip / boolean indexing: cheaper per
+    # call on (3,) arrays, which matters at 1 kHz (figures: docs/measurements.md, 'Deadband
+    # compensation in NumPy').
     u = np.minimum(np.maximum(u, -1.0), 1.0)
     out = np.where(
         u > u_tilde,

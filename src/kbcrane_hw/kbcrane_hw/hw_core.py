@@ -688,7 +688,8 @@ class HwCore:
 
     def refresh_snapshot(self) -> HwSnapshot:
         """Rebuild the diagnostics snapshot now, rates over the time since the last call (any
-        thread: the diagnostics timer calls it; it holds the loop's lock for tens of us)."""
+        thread: the diagnostics timer calls it; it holds the loop's lock only briefly, figures:
+        docs/measurements.md, 'Hardware node diagnostics')."""
         with self._lock:
             self._update_stats(self._clock())
             return self.snapshot

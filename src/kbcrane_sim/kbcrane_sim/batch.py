@@ -29,8 +29,9 @@ Usage::
 
 Slices of the batch (one per thread, the functions release the GIL) come from
 ``state.part(lo, hi)``. Each accessor returns a view of the newest step, valid until the next
-:func:`advance`. Every function also runs from plain Python (without numba: about 100x slower,
-the same results). Imports neither rclpy nor messages.
+:func:`advance`. Every function also runs from plain Python (without numba: far slower, the
+same results; figures: docs/measurements.md, 'numba and the sim kernel'). Imports neither
+rclpy nor messages.
 """
 
 from __future__ import annotations

@@ -93,8 +93,9 @@ class KernelState(NamedTuple):
 
 
 def _measurement(position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> Measurement:
-    """Measurement(...) without the frozen dataclass's __init__ (three object.__setattr__
-    calls, ~1.3 us of the ~5 us a per-step measure() cost; measured in bench_sim)."""
+    """Measurement(...) without the frozen dataclass's __init__: its three object.__setattr__
+    calls are a large part of a per-step measure() (figures: docs/measurements.md, 'Sim sensor
+    reads')."""
     m = object.__new__(Measurement)
     m.__dict__.update(position=position, velocity=velocity, effort=effort)
     return m

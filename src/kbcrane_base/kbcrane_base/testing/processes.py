@@ -24,7 +24,7 @@ def executable(name: str) -> str:
 
 def override_params_file(executable: str, overrides: dict[str, object], directory: Path) -> Path:
     """Write ``overrides`` as a parameters file keyed ``/**/<executable>``, to pass after the
-    crane file: rcl lets a node's own YAML section beat ``-p`` (measured), but a later
+    crane file: rcl (Jazzy) lets a node's own YAML section beat ``-p``, but a later
     ``--params-file`` with the same key wins."""
     import yaml
 
@@ -117,8 +117,9 @@ class Graph:
 
     def start_recorder(self, out: Path) -> Proc:
         """``kbcrane record`` at nice 10: an observer must not take CPU from the loops it records
-        (a fifth to a third of a core, measured; on 2 cores the graph's 1 kHz loops then miss
-        their 20 ms state watchdogs now and then, and the valves go neutral for a cycle)."""
+        (a sizeable share of a core; on 2 cores the graph's 1 kHz loops then miss their 20 ms
+        state watchdogs now and then, and the valves go neutral for a cycle; figures:
+        docs/measurements.md, 'Recording')."""
         cmd = ["nice", "-n", "10", executable("kbcrane"), "--ns", self.ns, "record", str(out), "--force"]
         proc = Proc("record", cmd, self.log_dir)
         self.procs["record"] = proc

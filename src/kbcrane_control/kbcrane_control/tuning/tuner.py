@@ -210,8 +210,9 @@ def _kernel_impl(
     return head
 
 
-#: Compiled (numba, cached, GIL released) when numba is installed; else plain Python, ~100x
-#: slower but the same results (KBCRANE_SIM_NO_JIT=1, for debugging).
+#: Compiled (numba, cached, GIL released) when numba is installed; else plain Python, far
+#: slower but the same results (KBCRANE_SIM_NO_JIT=1, for debugging; figures:
+#: docs/measurements.md, 'numba and the sim kernel').
 _kernel = jit(_kernel_impl)
 
 
@@ -307,9 +308,10 @@ def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[flo
       (eq 34), i.e. while |e| < u~ / k_p. A smaller gain would let the crane stop, valve closed,
       outside the path generator's goal tolerance (kbcrane_path_node ``goal_tolerance``), so a
       goal could never be DONE. Eq 30 alone rewards low gains on a noisy sensor (its du/dt term
-      is mostly noise times k_p), so without this bound the GA ran to u~ / 0.04 rad and
-      u~ / 0.01 m and the standstill band grew to 40 mrad / 10 mm (docs/tuning.md). Where a goal
-      tolerance is 0 (check off) the paper's error limits (0.04 rad, 0.01 m) stand in.
+      is mostly noise times k_p), so with lower bounds from the paper's error limits instead the
+      GA goes to them (u~ / 0.04 rad, u~ / 0.01 m: a standstill band of 40 mrad / 10 mm;
+      docs/tuning.md, 'What eq 30 finds on this simulation'). Where a goal tolerance is 0
+      (check off) the paper's error limits (0.04 rad, 0.01 m) stand in.
       HMF 2020K4 with goal_tolerance [0.01 rad, 3 mm, 3 mm]: 1 1/rad, 3.33 1/m, 3.33 1/m.
     - upper = omega_n / max(v_max_out, v_max_in) (Tables 1, 2): the P loop's crossover
       k_p v_max then stays below the lowest natural frequency the path generator assumes; above
