@@ -202,15 +202,18 @@
     # ASSUMPTION (seal and slew-bearing friction). The viscous part lumps seal and structural
     # damping (the model's booms are rigid, paper Section 3; seal friction alone, ~1e4 N s/m,
     # leaves the coupled main/knuckle mode and CB lowering oscillating). Set for the modes
-    # *while moving*, where the metering CB valves are part of them: main / knuckle 5e5 / 6e5
-    # N s/m keep the coupled main/knuckle mode (16-22 rad/s then) at a damping ratio of 0.05 or
-    # more over the workspace, so a started motion rings out in about a second and a payload
-    # (250 kg) does not tip it into the CB limit cycle; the slew 2e4 N m s/rad (damping ratio
+    # *while moving*, where the metering CB valves are part of them: main / knuckle 4e5 / 6e5
+    # N s/m keep the coupled main/knuckle mode (16-22 rad/s then) at a damping ratio of about
+    # 0.05 or more over the workspace, so a started motion rings out in about a second and a
+    # payload (250 kg) does not tip it into the CB limit cycle. Main not higher: at 5e5 a main
+    # cylinder stopped by stiction after its ring-down kept a force imbalance so close to the
+    # stiction that the piston-seal leakage tipped it over, a 0.1-0.4 mm slip 1-3 s after its
+    # valve closed. The slew 2e4 N m s/rad (damping ratio
     # ~0.2 with valves closed) damps its ~4 rad/s mode, which the P loop's start from the
     # deadband excites, and it still rings when its valve closes (docs/sim-fidelity.md).
     friction_static: [600.0, 3000.0, 2500.0]
     friction_coulomb: [400.0, 2000.0, 1600.0]
-    friction_viscous: [2.0e4, 5.0e5, 6.0e5]
+    friction_viscous: [2.0e4, 4.0e5, 6.0e5]
     # --- mechanics: slew column (rack and pinion), main and knuckle booms in the vertical plane
     gravity: 9.81
     column_inertia: 300.0           # ASSUMPTION [kg m^2] about the slew axis
