@@ -88,7 +88,7 @@ fi
 
 # 5. The Python packages, editable; their share/ files (the crane's config among them) are
 #    linked into the venv's share/ below, so the ament index finds them as in a colcon install.
-KB_PY_PACKAGES="kbcrane_bringup kbcrane_base kbcrane_path kbcrane_sim kbcrane_control kbcrane_hw kbcrane_cli kbcrane_view"
+KB_PY_PACKAGES="kbcrane_bringup kbcrane_base kbcrane_path kbcrane_sim kbcrane_control kbcrane_hw kbcrane_cli kbcrane_view kbcrane_commissioning"
 pkgs_hash=$( (cat src/kbcrane_*/setup.py src/kbcrane_*/setup.cfg src/kbcrane_*/package.xml; ls src/kbcrane_bringup/config) 2>/dev/null | sha256sum | cut -d" " -f1)
 if [ "$(cat "$stamp_dir/pkgs" 2>/dev/null)" != "$pkgs_hash" ]; then
   log "installing kbcrane Python packages (editable)"

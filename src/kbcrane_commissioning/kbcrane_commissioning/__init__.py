@@ -1,0 +1,1 @@
+"""Commissioning a crane: ``kbcrane identify`` (experiment design, estimators, plant I/O, report)."""

@@ -1,0 +1,60 @@
+"""The estimators on synthetic records with known answers (seeded noise)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from kbcrane_commissioning.estimators import fit_deadband, fit_ringdown, noise_std, slope
+
+
+def test_noise_std_ignores_the_trend() -> None:
+    rng = np.random.default_rng(0)
+    x = 1.5 + 1e-3 * np.arange(2000) / 1000 + rng.normal(0, 5e-6, 2000)
+    assert noise_std(x) == pytest.approx(5e-6, rel=0.1)
+
+
+def test_slope_of_a_ramp() -> None:
+    t = np.linspace(0, 2, 2001)
+    assert slope(t, 0.03 * t + 1.2) == pytest.approx(0.03)
+
+
+@pytest.mark.parametrize(("edge", "gain", "sign"), [(0.23, 0.042, 1), (0.31, 0.068, -1)])
+def test_fit_deadband_finds_the_zero_crossing(edge: float, gain: float, sign: int) -> None:
+    u = np.array([0.3, 0.45, 0.6, 0.8, 1.0])
+    rng = np.random.default_rng(1)
+    v = gain * (u - edge) * (1 + rng.normal(0, 0.005, u.size))
+    fit = fit_deadband(u, v)
+    assert fit.edge == pytest.approx(edge, abs=0.005)
+    assert fit.gain == pytest.approx(gain, rel=0.02)
+    del sign
+
+
+def test_fit_deadband_refuses_a_wrong_sign() -> None:
+    with pytest.raises(ValueError, match="does not grow"):
+        fit_deadband([0.4, 0.6, 0.8], [0.03, 0.02, 0.01])
+    with pytest.raises(ValueError, match="two or more"):
+        fit_deadband([0.5], [0.01])
+
+
+@pytest.mark.parametrize(("w", "zeta"), [(1.0, 0.05), (3.7, 0.3), (14.0, 0.25), (45.0, 0.1)])
+def test_fit_ringdown_recovers_frequency_and_damping(w: float, zeta: float) -> None:
+    rng = np.random.default_rng(2)
+    t = np.arange(0, max(3.0, 12.0 / w), 0.001)
+    wd = w * math.sqrt(1 - zeta**2)
+    x = 1.4 + 2e-3 * np.exp(-zeta * w * t) * np.cos(wd * t + 0.4) + rng.normal(0, 5e-6, t.size)
+    fit = fit_ringdown(t, x, 5e-6)
+    assert fit.ok, fit.reason
+    assert fit.omega_n == pytest.approx(w, rel=0.02)
+    assert fit.zeta == pytest.approx(zeta, abs=0.02)
+
+
+def test_fit_ringdown_says_when_there_is_no_ring() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 3.0, 0.001)
+    flat = 1.4 + rng.normal(0, 5e-6, t.size)
+    assert not fit_ringdown(t, flat, 5e-6).ok
+    creep = 1.4 + 1e-3 * np.exp(-t / 0.05) + rng.normal(0, 5e-6, t.size)  # first order: no oscillation
+    fit = fit_ringdown(t, creep, 5e-6)
+    assert not fit.ok and math.isnan(fit.omega_n)

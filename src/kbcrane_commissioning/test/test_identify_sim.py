@@ -1,0 +1,81 @@
+"""``kbcrane identify``'s experiments on the ROS-free sim core, against hidden-parameter cranes.
+
+The sim plays a crane whose deadbands, top speeds, oil stiffness, payload and friction differ
+from the crane file the experiments read (kbcrane_commissioning.testing.hidden_crane, seeded).
+Tolerances are the issue's: top speeds within 5 %, deadbands within 0.02, natural frequencies
+within the range the sim's own modal analysis (kbcrane_sim.mechanics.natural_frequencies) gives
+over the workspace. Draw 1 runs in the quick suite; further draws are ``slow``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from kbcrane_commissioning.experiment import Identifier, IdentifyConfig, IdentifyResult
+from kbcrane_commissioning.plant_io import SimPlantIO
+from kbcrane_commissioning.testing import hidden_sim_params
+
+from kbcrane_base.params_file import load_node_params
+from kbcrane_sim.mechanics import natural_frequencies
+
+
+def _config(**kw: object) -> IdentifyConfig:
+    return IdentifyConfig.from_params(load_node_params("kbcrane_identify"), load_node_params("kbcrane_control_node"),
+                                      **kw)
+
+
+def modal_range(sp: object) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest natural frequency per actuator over the position box (9 x 9 poses)."""
+    lim = sp.limits  # type: ignore[attr-defined]
+    ws = np.array([
+        natural_frequencies(sp, [0.0, a, b])
+        for a in np.linspace(lim.position_min[1], lim.position_max[1], 9)
+        for b in np.linspace(lim.position_min[2], lim.position_max[2], 9)
+    ])
+    return ws.min(axis=0), ws.max(axis=0)
+
+
+_cache: dict[int, tuple[object, IdentifyResult]] = {}
+
+
+def identified(seed: int) -> tuple[object, IdentifyResult]:
+    if seed not in _cache:
+        sp = hidden_sim_params(seed)
+        _cache[seed] = (sp, Identifier(SimPlantIO(sp, seed=seed), _config()).run())
+    return _cache[seed]
+
+
+SEEDS = [1, pytest.param(2, marks=pytest.mark.slow), pytest.param(3, marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_hidden_crane_is_identified(seed: int) -> None:
+    sp, res = identified(seed)
+    lo, hi = modal_range(sp)
+    for ax in res.axes.values():
+        i = ax.index
+        assert ax.out.top_speed == pytest.approx(sp.limits.v_max_out[i], rel=0.05), ax.name
+        assert ax.inward.top_speed == pytest.approx(sp.limits.v_max_in[i], rel=0.05), ax.name
+        assert ax.out.top_speed_measured and ax.inward.top_speed_measured
+        assert abs(ax.out.edge - sp.valve_deadband_out[i]) < 0.02, ax.name
+        assert abs(ax.inward.edge - sp.valve_deadband_in[i]) < 0.02, ax.name
+        assert len({round(r.pose, 2) for r in ax.rings}) >= 2
+        if ax.name in ("slew", "main"):
+            assert math.isfinite(ax.omega_n), [r.fit.reason for r in ax.rings]
+        # The sim's knuckle mode is overdamped (viscous 6e5 N s/m: no ring to fit); the tool then
+        # says so and keeps the file's value. Where a frequency is fitted it must be in range.
+        if math.isfinite(ax.omega_n):
+            assert lo[i] <= ax.omega_n <= hi[i], (ax.name, ax.omega_n, lo[i], hi[i])
+    assert res.plant_time < 600.0, "three axes in under 10 minutes of plant time"
+
+
+def test_a_speed_cap_extrapolates_the_top_speed() -> None:
+    sp = hidden_sim_params(4)
+    res = Identifier(SimPlantIO(sp, seed=4), _config(axes=["main"], speed_cap=0.8)).run()
+    ax = res.axes["main"]
+    assert not ax.out.top_speed_measured
+    assert max(abs(u) for u in ax.out.u + ax.inward.u) <= 0.8
+    assert ax.out.top_speed == pytest.approx(sp.limits.v_max_out[1], rel=0.05)
+    assert abs(ax.out.edge - sp.valve_deadband_out[1]) < 0.02
