@@ -193,9 +193,8 @@
     cb_delta_p: 10.0e5              # closed to fully open [Pa], 10 bar (paper)
     # ASSUMPTION: poppet first-order lag [s] and drop when fully open at full flow [Pa]. The
     # lag is phase lag inside the pilot feedback loop: from ~50 ms on it destabilizes the
-    # loop again; 10 ms (a small cartridge poppet) rather than 20 ms gives margin, so that
-    # with a 500 kg payload a motion started at the upper poses does not fall into the CB
-    # limit cycle either (docs/sim-fidelity.md).
+    # loop again; 10 ms (a small cartridge poppet) rather than 20 ms gives margin against it
+    # with a payload, where a motion started at the upper poses comes closest (docs/sim-fidelity.md).
     cb_time_constant: 0.01
     cb_open_pressure_drop: 5.0e5
     # --- friction in actuator space: stiction, Coulomb [N m, N, N], viscous [N m s/rad, N s/m]

@@ -78,7 +78,7 @@ def test_the_variant_file_keeps_the_oscillation(params: SimParams) -> None:
     good = held_opening_runs(params, poses, fracs, settle_cyl=3.0)
     bad = held_opening_runs(unstable, poses, fracs, settle_cyl=3.0)
     assert np.all(good.ratio() <= 1.0), good.std
-    # Measured: 5x and 22x the bound (std 2.5 / 5.0 mm/s and 25 / 27 mm/s).
+    # Measured: 5.4x and 24x the bound (std 2.7 / 5.5 mm/s and 28 / 29 mm/s).
     assert np.all(bad.ratio()[:2] > 3.0), bad.std
     assert bad.ratio()[2] <= 1.0, "one cylinder alone moves steadily on the variant too"
 
