@@ -3,13 +3,14 @@
 #   scripts/run_hw.sh [--interface socketcan] [--channel can0] [--bitrate 500000]
 #                     [--params FILE] [--ns /kbcrane] [--run-dir DIR] [--override FILE] [-p name:=value ...]
 #                     [--emulator]   (also start the CAN-side I/O emulator: no crane needed)
+#                     [--no-control] (the hw node only, with or without the emulator: kbcrane identify)
 # With a real interface (socketcan, pcan, kvaser, ...) the nodes share the host network (the
 # CAN interface must be visible); ROS discovery stays on this host
 # (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless already set). With virtual or udp_multicast
 # (emulator, tests) everything runs in a private network namespace.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-interface="socketcan"; channel="can0"; bitrate="500000"; emulator=0
+interface="socketcan"; channel="can0"; bitrate="500000"; emulator=0; control=1
 args=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -17,7 +18,8 @@ while [ $# -gt 0 ]; do
     --channel) channel="$2"; shift 2 ;;
     --bitrate) bitrate="$2"; shift 2 ;;
     --emulator) emulator=1; shift ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    --no-control) control=0; shift ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) args+=("$1"); shift ;;
   esac
 done
@@ -26,7 +28,7 @@ case "$interface" in
   virtual|udp_multicast)
     if [ -z "${KBCRANE_NETNS:-}" ]; then
       exec "$here/scripts/isolated.sh" "$0" --interface "$interface" --channel "$channel" --bitrate "$bitrate" \
-        $([ "$emulator" = 1 ] && echo --emulator) ${args[@]+"${args[@]}"}
+        $([ "$emulator" = 1 ] && echo --emulator) $([ "$control" = 0 ] && echo --no-control) ${args[@]+"${args[@]}"}
     fi ;;
   *) export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}" ;;
 esac
@@ -45,6 +47,10 @@ if [ "$emulator" = 1 ]; then
 fi
 kb_start hw kbcrane_hw kbcrane_hw_node
 KB_ROS_ARGS=("${KB_ROS_ARGS[@]:0:${#KB_ROS_ARGS[@]}-6}")
-kb_start control kbcrane_control kbcrane_control_node
-kb_start path kbcrane_path kbcrane_path_node
+if [ "$control" = 1 ]; then
+  kb_start control kbcrane_control kbcrane_control_node
+  kb_start path kbcrane_path kbcrane_path_node
+else
+  kb_log "--no-control: the plant only (no controller, no path node)"
+fi
 kb_supervise
