@@ -18,6 +18,7 @@ setup(
         ("share/" + package_name, ["kbcrane_view/web/kbcrane_layout.json"]),
     ],
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=False,
     maintainer="kbcrane developers",
     maintainer_email="kbcrane@example.org",

@@ -9,6 +9,8 @@ the frame. Why it costs little:
   subscriptions: the middleware keeps only the newest sample, so a frame takes one message per
   topic, and the executor runs no callback per message (path_status at 10 Hz and /diagnostics at
   1 Hz are ordinary callbacks);
+- path_status and /diagnostics are taken on the frame as well, so no executor runs at all between
+  frames (the loop sleeps; rclpy's ``spin_once`` costs more than the takes);
 - a frame is built only for what a client watches, and ``setpoint`` (500 Hz) is subscribed only
   while a client watches its channel (the page and the planned path take x_ref from
   valve_command);
@@ -73,6 +75,10 @@ def diagnostics_json(msg: Any) -> dict[str, Any]:
          "values": [{"key": kv.key, "value": kv.value} for kv in s.values]} for s in msg.status]}
 
 
+def _never_called(_msg: Any) -> None:
+    """Callback of a subscription taken on the frame (its group keeps the executor off it)."""
+
+
 def _finite(values: Any) -> list[float | None]:
     # JSON has no NaN (x_ref is NaN in NEUTRAL)
     return [v if v == v and abs(v) != float("inf") else None for v in values]
@@ -90,7 +96,7 @@ class ViewNode:
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from kbcrane_base.polled import PolledSubscription
+        from kbcrane_base.polled import LoopOwnedGroup, PolledSubscription
         from kbcrane_base.qos import LISTEN_QOS, STATUS_QOS
         from kbcrane_cli.client import join_name
         from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus, ValveCommand
@@ -123,11 +129,30 @@ class ViewNode:
         self.watched: Callable[[str], bool] = lambda _topic: False
         self._fresh: dict[str, dict[str, Any]] = {}  # topic -> JSON of a sample new since the last frame
         self._status_stamp = -1
-        node.create_subscription(PathStatus, "path_status", self._on_status, STATUS_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, LISTEN_QOS)
+        # path_status and /diagnostics are taken on the frame too: no executor callbacks at all, so
+        # the loop sleeps between frames (rclpy's spin_once costs far more than a take)
+        self._slow_group = LoopOwnedGroup()
+        self._slow = [
+            (node.create_subscription(PathStatus, "path_status", _never_called, STATUS_QOS,
+                                      callback_group=self._slow_group), PathStatus, self._on_status),
+            (node.create_subscription(DiagnosticArray, "/diagnostics", _never_called, LISTEN_QOS,
+                                      callback_group=self._slow_group), DiagnosticArray, self._on_diagnostics),
+        ]
         self._requests: queue.Queue[tuple[str, Future]] = queue.Queue()
 
-    # -- callbacks (executor, this thread) ----------------------------------------------------
+    # -- the slow topics, every message (this thread, on the frame) ------------------------------
+    def _take_slow(self, limit: int = 100) -> None:
+        for sub, msg_type, handle_msg in self._slow:
+            try:
+                with sub.handle:
+                    for _ in range(limit):
+                        got = sub.handle.take_message(msg_type, False)
+                        if got is None:
+                            break
+                        handle_msg(got[0])
+            except Exception:  # noqa: BLE001 - the handle is gone at shutdown: nothing to take
+                continue
+
     def _on_status(self, msg: Any) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if stamp < self._status_stamp:
@@ -169,6 +194,7 @@ class ViewNode:
         """Take the newest sample of each stream into the model; returns the JSON of each topic
         with a sample new since the last frame (path_status and /diagnostics only when they came)."""
         names, watched = self.topic_names, self.watched
+        self._take_slow()
         got = self._state.take_latest()
         if got is not None:
             msg = got[0]
@@ -211,8 +237,8 @@ class ViewNode:
                 values = self.take_frame()
                 server.publish(time.time_ns(), values)
                 frames += 1
-            # callbacks (path_status, diagnostics, service replies) until the next frame is due
-            self.crane.spin_once(min(0.05, max(0.001, limiter.wait_time(time.monotonic()))))
+            # every topic is taken on the frame; service replies are spun for in the command call
+            time.sleep(min(0.05, max(0.001, limiter.wait_time(time.monotonic()))))
         return frames
 
 
