@@ -26,6 +26,7 @@ setup(
         ],
     },
     install_requires=["setuptools"],
+    extras_require={"test": ["pytest"]},
     zip_safe=True,
     maintainer="kbcrane developers",
     maintainer_email="kbcrane@example.org",
