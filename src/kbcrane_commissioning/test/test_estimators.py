@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from kbcrane_commissioning.estimators import fit_deadband, fit_ringdown, noise_std, slope
 
 

@@ -13,11 +13,11 @@ import math
 
 import numpy as np
 import pytest
+
+from kbcrane_base.params_file import load_node_params
 from kbcrane_commissioning.experiment import Identifier, IdentifyConfig, IdentifyResult
 from kbcrane_commissioning.plant_io import SimPlantIO
 from kbcrane_commissioning.testing import hidden_sim_params
-
-from kbcrane_base.params_file import load_node_params
 from kbcrane_sim.mechanics import natural_frequencies
 
 

@@ -7,10 +7,10 @@ from collections.abc import Sequence
 
 import numpy as np
 import pytest
-from kbcrane_commissioning.experiment import Identifier, IdentifyAborted, IdentifyConfig, Interrupted, plan_motions
-from kbcrane_commissioning.plant_io import Sample, SimPlantIO, StaleState
 
 from kbcrane_base.params_file import load_node_params
+from kbcrane_commissioning.experiment import Identifier, IdentifyAborted, IdentifyConfig, Interrupted, plan_motions
+from kbcrane_commissioning.plant_io import Sample, SimPlantIO, StaleState
 from kbcrane_sim.sim_params import SimParams
 
 
