@@ -96,8 +96,8 @@ class ViewServer:
     :param port: WebSocket port (0: any free one; :attr:`port` tells).
     :param http_port: the page's port (0: any free one; None: no page).
     :param commands: runs ``stop`` / ``estop``; None: no commands (the page shows no buttons,
-        the API answers 403, no Foxglove services).
-    :param command_timeout: seconds a command may take before the page is told it failed.
+        the API answers 403, no Foxglove services). Called on the HTTP or Foxglove thread; it
+        may block until the service answers.
     """
 
     def __init__(

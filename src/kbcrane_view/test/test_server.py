@@ -123,3 +123,24 @@ def test_without_allow_commands_there_are_no_buttons_no_api_and_no_services(geom
         assert model.page_state()["commands"] is False
     finally:
         server.close()
+
+
+def test_defaults_bind_this_machine_only_and_commands_are_off():
+    import argparse
+
+    from kbcrane_view.command import VIEW
+
+    parser = argparse.ArgumentParser()
+    VIEW.add_arguments(parser)
+    args = parser.parse_args([])
+    assert (args.bind, args.port, args.http_port, args.allow_commands, args.rate) == ("127.0.0.1", 8765, 8080, False, 30.0)
+    assert VIEW.uses_graph
+
+
+def test_the_servers_listen_on_loopback(served):
+    _model, server, _ = served
+    assert server.http.server_address[0] == "127.0.0.1"
+    import socket
+
+    with socket.create_connection(("127.0.0.1", server.port), timeout=2):
+        pass  # the WebSocket port answers on loopback
