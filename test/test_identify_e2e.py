@@ -9,11 +9,11 @@ import random
 import time
 
 import pytest
-from kbcrane_commissioning.testing import hidden_crane
 
 from kbcrane_base.params_file import load_node_params
 from kbcrane_base.share import default_crane_file
 from kbcrane_base.testing.processes import Graph, Proc, executable, kbcrane_cli
+from kbcrane_commissioning.testing import hidden_crane
 from kbcrane_hw.bus import ensure_multicast_route
 
 pytestmark = [pytest.mark.e2e]
