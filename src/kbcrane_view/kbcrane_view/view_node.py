@@ -75,10 +75,6 @@ def diagnostics_json(msg: Any) -> dict[str, Any]:
          "values": [{"key": kv.key, "value": kv.value} for kv in s.values]} for s in msg.status]}
 
 
-def _never_called(_msg: Any) -> None:
-    """Callback of a subscription taken on the frame (its group keeps the executor off it)."""
-
-
 def _finite(values: Any) -> list[float | None]:
     # JSON has no NaN (x_ref is NaN in NEUTRAL)
     return [v if v == v and abs(v) != float("inf") else None for v in values]
@@ -96,7 +92,7 @@ class ViewNode:
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from kbcrane_base.polled import LoopOwnedGroup, PolledSubscription
+        from kbcrane_base.polled import PolledSubscription
         from kbcrane_base.qos import LISTEN_QOS, STATUS_QOS
         from kbcrane_cli.client import join_name
         from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus, ValveCommand
@@ -131,27 +127,17 @@ class ViewNode:
         self._status_stamp = -1
         # path_status and /diagnostics are taken on the frame too: no executor callbacks at all, so
         # the loop sleeps between frames (rclpy's spin_once costs far more than a take)
-        self._slow_group = LoopOwnedGroup()
         self._slow = [
-            (node.create_subscription(PathStatus, "path_status", _never_called, STATUS_QOS,
-                                      callback_group=self._slow_group), PathStatus, self._on_status),
-            (node.create_subscription(DiagnosticArray, "/diagnostics", _never_called, LISTEN_QOS,
-                                      callback_group=self._slow_group), DiagnosticArray, self._on_diagnostics),
+            (PolledSubscription(node, PathStatus, "path_status", STATUS_QOS), self._on_status),
+            (PolledSubscription(node, DiagnosticArray, "/diagnostics", LISTEN_QOS), self._on_diagnostics),
         ]
         self._requests: queue.Queue[tuple[str, Future]] = queue.Queue()
 
     # -- the slow topics, every message (this thread, on the frame) ------------------------------
     def _take_slow(self, limit: int = 100) -> None:
-        for sub, msg_type, handle_msg in self._slow:
-            try:
-                with sub.handle:
-                    for _ in range(limit):
-                        got = sub.handle.take_message(msg_type, False)
-                        if got is None:
-                            break
-                        handle_msg(got[0])
-            except Exception:  # noqa: BLE001 - the handle is gone at shutdown: nothing to take
-                continue
+        for sub, handle_msg in self._slow:
+            for msg, _received, _source in sub.take_all(limit):
+                handle_msg(msg)
 
     def _on_status(self, msg: Any) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -212,7 +198,7 @@ class ViewNode:
                 self._setpoint = self._polled_cls(self.crane.node, self._setpoint_type, names["setpoint"],
                                                   self._newest_qos)
             else:
-                self.crane.node.destroy_subscription(self._setpoint._sub)  # PolledSubscription has no close
+                self._setpoint.destroy()
                 self._setpoint = None
         if self._setpoint is not None:
             got = self._setpoint.take_latest()

@@ -4,11 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-try:
-    from kbcrane_base.testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
-except ImportError:  # the layout before kbcrane_testing moved into kbcrane_base
-    from kbcrane_testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
-
+from kbcrane_base.testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
 from kbcrane_view.scene import CraneGeometry
 
 
