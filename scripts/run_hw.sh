@@ -40,8 +40,11 @@ kb_common_args ${args[@]+"${args[@]}"}
 kb_log "CAN $interface/$channel at $bitrate bit/s, namespace $NS, parameters $PARAMS, run folder $RUN_DIR"
 KB_ROS_ARGS+=(-p "interface:=$interface" -p "channel:=$channel" -p "bitrate:=$bitrate")
 if [ "$emulator" = 1 ]; then
+  # The emulator's sim plant reads each --override file too (kb_common_args made them --params-file).
+  emu_args=(); prev=""
+  for a in ${KB_ROS_ARGS[@]+"${KB_ROS_ARGS[@]}"}; do [ "$prev" = --params-file ] && emu_args+=(--override "$a"); prev="$a"; done
   "$(kb_exe kbcrane_hw kbcrane_can_emulator)" --interface "$interface" --channel "$channel" --params "$PARAMS" \
-    > "$RUN_DIR/logs/emulator.log" 2>&1 &
+    ${emu_args[@]+"${emu_args[@]}"} > "$RUN_DIR/logs/emulator.log" 2>&1 &
   KB_PIDS+=("$!"); KB_NAMES+=("emulator")
   kb_log "started CAN I/O emulator (pid $!)"
 fi

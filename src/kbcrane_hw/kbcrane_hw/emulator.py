@@ -106,10 +106,10 @@ class IdealPlant:
 class SimPlant:
     """The kbcrane_sim hydraulic-mechanical model behind the :class:`Plant` interface."""
 
-    def __init__(self, params_path: str | None = None) -> None:
+    def __init__(self, params_path: str | None = None, overrides: Sequence[str] = ()) -> None:
         from kbcrane_sim.plant import CraneSim, SimParams  # the sim package is optional here
 
-        sp = SimParams.from_params(load_node_params("kbcrane_sim_node", params_path))
+        sp = SimParams.from_params(sim_section(params_path, overrides))
         self.sim = CraneSim(sp, k=1)
         self.dt = float(getattr(sp, "dt", 0.001))
 
@@ -121,6 +121,18 @@ class SimPlant:
 
     def position(self) -> np.ndarray:
         return np.asarray(self.sim.measure().position, dtype=float).reshape(-1)
+
+
+def sim_section(params_path: str | None = None, overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """The ``kbcrane_sim_node`` parameters the emulator's plant uses: the crane file's (``/**``
+    merged with the node's section), then each override file's own ``kbcrane_sim_node``
+    sections over it, in order, as rcl applies a second ``--params-file`` to a node (the run
+    scripts' ``--override``; e.g. a hidden-parameter crane of kbcrane_commissioning.testing).
+    """
+    params = load_node_params("kbcrane_sim_node", params_path)
+    for path in overrides:
+        params.update(load_node_params("kbcrane_sim_node", path, include_shared=False))
+    return params
 
 
 @dataclass(frozen=True)
@@ -389,6 +401,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--params", "--params-file", dest="params", default=None, help="parameters file (default config/hmf2020k4.yaml)"
     )
     p.add_argument(
+        "--override",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="parameters file read after --params for the sim plant's kbcrane_sim_node section "
+        "(its own sections only, as the nodes' second --params-file); repeatable",
+    )
+    p.add_argument(
         "--plant",
         choices=("sim", "ideal"),
         default=None,
@@ -441,7 +461,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.send_fault is None:
             if plant_kind == "sim":
                 try:
-                    plant: Plant = SimPlant(args.params or ros_params_file)
+                    plant: Plant = SimPlant(args.params or ros_params_file, args.override)
                 except ImportError as exc:
                     raise ConfigError(f"plant 'sim' needs kbcrane_sim.plant ({exc}); use --plant ideal") from exc
             else:

@@ -182,3 +182,29 @@ def test_cli_parsing() -> None:
         ]
     )
     assert rest == ["--plant", "ideal"] and pf == "f.yaml" and ov == {"interface": "virtual", "cmd_timeout": 0.2}
+
+
+def test_override_files_merge_over_the_sim_section(tmp_path) -> None:
+    """--override FILE: each file's own kbcrane_sim_node section over the crane file's, in
+    order; its /** section and other nodes' sections are not the plant's."""
+    from kbcrane_hw.emulator import build_parser, sim_section
+
+    base = load_node_params("kbcrane_sim_node")
+    first = tmp_path / "first.yaml"
+    first.write_text(
+        "/**:\n  ros__parameters:\n    bulk_modulus: 1.0\n"
+        "/**/kbcrane_sim_node:\n  ros__parameters:\n    payload_mass: 79.0\n    valve_deadband_out: [0.2, 0.2, 0.2]\n"
+        "/**/kbcrane_hw_node:\n  ros__parameters:\n    payload_mass: 5.0\n"
+    )
+    second = tmp_path / "second.yaml"
+    second.write_text("/**/kbcrane_sim_node:\n  ros__parameters:\n    payload_mass: 150.0\n")
+    merged = sim_section(None, [str(first), str(second)])
+    assert merged["payload_mass"] == 150.0  # the later file wins
+    assert merged["valve_deadband_out"] == [0.2, 0.2, 0.2]
+    assert merged["bulk_modulus"] == base["bulk_modulus"]  # an override's /** is not read
+    assert {k: v for k, v in merged.items() if k not in ("payload_mass", "valve_deadband_out")} == {
+        k: v for k, v in base.items() if k not in ("payload_mass", "valve_deadband_out")
+    }
+    assert sim_section(None) == base
+    args = build_parser().parse_args(["--override", str(first), "--override", str(second)])
+    assert args.override == [str(first), str(second)]
