@@ -56,7 +56,7 @@
     # controller whose state watchdog went neutral (it resumes only from a setpoint near the
     # measured position) takes over again without a jump.
     # ASSUMPTION: 2.5x (slew) and 3x (cylinders) the paper's tracking errors (< 0.04 rad,
-    # < 0.01 m, Section 5.2; closed loop on the sim core: 0.008 rad, 0.006 m, 0.009 m): never
+    # < 0.01 m, Section 5.2; closed loop on the sim core: 0.016 rad, 0.007 m, 0.003 m): never
     # reached while the crane follows, reached 1.25 s (slew) / 0.8-1.2 s (cylinders) after it
     # stops while the setpoint runs at the derated top speed.
     path_tolerance: [0.1, 0.03, 0.03]
@@ -64,8 +64,8 @@
     # every |last waypoint - measured| is below it, then DONE. It must exceed the controller's
     # closed-valve band |e| < u~ / k_p (eq 34 with Table 4: 2.1 mrad, 2.1 mm, 0.5 mm), where the
     # valves close and the error stops shrinking, plus sensor noise and quantization (0.1 mrad,
-    # 0.01 mm). ASSUMPTION: slew 0.01 rad, as its ~1 rad/s structural mode still rings
-    # 3-6 mrad at the plan's end (closed loop on the sim core, kbcrane_control.closed_loop);
+    # 0.01 mm). ASSUMPTION: slew 0.01 rad, as the slew still lags or rings about 4 mrad at the
+    # plan's end (closed loop on the sim core, kbcrane_control.tuning.closed_loop);
     # cylinders 3 mm = main's band + 0.9 mm, the same for the knuckle (measured at the plan's
     # end: 0.3-0.6 mm on both).
     goal_tolerance: [0.01, 0.003, 0.003]

@@ -30,10 +30,10 @@ def test_steady_velocity_is_flow_over_area(params: SimParams, i: int, settle: fl
     """Both directions, deadband included, one copy per command in a batch.
 
     Tolerance: the load pressure changes as the booms move, and the oil it compresses is
-    flow that does not move the piston (up to ~1 % here). Below 20 % of top speed the slew
-    moves in stick-slip through its counterbalance valves (about 1.6 s per cycle, as the
-    paper's slew does at the edge of the deadband), so it is averaged over 12 s and a
-    window that is not a whole number of cycles is allowed 10 %. At the smallest openings
+    flow that does not move the piston (up to ~1 % here). The slew is averaged over 12 s with
+    3 %: at small openings a crane whose counterbalance valves have a high pilot ratio moves in
+    stick-slip (the variant hmf2020k4_cbv_unstable.yaml; docs/sim-fidelity.md), and the test
+    must not depend on which counterbalance values the crane file has. At the smallest openings
     the pump first has to raise the fed chamber to the counterbalance pilot pressure
     (seconds at 1 % opening), hence the long settle.
     """
