@@ -110,7 +110,7 @@ def _args_plot(p: argparse.ArgumentParser) -> None:
         help="forward kinematics (N,n)->(N,3) [m] for the tool-point plot (default: kbcrane_sim's)",
     )
     p.add_argument("--no-tool-point", action="store_true", help="skip the tool-point plot")
-    p.add_argument("--params", help="parameters file for units and kinematics (default config/hmf2020k4.yaml)")
+    p.add_argument("--params", help="parameters file for units and kinematics (default: the installed kbcrane_bringup config/hmf2020k4.yaml)")
     p.add_argument(
         "--recording-ns", dest="ns_plot", default=None, help="crane namespace inside the recording (default: detected)"
     )

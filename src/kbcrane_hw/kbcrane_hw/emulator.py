@@ -398,7 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--channel", default=None, help="channel (udp_multicast: IPv4 multicast group)")
     p.add_argument("--bitrate", type=int, default=None)
     p.add_argument(
-        "--params", "--params-file", dest="params", default=None, help="parameters file (default config/hmf2020k4.yaml)"
+        "--params", "--params-file", dest="params", default=None, help="parameters file (default: the installed kbcrane_bringup config/hmf2020k4.yaml)"
     )
     p.add_argument(
         "--override",

@@ -67,7 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     sim = parser.add_argument_group("closed loop")
     sim.add_argument("--params", metavar="FILE", default=None,
-                     help="crane parameters file (default config/hmf2020k4.yaml)")
+                     help="crane parameters file (default: the installed kbcrane_bringup config/hmf2020k4.yaml)")
     sim.add_argument("--waypoints", metavar="FILE", default=None,
                      help="waypoint list, YAML or CSV as for 'kbcrane move' (default the demo path)")
     sim.add_argument("--segments", type=int, default=None, metavar="N",

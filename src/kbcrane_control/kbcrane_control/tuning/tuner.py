@@ -106,7 +106,7 @@ def make_problem(
     path_label: str | None = None,
     speed_scale: float = 1.0,
 ) -> TuningProblem:
-    """Build the problem from a crane parameters file (default config/hmf2020k4.yaml).
+    """Build the problem from a crane parameters file (default: the installed kbcrane_bringup config/hmf2020k4.yaml).
 
     :param waypoints: (M, N) [rad, m]; default the demo path (and its start).
     :param start: (N,); default the demo start for the demo path, else the sim's initial
