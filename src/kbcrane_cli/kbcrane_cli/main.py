@@ -159,8 +159,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
-    if hasattr(args, "waypoints"):
-        args.waypoints = [w.strip() for w in args.waypoints]
     if args.timeout < 0:
         print_error("--timeout must be >= 0")
         return EXIT_USAGE

@@ -95,3 +95,12 @@ def test_global_options_after_the_subcommand() -> None:
     assert (args.ns, args.timeout, args.topic) == ("/c2", 2.0, "state")
     args = parser.parse_args(["--ns", "/c3", "stop"])
     assert (args.ns, args.timeout) == ("/c3", 5.0)
+
+
+def test_every_subcommand_parses_and_runs_through_the_command_line(capsys: pytest.CaptureFixture) -> None:
+    """The dispatch touches no subcommand's arguments: ``tune --waypoints FILE`` is a file name
+    (None when not given), not ``move``'s waypoint list (an earlier dispatch stripped every
+    ``args.waypoints`` and crashed on tune's None)."""
+    assert cli.main(["tune", "--population", "0"]) == kc.EXIT_USAGE
+    assert "--population must be >= 2" in capsys.readouterr().err
+    assert cli.main(["plan", "--from", "0,1.5,1.4", " -0.1,1.5,1.4"]) == kc.EXIT_OK  # a protected negative
