@@ -11,8 +11,11 @@ Per actuator (the others held neutral), from motion alone:
    crossing; the top speed is the velocity measured at full opening (Table 2's definition), or
    ``g (1 - u_db)`` when ``--speed-cap`` keeps the valve below it.
 3. **ring-down** at two or more poses (:attr:`IdentifyConfig.ring_poses`) in both directions:
-   run at ``ring_fraction`` through the pose, valve to neutral, record ``ring_time``; fit a damped
-   oscillation to the free response. The lowest fitted frequency is the estimate (Table 1's "low
+   run at ``ring_fraction`` through the pose, valve to neutral, record ``ring_time``; fit the
+   free response of a second-order mode, under- or overdamped
+   (:func:`~kbcrane_commissioning.estimators.fit_ringdown`). Main and knuckle share the arm's
+   coupled modes: a fit whose mode moves the other one more
+   (:func:`~kbcrane_commissioning.estimators.mode_share` > 1) is the other's and is left out. The lowest fitted frequency is the estimate (Table 1's "low
    estimates" feed eq 17's a_max, so the lowest is the safe one).
 
 Safety, checked on every sample while commanding (:class:`Identifier`): the commanded actuator
@@ -25,6 +28,7 @@ the run with every valve neutral. The caller sends neutral on every exit (the co
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from collections import deque
@@ -38,8 +42,12 @@ from numpy.typing import NDArray
 from kbcrane_base.limits import ActuatorLimits
 from kbcrane_base.param_values import ConfigError
 
-from .estimators import LineFit, RingFit, fit_deadband, fit_ringdown, free_response_start, noise_std, slope
+from .estimators import LineFit, RingFit, fit_deadband, fit_ringdown, free_response_start, mode_share, noise_std, slope
 from .plant_io import PlantFault, PlantIO
+
+#: Actuators that share the arm's coupled modes (main and knuckle; the slew is decoupled): a
+#: ring-down of one whose fitted mode moves the other more is the other's mode (not reported).
+COUPLED = {"main": "knuckle", "knuckle": "main"}
 
 
 class IdentifyAborted(PlantFault):
@@ -479,6 +487,15 @@ class Identifier:
                 x = np.concatenate([xs1, xs2[:, i]])
                 k = free_response_start(t, x, t_stop)
                 fit = fit_ringdown(t[k:], x[k:], ax.noise)
+                j = cfg.names.index(COUPLED[ax.name]) if COUPLED.get(ax.name) in cfg.names else None
+                if j is not None and fit.ok:
+                    kk = max(k, ts1.size)
+                    share = mode_share(t[kk:], xs2[kk - ts1.size:, j], fit)
+                    if share > 1.0:
+                        fit = dataclasses.replace(
+                            fit, ok=False, omega_n=math.nan,
+                            reason=f"the coupled {cfg.names[j]} mode (omega_n {fit.omega_n:.2f} rad/s, zeta "
+                                   f"{fit.zeta:.2f}): {cfg.names[j]} moves {share:.2f} x as much in it")
                 ax.rings.append(RingRecord(float(self.x[i]), d, t, x, t_stop, k, fit))
                 what = f"omega_n {fit.omega_n:.2f} rad/s, zeta {fit.zeta:.2f}" if fit.ok else f"no fit: {fit.reason}"
                 self.progress(f"{ax.name}: ring-down at {self.x[i]:.3f} ({'out' if d > 0 else 'in'}): {what}")

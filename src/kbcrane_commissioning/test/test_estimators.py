@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from kbcrane_commissioning.estimators import fit_deadband, fit_ringdown, noise_std, slope
+from kbcrane_commissioning.estimators import fit_deadband, fit_ringdown, mode_share, noise_std, slope
 
 
 def test_noise_std_ignores_the_trend() -> None:
@@ -59,3 +59,35 @@ def test_fit_ringdown_says_when_there_is_no_ring() -> None:
     creep = 1.4 + 1e-3 * np.exp(-t / 0.05) + rng.normal(0, 5e-6, t.size)  # first order: no oscillation
     fit = fit_ringdown(t, creep, 5e-6)
     assert not fit.ok and math.isnan(fit.omega_n)
+
+
+def _free(t: np.ndarray, w: float, zeta: float, x0: float, v0: float) -> np.ndarray:
+    """Exact free response of x'' + 2 zeta w x' + w^2 x = 0 from (x0, v0) (poles, any zeta != 1)."""
+    p = np.roots([1.0, 2 * zeta * w, w**2]).astype(complex)
+    c = np.linalg.solve(np.array([[1, 1], [p[0], p[1]]]), np.array([x0, v0], dtype=complex))
+    return np.real(c[0] * np.exp(p[0] * t) + c[1] * np.exp(p[1] * t))
+
+
+@pytest.mark.parametrize(("w", "zeta"), [(9.5, 0.75), (20.0, 0.9), (30.0, 1.3), (15.0, 2.0), (40.0, 3.0)])
+def test_fit_ringdown_covers_heavy_and_overdamped_stops(w: float, zeta: float) -> None:
+    """A stop at speed (x0 = 0, v0 = 0.05 m/s) without a ring: the two real poles give omega_n."""
+    rng = np.random.default_rng(5)
+    t = np.arange(0, 1.5, 0.001)
+    x = 1.3 + _free(t, w, zeta, 0.0, 0.05) + rng.normal(0, 5e-6, t.size)
+    fit = fit_ringdown(t, x, 5e-6)
+    assert fit.ok, fit.reason
+    assert fit.omega_n == pytest.approx(w, rel=0.05)
+    assert fit.zeta == pytest.approx(zeta, rel=0.05)
+    assert np.sqrt(np.mean((fit.model(t) - x) ** 2)) < 2e-5
+
+
+def test_mode_share_tells_whose_mode_it_is() -> None:
+    rng = np.random.default_rng(6)
+    t = np.arange(0, 2.0, 0.001)
+    mode = _free(t, 9.0, 0.2, 1e-3, 0.0)
+    own = 1.3 + 0.45 * mode + rng.normal(0, 5e-6, t.size)  # this actuator moves less in the mode
+    other = 1.5 + mode + rng.normal(0, 5e-6, t.size)
+    fit = fit_ringdown(t, own, 5e-6)
+    assert fit.ok and fit.omega_n == pytest.approx(9.0, rel=0.02)
+    assert mode_share(t, other, fit) == pytest.approx(1 / 0.45, rel=0.05)
+    assert mode_share(t, 1.5 + rng.normal(0, 5e-6, t.size), fit) < 0.05

@@ -64,8 +64,9 @@ def test_hidden_crane_is_identified(seed: int) -> None:
         assert len({round(r.pose, 2) for r in ax.rings}) >= 2
         if ax.name in ("slew", "main"):
             assert math.isfinite(ax.omega_n), [r.fit.reason for r in ax.rings]
-        # The sim's knuckle mode is overdamped (viscous 6e5 N s/m: no ring to fit); the tool then
-        # says so and keeps the file's value. Where a frequency is fitted it must be in range.
+        # A knuckle stop's free response is the coupled main-dominated mode (main moves about
+        # twice as much in it, mode_share): not the knuckle's, so the tool says so and keeps the
+        # file's value. Where a frequency is fitted it must be in range.
         if math.isfinite(ax.omega_n):
             assert lo[i] <= ax.omega_n <= hi[i], (ax.name, ax.omega_n, lo[i], hi[i])
     assert res.plant_time < 600.0, "three axes in under 10 minutes of plant time"
