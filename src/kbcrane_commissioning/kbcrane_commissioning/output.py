@@ -54,6 +54,15 @@ def parameters_document(result: IdentifyResult) -> tuple[dict[str, Any], list[st
     return doc, kept
 
 
+class _NoAliases(yaml.SafeDumper):
+    """Lists written out each time: the control and sim sections share the deadband lists, and
+    PyYAML would write them as ``&id001`` / ``*id001``, which a plain reader of the file (and
+    a person) should not need to resolve."""
+
+    def ignore_aliases(self, data: object) -> bool:
+        return True
+
+
 def write_parameters(result: IdentifyResult, path: str | Path, source: str) -> list[str]:
     """Write the identified parameters file; :returns: the entries kept from ``source``."""
     doc, kept = parameters_document(result)
@@ -66,7 +75,8 @@ def write_parameters(result: IdentifyResult, path: str | Path, source: str) -> l
     ]
     if kept:
         header.append("# Kept from the old file (not measured): " + ", ".join(kept))
-    Path(path).write_text("\n".join(header) + "\n" + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
+    text = yaml.dump(doc, Dumper=_NoAliases, sort_keys=False, default_flow_style=None)
+    Path(path).write_text("\n".join(header) + "\n" + text)
     return kept
 
 
