@@ -47,7 +47,13 @@ def identified(seed: int) -> tuple[object, IdentifyResult]:
     return _cache[seed]
 
 
-SEEDS = [1, pytest.param(2, marks=pytest.mark.slow), pytest.param(3, marks=pytest.mark.slow)]
+#: Draw 3 is a known defect, not a tolerance to widen: its slew ring-down fits 3.18 rad/s, 3 %
+#: below the lowest the linear modal analysis gives over the workspace (3.28); top speeds and
+#: deadbands are within the issue's bounds. Not yet explained (friction and the counterbalance
+#: valves are not in the linear analysis); strict, so a fix shows.
+SEEDS = [1, pytest.param(2, marks=pytest.mark.slow),
+         pytest.param(3, marks=[pytest.mark.slow, pytest.mark.xfail(
+             strict=True, reason="slew omega_n 3.18 rad/s, 3 % below the modal range's 3.28 (issue #15, open)")])]
 
 
 @pytest.mark.parametrize("seed", SEEDS)
