@@ -162,12 +162,15 @@ def main() -> int:
                     help="the view in the 'without' windows: no process (default) or SIGSTOPped")
     ap.add_argument("--idle-window", action="store_true",
                     help="also a window with the view running and no client connected")
+    ap.add_argument("--rt-priority", type=int, default=0,
+                    help="SCHED_FIFO priority of every node's loop thread, as on a tuned robot PC (README "
+                         "'Running on the real crane'); 0 = normal scheduling (default)")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
     ap.add_argument("--_client", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args._client:
         return run_client(int(args._client[0]), Path(args._client[1]))
-    ensure_isolated()
+    ensure_isolated(keep_caps=args.rt_priority > 0)  # SCHED_FIFO is refused in a user namespace
     from kbcrane_base.share import default_crane_file
     from kbcrane_path.waypoints_file import load_demo_path
     from kbcrane_view.testing import free_port, view_cmd, wait_listening
@@ -176,14 +179,18 @@ def main() -> int:
     listener = bench_control.Listener()
     procs: dict[str, Proc] = {}
     client = None
-    results: dict[str, Any] = {"log_dir": str(log_dir), "ns": NS}
+    results: dict[str, Any] = {"log_dir": str(log_dir), "ns": NS, "rt_priority": args.rt_priority}
     try:
         for node in ("sim", "control", "path"):
-            procs[node] = Proc(node, bench_control.node_cmd(f"kbcrane_{node}_node", default_crane_file()), log_dir)
+            exe = f"kbcrane_{node}_node"
+            params = (bench_control.params_with(log_dir, node, exe, {"rt_priority": args.rt_priority})
+                      if args.rt_priority > 0 else default_crane_file())
+            procs[node] = Proc(node, bench_control.node_cmd(exe, params), log_dir)
         # the nodes may first compile their numba kernels (a minute after a source change)
         note = listener.call_move([list(w) for w in load_demo_path().waypoints], timeout=90.0)
         print(f"bench_view: sim graph, demo path ({note}); {args.pairs} pairs of {args.duration:g} s windows "
-              f"(without: view {args.without})")
+              f"(without: view {args.without}; loop threads "
+              f"{'SCHED_FIFO ' + str(args.rt_priority) if args.rt_priority else 'normal scheduling'})")
         time.sleep(args.warmup)
         port = 0
 
