@@ -21,8 +21,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 VENV = Path(sys.prefix)
-PACKAGES = ("kbcrane_msgs", "kbcrane_bringup", "kbcrane_base", "kbcrane_path", "kbcrane_sim", "kbcrane_control",
-            "kbcrane_hw", "kbcrane_cli", "kbcrane_view")
+#: Every ROS package of the project (a folder of src/ with a package.xml).
+PACKAGES = tuple(sorted(p.parent.name for p in (REPO / "src").glob("*/package.xml")))
 
 
 def _ros_env(tmp_path: Path) -> dict[str, str]:
@@ -71,6 +71,8 @@ def test_the_install_has_every_package(installed) -> None:
                      ("kbcrane_sim", "kbcrane_sim_node"), ("kbcrane_hw", "kbcrane_hw_node"),
                      ("kbcrane_hw", "kbcrane_can_emulator")]:
         assert (install / "lib" / pkg / exe).exists(), f"{exe} not installed under lib/{pkg}"
+    assert {"kbcrane_msgs", "kbcrane_bringup", "kbcrane_base", "kbcrane_path", "kbcrane_control", "kbcrane_sim",
+            "kbcrane_hw", "kbcrane_cli"} <= set(PACKAGES)
     for pkg in PACKAGES:
         assert (install / "share" / "ament_index" / "resource_index" / "packages" / pkg).exists(), pkg
     assert (install / "bin" / "kbcrane").exists(), "the kbcrane command line is not in bin/ (on PATH)"
