@@ -46,7 +46,7 @@ if [ "$emulator" = 1 ]; then
   "$(kb_exe kbcrane_hw kbcrane_can_emulator)" --interface "$interface" --channel "$channel" --params "$PARAMS" \
     ${emu_args[@]+"${emu_args[@]}"} > "$RUN_DIR/logs/emulator.log" 2>&1 &
   KB_PIDS+=("$!"); KB_NAMES+=("emulator")
-  kb_log "started CAN I/O emulator (pid $!)"
+  kb_log "started emulator: $(kb_exe kbcrane_hw kbcrane_can_emulator) (pid $!), log $RUN_DIR/logs/emulator.log"
 fi
 kb_start hw kbcrane_hw kbcrane_hw_node
 KB_ROS_ARGS=("${KB_ROS_ARGS[@]:0:${#KB_ROS_ARGS[@]}-6}")

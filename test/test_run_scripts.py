@@ -29,7 +29,7 @@ def _start(tmp_path: Path, *args: str) -> tuple[subprocess.Popen, Path]:
 
 def _node_pids(tmp_path: Path) -> dict[str, int]:
     text = (tmp_path / "supervisor.log").read_text(errors="replace")
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r"started (\w+) \(pid (\d+)\)", text)}
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"started (\w+)(?:: \S+)? \(pid (\d+)\)", text)}
 
 
 def _all_three_started(tmp_path: Path) -> dict[str, int]:
@@ -49,7 +49,19 @@ def _alive(pid: int) -> bool:
     return stat.exists() and stat.read_text().split()[2] != "Z"
 
 
-def _stop(proc: subprocess.Popen) -> None:
+def _stop(proc: subprocess.Popen, tmp_path: Path) -> None:
+    """Teardown that leaves nothing running, whatever the test did: SIGTERM to the supervisor
+    (it stops its nodes), then SIGKILL to every node it logged and to itself, by PID. (A
+    SIGKILL of the supervisor alone left its nodes running and starving later tests.)"""
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            pass
+    for pid in _node_pids(tmp_path).values():
+        if _alive(pid):
+            os.kill(pid, signal.SIGKILL)
     if proc.poll() is None:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(5)
@@ -66,7 +78,7 @@ def test_sigterm_stops_every_node_cleanly(ros_isolated, tmp_path):
         assert proc.wait(15) == 0
         assert not any(_alive(p) for p in pids.values())
     finally:
-        _stop(proc)
+        _stop(proc, tmp_path)
 
 
 def test_one_node_dying_stops_the_rest_and_exits_nonzero(ros_isolated, tmp_path):
@@ -78,7 +90,7 @@ def test_one_node_dying_stops_the_rest_and_exits_nonzero(ros_isolated, tmp_path)
         assert not any(_alive(p) for p in pids.values())
         assert "control" in (tmp_path / "supervisor.log").read_text()
     finally:
-        _stop(proc)
+        _stop(proc, tmp_path)
 
 
 def test_bad_params_file_is_named(ros_isolated, tmp_path):
@@ -95,7 +107,8 @@ def test_run_hw_with_the_emulator_streams_state_and_stops_cleanly(ros_isolated, 
     proc = subprocess.Popen([str(REPO / "scripts" / "run_hw.sh"), "--emulator", "--run-dir", str(run_dir), "--ns", "/rh"],
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
-        assert wait_until(lambda: len(_node_pids(tmp_path)) == 3, 30.0), (tmp_path / "supervisor.log").read_text()
+        # the emulator and the three nodes
+        assert wait_until(lambda: len(_node_pids(tmp_path)) == 4, 30.0), (tmp_path / "supervisor.log").read_text()
         echo = subprocess.run([str(REPO / ".venv" / "bin" / "kbcrane"), "--ns", "/rh", "echo", "state", "--count", "2",
                                "--timeout", "30"], capture_output=True, text=True, timeout=60)
         assert echo.returncode == 0, echo.stdout + echo.stderr + (tmp_path / "supervisor.log").read_text()
@@ -107,4 +120,4 @@ def test_run_hw_with_the_emulator_streams_state_and_stops_cleanly(ros_isolated, 
         assert not any(_alive(p) for p in pids.values())
         assert (run_dir / "logs" / "emulator.log").exists() and (run_dir / "logs" / "hw.log").exists()
     finally:
-        _stop(proc)
+        _stop(proc, tmp_path)
