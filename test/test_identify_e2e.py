@@ -65,29 +65,11 @@ def test_refuses_the_hw_node_without_the_confirmation(ros_isolated, tmp_path) ->
     assert not (tmp_path / "x.yaml").exists()
 
 
-def test_identifies_one_axis_of_a_hidden_crane_through_the_sim_node(ros_isolated, tmp_path) -> None:
-    ns = _ns()
-    hidden = hidden_crane(1)
-    g = Graph(tmp_path, ns=ns, nodes=("sim",), overrides={"sim": hidden})
-    out = tmp_path / "identified.yaml"
-    try:
-        time.sleep(3.0)
-        r = kbcrane_cli(ns, "identify", "--axes", "main", "--out", str(out), timeout=400)
-    finally:
-        g.stop()
-    assert r.returncode == 0, r.stdout + r.stderr + g.logs()
-    control = load_node_params("kbcrane_control_node", out)
-    shared = load_node_params("kbcrane_path_node", out)
-    assert abs(control["deadband_out"][1] - hidden["valve_deadband_out"][1]) < 0.02
-    assert abs(control["deadband_in"][1] - hidden["valve_deadband_in"][1]) < 0.02
-    assert shared["v_max_out"][1] == pytest.approx(hidden["v_max_out"][1], rel=0.05)
-    assert shared["v_max_in"][1] == pytest.approx(hidden["v_max_in"][1], rel=0.05)
-    assert (tmp_path / "identified_identify.md").exists() and (tmp_path / "identified_identify.png").exists()
-
-
 def test_identifies_one_axis_of_a_hidden_crane_through_the_can_emulator(ros_isolated, tmp_path) -> None:
     """The real-crane path: kbcrane identify -> hw node -> CAN (udp_multicast) -> the emulator,
-    whose sim plant plays hidden draw 1 (its --override file, as run_hw.sh --emulator passes it)."""
+    whose sim plant plays hidden draw 1 (its --override file, as run_hw.sh --emulator passes it).
+    The one identification over the graph in the suite (about 100 s of motion); the seeded draws
+    run on the ROS-free core (src/kbcrane_commissioning/test)."""
     assert ensure_multicast_route(), "udp_multicast needs the private namespace (scripts/isolated.sh)"
     ns = _ns()
     hidden = hidden_crane(1)
@@ -117,3 +99,4 @@ def test_identifies_one_axis_of_a_hidden_crane_through_the_can_emulator(ros_isol
     assert sim["valve_deadband_out"][1] == control["deadband_out"][1]
     assert shared["v_max_out"][1] == pytest.approx(hidden["v_max_out"][1], rel=0.05)
     assert shared["v_max_in"][1] == pytest.approx(hidden["v_max_in"][1], rel=0.05)
+    assert (tmp_path / "identified_identify.md").exists() and (tmp_path / "identified_identify.png").exists()
