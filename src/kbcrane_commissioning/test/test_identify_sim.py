@@ -4,7 +4,7 @@ The sim plays a crane whose deadbands, top speeds, oil stiffness, payload and fr
 from the crane file the experiments read (kbcrane_commissioning.testing.hidden_crane, seeded).
 Tolerances are the issue's: top speeds within 5 %, deadbands within 0.02, natural frequencies
 within the range the sim's own modal analysis (kbcrane_sim.mechanics.natural_frequencies) gives
-over the workspace. Draw 1 runs in the quick suite; further draws are ``slow``.
+over the workspace. Every draw is ``slow`` (the whole suite runs them, the developer tier not).
 """
 
 from __future__ import annotations
@@ -51,7 +51,8 @@ def identified(seed: int) -> tuple[object, IdentifyResult]:
 #: below the lowest the linear modal analysis gives over the workspace (3.28); top speeds and
 #: deadbands are within the issue's bounds. Not yet explained (friction and the counterbalance
 #: valves are not in the linear analysis); strict, so a fix shows.
-SEEDS = [1, pytest.param(2, marks=pytest.mark.slow),
+#: Each draw is a whole three-axis identification on the core (about 23 s): slow, all of them.
+SEEDS = [pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow),
          pytest.param(3, marks=[pytest.mark.slow, pytest.mark.xfail(
              strict=True, reason="slew omega_n 3.18 rad/s, 3 % below the modal range's 3.28 (issue #15, open)")])]
 

@@ -55,6 +55,7 @@ def test_full_speed_towards_a_limit_stops_inside_the_margin(sim_params: SimParam
     assert np.all(rec.u[-1] == 0)
 
 
+@pytest.mark.slow  # a whole three-axis identification on the core: about 14 s
 def test_whole_run_stays_inside_the_limits_and_ends_neutral(sim_params: SimParams) -> None:
     cfg = _config(axes=["slew"])
     rec = Recording(SimPlantIO(sim_params))

@@ -222,6 +222,7 @@ def kbcrane(*args: str) -> subprocess.CompletedProcess:
     return kbcrane_cli(NS, *args)
 
 
+@pytest.mark.slow  # a dozen kbcrane processes against the node: about 28 s
 def test_kbcrane_param_changes_gains_and_names_refusals(graph: Any, tmp_path: Path) -> None:
     """``kbcrane param`` (standing in for ros2 param) against the running controller."""
     from kbcrane_control.tuning.report import write_gains_fragment

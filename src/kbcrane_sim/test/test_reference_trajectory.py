@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from kbcrane_base.params_file import load_node_params
 from kbcrane_sim.plant import CraneSim, SimParams
@@ -101,6 +102,7 @@ if __name__ == "__main__":
         print(f"wrote {DATA}")
 
 
+@pytest.mark.slow  # compiles the kernel for the batch entry point's array layout: about 30 s
 def test_kernel_state_entry_point_equals_step() -> None:
     """advance(u, 1, *sim.kernel_state().part(...)) per slice is the same as sim.step(u)."""
     from kbcrane_sim.integrator import advance
