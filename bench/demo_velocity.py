@@ -15,6 +15,7 @@ import argparse
 
 import numpy as np
 
+from kbcrane_base.params_file import load_node_params
 from kbcrane_cli.recording import load_run
 
 HALF_WINDOW_S = 0.025
@@ -44,9 +45,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("recordings", nargs="+", help="MCAP files of kbcrane record (e.g. runs/<date>-demo/demo.mcap)")
     args = ap.parse_args()
+    shared = load_node_params("kbcrane_path_node")
+    units = dict(zip(shared["actuator_names"], shared["actuator_units"]))  # the crane file's
     for path in args.recordings:
         figures = rms_velocity_error(path)
-        words = [f"{name} {1e3 * rms:.2f} {'mrad/s' if name == 'slew' else 'mm/s'} over {s:.0f} s"
+        words = [f"{name} {1e3 * rms:.2f} m{units.get(name, '?')}/s over {s:.0f} s"
                  for name, (rms, s) in figures.items()]
         print(f"{path}: RMS(v - v_ref) in constant-velocity phases: " + "; ".join(words))
     return 0
