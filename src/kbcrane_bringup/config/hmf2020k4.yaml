@@ -34,6 +34,12 @@
     # slew rack 2 x 80 mm plungers on a 0.1 m pinion radius.
     area_out: [5.03e-4, 1.227e-2, 9.50e-3]
     area_in: [5.03e-4, 8.42e-3, 7.13e-3]
+    # Rope from the tool point to a hanging payload [m] (beyond the paper: its future work). The
+    # sim swings payload_mass on it as a pendulum (payload_state topic); the path generator's
+    # sway_suppression plans segments for its period 2 pi sqrt(L / g). 0 = the payload rigid at
+    # the tool point (the paper). May be changed while running (a winch): the sim at once, the
+    # path generator from the next goal.
+    rope_length: 0.0
 
 /**/kbcrane_path_node:
   ros__parameters:
@@ -232,7 +238,9 @@
     # 2..74 deg over the stops; knuckle: relative angle -101..+5 deg (extending unfolds).
     main_linkage: [0.35, 1.45, 0.9844]
     knuckle_linkage: [0.25, 1.40, 2.3544]
-    payload_mass: 0.0               # point mass at the tool point [kg]
+    payload_mass: 0.0               # payload [kg]: at the tool point, or on the rope (rope_length, /**)
+    # ASSUMPTION: damping ratio of the rope pendulum (air drag, rope and hook friction; light).
+    rope_damping: 0.005
     # --- sensors (ASSUMPTION): quantization, white noise, delay, filtered-difference velocity
     position_resolution: [1.0e-4, 1.0e-5, 1.0e-5]
     position_noise: [1.0e-4, 5.0e-6, 5.0e-6]

@@ -14,6 +14,9 @@ Per substep h and crane, in this order (semi-implicit / symplectic Euler):
 3. positions from the new velocities, clipped at the end stops;
 4. hydraulics with the new velocities (hydraulics.py, linearly implicit pressures);
 
+5. the rope pendulum (rope_length > 0; :func:`rope_substep`) with the tool point's motion of
+   this substep;
+
 then the sensors once per step. Measured (tests and bench): stable with one substep at
 1 ms for the default crane; ``substeps`` is there for stiffer variants.
 """
@@ -39,16 +42,24 @@ from kbcrane_sim.layout import (
     A_SPOOL_ALPHA,
     A_STOP_MAX,
     A_STOP_MIN,
+    C_G,
     C_P_NOISE,
     C_P_RES,
+    C_ROPE_DAMP,
+    C_ROPE_INV_L,
+    C_ROPE_L,
+    C_ROPE_MASS,
     C_VF_ALPHA,
     S_PA,
     S_PB,
+    S_ROPE,
+    S_ROPE_V,
     S_SPOOL,
+    S_TOOL_V,
     S_V,
     S_X,
 )
-from kbcrane_sim.mechanics import actuator_dynamics
+from kbcrane_sim.mechanics import arm_dynamics
 from kbcrane_sim.valve import effective_opening
 
 
@@ -98,6 +109,69 @@ def _spool_and_force(ui: float, st: np.ndarray, pa: np.ndarray, i: int) -> tuple
 
 
 @jit(inline=True)
+def rope_substep(
+    st: np.ndarray, pc: np.ndarray, h: float, r: float, rd: float, rdd: float, zdd: float, w: float, wd: float
+) -> None:
+    """Advance the rope pendulum by ``h`` seconds in place (slew-fixed frame, see layout.S_ROPE).
+
+    A spherical pendulum: the payload, a point mass on a massless rope of constant length L
+    from the tool point, the rope taut. In the frame turning with the slew (rate w, rate of
+    change wd) the rope vector rho (radial, tangential, vertical) obeys
+
+        rho'' = f - u (u . f) - (|rho'|^2 / L) u - c rho',   u = rho / L,
+        f = g - A_tool - 2 w x rho' - w' x rho - w x (w x rho),
+
+    with A_tool = (r'' - r w^2, r w' + 2 r' w, z'') the tool point's acceleration in that frame
+    (r, z its radius and height in the column plane), g = (0, 0, -g) and c = 2 zeta omega_p the
+    light damping on the rope's motion relative to the tool (ASSUMPTION, crane file). The
+    tension is m (u . f + |rho'|^2 / L); the booms feel it (:func:`crane_substep`).
+    Semi-implicit Euler, then rho is put back on the sphere |rho| = L and rho' made normal
+    to it (the constraint), which keeps the undamped pendulum's energy (test_plant_physics).
+
+    :param r: tool radius [m]; ``rd``, ``rdd``: its rate [m/s] and acceleration [m/s^2];
+        ``zdd``: the tool's vertical acceleration [m/s^2]; ``w``, ``wd``: slew rate [rad/s]
+        and acceleration [rad/s^2].
+    """
+    inv_l = pc[C_ROPE_INV_L]
+    pr = st[0, S_ROPE]
+    pt = st[1, S_ROPE]
+    pz = st[2, S_ROPE]
+    vr = st[0, S_ROPE_V]
+    vt = st[1, S_ROPE_V]
+    vz = st[2, S_ROPE_V]
+    w2 = w * w
+    fr = r * w2 - rdd + 2.0 * w * vt + wd * pt + w2 * pr
+    ft = -(r * wd + 2.0 * rd * w) - 2.0 * w * vr - wd * pr + w2 * pt
+    fz = -pc[C_G] - zdd
+    ur = pr * inv_l
+    ut = pt * inv_l
+    uz = pz * inv_l
+    k = ur * fr + ut * ft + uz * fz + (vr * vr + vt * vt + vz * vz) * inv_l
+    c = pc[C_ROPE_DAMP]
+    vr += h * (fr - k * ur - c * vr)
+    vt += h * (ft - k * ut - c * vt)
+    vz += h * (fz - k * uz - c * vz)
+    pr += h * vr
+    pt += h * vt
+    pz += h * vz
+    # Back onto |rho| = L: one Newton step of 1 / sqrt(q) about q = 1 (q = |rho|^2 / L^2 is
+    # off 1 by O(h^2) per step, so the step is exact to O(h^4); no sqrt or division per step).
+    q = (pr * pr + pt * pt + pz * pz) * inv_l * inv_l
+    s = 1.5 - 0.5 * q
+    pr *= s
+    pt *= s
+    pz *= s
+    # The rate normal to the rope (the constraint's velocity level).
+    d = (pr * vr + pt * vt + pz * vz) * inv_l * inv_l
+    st[0, S_ROPE] = pr
+    st[1, S_ROPE] = pt
+    st[2, S_ROPE] = pz
+    st[0, S_ROPE_V] = vr - d * pr
+    st[1, S_ROPE_V] = vt - d * pt
+    st[2, S_ROPE_V] = vz - d * pz
+
+
+@jit(inline=True)
 def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray, h: float) -> None:
     """Advance one crane (slew, main, knuckle) by ``h`` seconds in place.
 
@@ -110,10 +184,41 @@ def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray,
     e1, force1 = _spool_and_force(u[1], st, pa, 1)
     e2, force2 = _spool_and_force(u[2], st, pa, 2)
 
-    m11, m12, m22, g1, g2, i_slew = actuator_dynamics(st[1, S_X], st[2, S_X], pc)
+    m11, m12, m22, g1, g2, i_slew, r, dr1, dr2, dz1, dz2 = arm_dynamics(st[1, S_X], st[2, S_X], pc)
+    v0 = st[0, S_V]
+
+    rope = pc[C_ROPE_L] > 0.0
+    w0 = w1 = w2 = tau0 = mr = inv_h = 0.0
+    if rope:
+        # The payload on the rope (rope_substep): the tension m (u . f + |rho'|^2 / L) acts on
+        # the tool point along u. Its part from the tool's own acceleration, -m u (u . J x''),
+        # is the payload's inertia along the rope: taken into the mass matrix (implicit; as a
+        # lagged force it would be an added-mass instability), so in actuator space
+        # (M + m w w^T) x'' = F + w tau0 with w = J^T u (generalized rope direction) and tau0
+        # the tension without the actuators' accelerations (gravity, centripetal, Coriolis).
+        # The slew's and the booms' blocks stay separate: the slew takes its own share of
+        # m w w^T and the booms the slew's acceleration of this substep; the boom-to-slew
+        # cross term (m w0 w_b, with w0 ~ the rope's small tangential angle) is left out.
+        mr = pc[C_ROPE_MASS]
+        inv_h = 1.0 / h
+        inv_l = pc[C_ROPE_INV_L]
+        ur = st[0, S_ROPE] * inv_l
+        ut = st[1, S_ROPE] * inv_l
+        uz = st[2, S_ROPE] * inv_l
+        qr = st[0, S_ROPE_V]
+        qt = st[1, S_ROPE_V]
+        qz = st[2, S_ROPE_V]
+        ww = v0 * v0
+        f0r = ww * (r + st[0, S_ROPE]) + 2.0 * v0 * qt
+        f0t = ww * st[1, S_ROPE] - 2.0 * v0 * qr - 2.0 * st[0, S_TOOL_V] * v0
+        tau0 = mr * (ur * f0r + ut * f0t - uz * pc[C_G] + (qr * qr + qt * qt + qz * qz) * inv_l)
+        w0 = ut * r
+        w1 = ur * dr1 + uz * dz1
+        w2 = ur * dr2 + uz * dz2
+        i_slew += mr * w0 * w0
+        force0 += w0 * tau0
 
     # Slew: one degree of freedom.
-    v0 = st[0, S_V]
     vt0 = v0 + h * force0 / i_slew
     if _held(v0, vt0, st[0, S_X], pa, 0, h / i_slew):
         n0 = 0.0
@@ -124,6 +229,13 @@ def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray,
     # Main and knuckle: coupled through the arm's inertia (mechanics.actuator_dynamics).
     f1 = force1 - g1
     f2 = force2 - g2
+    if rope:
+        c = tau0 - mr * w0 * (n0 - v0) * inv_h
+        f1 += w1 * c
+        f2 += w2 * c
+        m11 += mr * w1 * w1
+        m12 += mr * w1 * w2
+        m22 += mr * w2 * w2
     det = m11 * m22 - m12 * m12
     i11 = m22 / det
     i22 = m11 / det
@@ -163,6 +275,19 @@ def crane_substep(u: np.ndarray, st: np.ndarray, pa: np.ndarray, pc: np.ndarray,
     update_hydraulics(st, 0, pa, pc, h, e0)
     update_hydraulics(st, 1, pa, pc, h, e1)
     update_hydraulics(st, 2, pa, pc, h, e2)
+
+    if rope:
+        # The tool point's motion over this substep drives the pendulum: its in-plane
+        # velocity J(x) v now against the one stored a substep ago (the difference includes
+        # the dJ/dt v terms the booms' model leaves out).
+        rd = dr1 * st[1, S_V] + dr2 * st[2, S_V]
+        zd = dz1 * st[1, S_V] + dz2 * st[2, S_V]
+        rdd = (rd - st[0, S_TOOL_V]) * inv_h
+        zdd = (zd - st[2, S_TOOL_V]) * inv_h
+        st[0, S_TOOL_V] = rd
+        st[2, S_TOOL_V] = zd
+        w = st[0, S_V]
+        rope_substep(st, pc, h, r, rd, rdd, zdd, w, (w - v0) * inv_h)
 
 
 @jit(inline=True)

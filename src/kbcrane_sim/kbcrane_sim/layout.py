@@ -15,7 +15,12 @@ S_PB = 3  #: chamber-b pressure [Pa]
 S_SPOOL = 4  #: spool position [-1, 1]
 S_CBA = 5  #: counterbalance valve a opening [0, 1]
 S_CBB = 6  #: counterbalance valve b opening [0, 1]
-N_STATE = 7
+# The rope pendulum (rope_length > 0), stored per axis j of the slew-fixed frame in the rows
+# of the actuator axis: state[k, j, S_ROPE] with j = 0 radial, 1 tangential, 2 vertical.
+S_ROPE = 7  #: rope vector tool point -> payload, slew-fixed frame [m] (|rope| = rope_length)
+S_ROPE_V = 8  #: its rate relative to the slew-fixed frame [m/s]
+S_TOOL_V = 9  #: tool-point velocity in the column plane: j = 0 radial, 2 vertical [m/s] (j = 1 unused)
+N_STATE = 10
 
 # --- per-actuator parameters
 A_AREA_A = 0
@@ -72,7 +77,7 @@ C_MAIN_PHI0 = 21
 C_KNUCKLE_A = 22
 C_KNUCKLE_B = 23
 C_KNUCKLE_PHI0 = 24
-C_PAYLOAD = 25
+C_PAYLOAD = 25  #: payload rigid at the tool point [kg] (0 when it hangs on a rope)
 C_P_RES = 26
 C_P_NOISE = 27
 C_VF_ALPHA = 28
@@ -80,4 +85,8 @@ C_MAIN_COS0 = 29  #: cos(phi0) of the main linkage (no trigonometry per step)
 C_MAIN_SIN0 = 30
 C_KNUCKLE_COS0 = 31
 C_KNUCKLE_SIN0 = 32
-N_CRANE = 33
+C_ROPE_L = 33  #: rope length [m]; 0 = payload rigid at the tool point (C_PAYLOAD)
+C_ROPE_MASS = 34  #: payload on the rope [kg] (0 when rope_length = 0)
+C_ROPE_DAMP = 35  #: 2 zeta omega_p of the pendulum's light damping [1/s]
+C_ROPE_INV_L = 36  #: 1 / rope length [1/m] (0 without a rope)
+N_CRANE = 37

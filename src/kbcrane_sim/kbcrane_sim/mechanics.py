@@ -40,6 +40,7 @@ from kbcrane_sim.layout import (
     C_MAIN_SIN0,
     C_PAYLOAD,
     C_R0,
+    C_ROPE_MASS,
 )
 
 if TYPE_CHECKING:
@@ -47,14 +48,17 @@ if TYPE_CHECKING:
 
 
 @jit(inline=True)
-def actuator_dynamics(xm: float, xk: float, pc: np.ndarray) -> tuple[float, float, float, float, float, float]:
-    """Actuator-space mass matrix of main/knuckle, their gravity forces and the slew inertia.
+def arm_dynamics(
+    xm: float, xk: float, pc: np.ndarray
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
+    """:func:`actuator_dynamics` and :func:`arm_geometry` from one evaluation of the linkages
+    (the kernel needs both when a payload hangs on the rope; unused results cost nothing once
+    inlined).
 
     :param xm: main cylinder length [m].
     :param xk: knuckle cylinder length [m].
     :param pc: the crane's packed parameters (layout ``C_*``).
-    :returns: ``(m11, m12, m22, g1, g2, i_slew)``: [kg], [N] (force the cylinder must push
-        to hold the load), [kg m^2].
+    :returns: ``(m11, m12, m22, g1, g2, i_slew, r, dr/dx_m, dr/dx_k, dz/dx_m, dz/dx_k)``.
     """
     c1p, s1p, j1 = linkage_trig(xm, pc[C_MAIN_A], pc[C_MAIN_B])
     c2p, s2p, j2 = linkage_trig(xk, pc[C_KNUCKLE_A], pc[C_KNUCKLE_B])
@@ -93,7 +97,67 @@ def actuator_dynamics(xm: float, xk: float, pc: np.ndarray) -> tuple[float, floa
         + m2 * r2 * r2 + (i2h - m2 * c2 * c2) * ca2 * ca2
         + mp * rt * rt
     )
-    return j1 * j1 * m11q, j1 * j2 * m12q, j2 * j2 * m22q, j1 * g1q, j2 * g2q, i_slew
+    sa2 = sa1 * cq2 + ca1 * sq2
+    return (
+        j1 * j1 * m11q, j1 * j2 * m12q, j2 * j2 * m22q, j1 * g1q, j2 * g2q, i_slew,
+        rt, -j1 * (l1 * sa1 + l2 * sa2), -j2 * l2 * sa2, j1 * (l1 * ca1 + l2 * ca2), j2 * l2 * ca2,
+    )
+
+
+@jit(inline=True)
+def actuator_dynamics(xm: float, xk: float, pc: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """Actuator-space mass matrix of main/knuckle, their gravity forces and the slew inertia.
+
+    :param xm: main cylinder length [m].
+    :param xk: knuckle cylinder length [m].
+    :param pc: the crane's packed parameters (layout ``C_*``).
+    :returns: ``(m11, m12, m22, g1, g2, i_slew)``: [kg], [N] (force the cylinder must push
+        to hold the load), [kg m^2]. A payload on a rope is not in them (see
+        :func:`rope_hanging_terms` and the kernel's rope coupling).
+    """
+    m11, m12, m22, g1, g2, i_slew, _, _, _, _, _ = arm_dynamics(xm, xk, pc)
+    return m11, m12, m22, g1, g2, i_slew
+
+
+@jit(inline=True)
+def arm_geometry(xm: float, xk: float, pc: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Tool point radius and its derivatives in the column plane, for the rope's coupling.
+
+    :returns: ``(r, dr/dx_m, dr/dx_k, dz/dx_m, dz/dx_k)``: radius from the slew axis [m] and
+        the tool point's radial / vertical motion per metre of main and knuckle cylinder [m/m].
+        With alpha1 the main boom's elevation and alpha2 = alpha1 + q_k the knuckle boom's
+        absolute angle: r = r0 + l1 cos(alpha1) + l2 cos(alpha2), z = h0 + l1 sin(alpha1) +
+        l2 sin(alpha2), d(alpha1)/dx_m and d(q_k)/dx_k from the linkage (eq 2).
+    """
+    c1p, s1p, j1 = linkage_trig(xm, pc[C_MAIN_A], pc[C_MAIN_B])
+    c2p, s2p, j2 = linkage_trig(xk, pc[C_KNUCKLE_A], pc[C_KNUCKLE_B])
+    ca1 = c1p * pc[C_MAIN_COS0] + s1p * pc[C_MAIN_SIN0]
+    sa1 = s1p * pc[C_MAIN_COS0] - c1p * pc[C_MAIN_SIN0]
+    cq2 = c2p * pc[C_KNUCKLE_COS0] + s2p * pc[C_KNUCKLE_SIN0]
+    sq2 = s2p * pc[C_KNUCKLE_COS0] - c2p * pc[C_KNUCKLE_SIN0]
+    ca2 = ca1 * cq2 - sa1 * sq2
+    sa2 = sa1 * cq2 + ca1 * sq2
+    l1 = pc[C_L1]
+    l2 = pc[C_L2]
+    r = pc[C_R0] + l1 * ca1 + l2 * ca2
+    return r, -j1 * (l1 * sa1 + l2 * sa2), -j2 * l2 * sa2, j1 * (l1 * ca1 + l2 * ca2), j2 * l2 * ca2
+
+
+def rope_hanging_terms(xm: float, xk: float, pc: np.ndarray) -> tuple[float, float, float, float, float]:
+    """What a payload hanging at rest on the rope adds to :func:`actuator_dynamics`.
+
+    The rope pulls the tool point straight down with m g and carries the payload's inertia
+    only along the rope (vertical): mass terms ``m dz/dx_i dz/dx_j`` and gravity forces
+    ``m g dz/dx_i`` (the same load as a point mass at the tool point; zero without a rope).
+
+    :returns: ``(dm11, dm12, dm22, dg1, dg2)`` [kg], [N].
+    """
+    m = pc[C_ROPE_MASS]
+    if m == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    _, _, _, dz1, dz2 = arm_geometry(xm, xk, pc)
+    g = pc[C_G]
+    return m * dz1 * dz1, m * dz1 * dz2, m * dz2 * dz2, m * g * dz1, m * g * dz2
 
 
 def pack_crane_geometry(params: "SimParams") -> np.ndarray:
@@ -107,10 +171,14 @@ def mass_and_gravity(params: "SimParams", x: ArrayLike) -> tuple[np.ndarray, np.
     """Actuator-space mass matrix (3x3) and gravity force (3,) at actuator position ``x``.
 
     Units: [kg m^2] / [kg] blocks and [N m] / [N]; slew is decoupled (first row/column).
+    A payload on a rope counts as hanging at rest (:func:`rope_hanging_terms`).
     """
     x = np.asarray(x, dtype=float)
     pc = pack_crane_geometry(params)
     m11, m12, m22, g1, g2, iz = actuator_dynamics(float(x[1]), float(x[2]), pc)
+    # A payload on a rope (hanging at rest) instead of at the tool point.
+    d11, d12, d22, dg1, dg2 = rope_hanging_terms(float(x[1]), float(x[2]), pc)
+    m11, m12, m22, g1, g2 = m11 + d11, m12 + d12, m22 + d22, g1 + dg1, g2 + dg2
     mass = np.array([[iz, 0.0, 0.0], [0.0, m11, m12], [0.0, m12, m22]])
     return mass, np.array([0.0, g1, g2])
 

@@ -84,7 +84,14 @@ def pack_crane(params: "SimParams") -> np.ndarray:
     c[L.C_I2] = params.knuckle_boom_inertia
     c[L.C_MAIN_A], c[L.C_MAIN_B], c[L.C_MAIN_PHI0] = params.main_linkage
     c[L.C_KNUCKLE_A], c[L.C_KNUCKLE_B], c[L.C_KNUCKLE_PHI0] = params.knuckle_linkage
-    c[L.C_PAYLOAD] = params.payload_mass
+    # rope_length 0: the payload is a point mass at the tool point (the paper); > 0: it hangs
+    # on the rope (mechanics.rope_*), and the rigid arm carries none of it.
+    rope = params.rope_length > 0.0
+    c[L.C_PAYLOAD] = 0.0 if rope else params.payload_mass
+    c[L.C_ROPE_L] = params.rope_length
+    c[L.C_ROPE_INV_L] = 1.0 / params.rope_length if rope else 0.0
+    c[L.C_ROPE_MASS] = params.payload_mass if rope else 0.0
+    c[L.C_ROPE_DAMP] = 2.0 * params.rope_damping * math.sqrt(params.gravity / params.rope_length) if rope else 0.0
     c[L.C_P_RES] = params.pressure_resolution
     c[L.C_P_NOISE] = params.pressure_noise
     c[L.C_VF_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * params.velocity_filter_hz * params.dt)

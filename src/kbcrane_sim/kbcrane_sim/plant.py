@@ -27,7 +27,8 @@ from numpy.typing import ArrayLike
 from kbcrane_base.param_values import ConfigError
 from kbcrane_sim import layout as L
 from kbcrane_sim.integrator import advance
-from kbcrane_sim.mechanics import actuator_dynamics
+from kbcrane_sim.mechanics import actuator_dynamics, rope_hanging_terms
+from kbcrane_sim.mechanics import arm_geometry as _arm
 from kbcrane_sim.packing import pack_actuators, pack_crane, substep
 from kbcrane_sim.sim_params import SimParams
 from kbcrane_sim.valve import effective_opening_array
@@ -242,7 +243,7 @@ class CraneSim:
 
         Valves neutral, counterbalance valves closed, pressures at load-holding equilibrium
         (:func:`holding_pressures`), sensor history filled with the reset position, time 0.
-        Positions are clipped to the end stops.
+        Positions are clipped to the end stops. A payload on a rope hangs at rest, plumb.
         """
         if x0 is None:
             x = np.array([p.initial_position for p in self.copies], dtype=float)
@@ -258,9 +259,11 @@ class CraneSim:
         st[:, :, L.S_X] = x
         for k in range(self.k):
             m = actuator_dynamics(float(x[k, 1]), float(x[k, 2]), self._crane[k])
-            p_a, p_b = holding_pressures(self.copies[k], [0.0, m[3], m[4]])
+            rope = rope_hanging_terms(float(x[k, 1]), float(x[k, 2]), self._crane[k])
+            p_a, p_b = holding_pressures(self.copies[k], [0.0, m[3] + rope[3], m[4] + rope[4]])
             st[k, :, L.S_PA] = p_a
             st[k, :, L.S_PB] = p_b
+        st[:, 2, L.S_ROPE] = -self._crane[:, L.C_ROPE_L]  # plumb; 0 without a rope
         eff = st[:, :, L.S_PA] * self._act[:, :, L.A_AREA_A] - st[:, :, L.S_PB] * self._act[:, :, L.A_AREA_B]
         res = self._act[:, :, L.A_POS_RES]
         xq = np.floor(x / res + 0.5) * res
@@ -351,6 +354,82 @@ class CraneSim:
     def cb_opening(self) -> tuple[np.ndarray, np.ndarray]:
         """Counterbalance valve openings (a, b), each (K, 3) in [0, 1] (eqs 10-13)."""
         return self._state[:, :, L.S_CBA].copy(), self._state[:, :, L.S_CBB].copy()
+
+    @property
+    def rope_length(self) -> np.ndarray:
+        """Rope length of each copy (K,) [m]; 0 = payload rigid at the tool point."""
+        return self._crane[:, L.C_ROPE_L].copy()
+
+    def sway(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rope's angle from vertical and its rate, true values (the ``payload_state`` topic).
+
+        :returns: ``(angle, rate)``, each (K, 2): [radial, tangential] in the slew-fixed frame
+            (radial: away from the slew axis in the booms' plane; tangential: the slew's
+            positive direction), angle = atan2(horizontal component, depth below the tool
+            point) [rad], rate [rad/s] relative to the slew-fixed frame. Zero without a rope.
+        """
+        st = self._state
+        pr, pt, pz = st[:, 0, L.S_ROPE], st[:, 1, L.S_ROPE], st[:, 2, L.S_ROPE]
+        vr, vt, vz = st[:, 0, L.S_ROPE_V], st[:, 1, L.S_ROPE_V], st[:, 2, L.S_ROPE_V]
+        depth = -pz
+        angle = np.stack([np.arctan2(pr, depth), np.arctan2(pt, depth)], axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rate = np.stack([(vr * depth + pr * vz) / (pr * pr + depth * depth),
+                             (vt * depth + pt * vz) / (pt * pt + depth * depth)], axis=-1)
+        rate[~np.isfinite(rate)] = 0.0
+        return angle, rate
+
+    def set_sway(self, angle: ArrayLike, rate: ArrayLike | None = None) -> None:
+        """Put the payload at rope angles ``angle`` [radial, tangential] [rad] ((2,) or (K, 2)),
+        with angle rates ``rate`` [rad/s] (default 0), as :meth:`sway` reports them; for tests
+        and a start with a swinging load. Copies without a rope are left alone.
+        """
+        a = np.broadcast_to(np.asarray(angle, dtype=float), (self.k, 2))
+        ad = np.zeros((self.k, 2)) if rate is None else np.broadcast_to(np.asarray(rate, dtype=float), (self.k, 2))
+        length = self._crane[:, L.C_ROPE_L]
+        tr, tt = np.tan(a[:, 0]), np.tan(a[:, 1])
+        depth = length / np.sqrt(1.0 + tr * tr + tt * tt)
+        st = self._state
+        # rho = depth (tan a_r, tan a_t, -1); its rate for the given angle rates, normal to rho.
+        dr, dt_ = ad[:, 0] / np.cos(a[:, 0]) ** 2, ad[:, 1] / np.cos(a[:, 1]) ** 2
+        # d depth from |rho| = L: depth' = -depth^3 (tr dr + tt dt) / L^2.
+        ddepth = np.where(length > 0, -depth**3 * (tr * dr + tt * dt_) / np.where(length > 0, length, 1.0) ** 2, 0.0)
+        st[:, 0, L.S_ROPE] = depth * tr
+        st[:, 1, L.S_ROPE] = depth * tt
+        st[:, 2, L.S_ROPE] = -depth
+        st[:, 0, L.S_ROPE_V] = ddepth * tr + depth * dr
+        st[:, 1, L.S_ROPE_V] = ddepth * tt + depth * dt_
+        st[:, 2, L.S_ROPE_V] = -ddepth
+
+    def set_rope_length(self, length: float) -> None:
+        """Change every copy's rope length at run time (a winch) [m]; 0 = rigid at the tool point.
+
+        The rope keeps its direction and the payload its rate relative to the tool; going from
+        0 to a rope the payload starts plumb at rest relative to the tool point.
+        :raises ConfigError: for a length :meth:`SimParams.validate` refuses.
+        """
+        length = float(length)
+        self.copies = [c.replace(rope_length=length) for c in self.copies]
+        self.params = self.params.replace(rope_length=length)
+        st = self._state
+        old = self._crane[:, L.C_ROPE_L].copy()
+        crane = np.stack([pack_crane(p) for p in self.copies])
+        self._crane[:] = crane
+        for k in range(self.k):
+            if old[k] > 0.0 and length > 0.0:
+                st[k, :, L.S_ROPE] *= length / old[k]
+                st[k, :, L.S_ROPE_V] *= length / old[k]
+            else:
+                st[k, :, L.S_ROPE] = 0.0
+                st[k, :, L.S_ROPE_V] = 0.0
+                st[k, 2, L.S_ROPE] = -length
+            st[k, :, L.S_TOOL_V] = 0.0
+        if length > 0.0:
+            # The in-plane tool velocity the rope step differences against (rope_substep).
+            for k in range(self.k):
+                _, dr1, dr2, dz1, dz2 = _arm(float(st[k, 1, L.S_X]), float(st[k, 2, L.S_X]), self._crane[k])
+                st[k, 0, L.S_TOOL_V] = dr1 * st[k, 1, L.S_V] + dr2 * st[k, 2, L.S_V]
+                st[k, 2, L.S_TOOL_V] = dz1 * st[k, 1, L.S_V] + dz2 * st[k, 2, L.S_V]
 
     def measure(self) -> Measurement:
         """The sensors' view of the newest step (copies; see :class:`Measurement`)."""

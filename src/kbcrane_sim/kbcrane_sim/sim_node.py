@@ -14,6 +14,11 @@ Thin shell around :class:`kbcrane_sim.plant.CraneSim` and :class:`kbcrane_base.c
   ``estop`` / ``reset_estop`` (std_srvs/Trigger): neutral at once, latched until reset;
 - ``reset_state`` (std_srvs/Trigger): back to rest at ``initial_position`` (a parameter that
   may be changed at run time, so a test can put the crane anywhere);
+- with ``rope_length`` > 0 (the payload hangs on a rope, :mod:`kbcrane_sim.integrator`):
+  ``payload_state`` (sensor_msgs/JointState) at ``PAYLOAD_STATE_RATE_HZ``: name
+  ``[sway_radial, sway_tangential]``, position = the rope's angle from vertical in the
+  slew-fixed radial and tangential directions [rad], velocity [rad/s] (true values,
+  :meth:`CraneSim.sway`). ``rope_length`` may change at run time (a winch; 0 <-> > 0 too);
 - ``/diagnostics`` at 1 Hz: valve state, achieved rate, real-time factor, loop timing.
 
 Start: ``kbcrane_sim_node --ros-args --params-file config/hmf2020k4.yaml``.
@@ -40,6 +45,7 @@ from kbcrane_base.limits import LIMIT_PARAMS
 from kbcrane_base.loop_settings import REALTIME_PARAMS, LoopSettings
 from kbcrane_base.node_params import declare_params, fixed_parameter_refusal
 from kbcrane_base.node_runner import run_node
+from kbcrane_base.param_values import ConfigError
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import SERVICE_QOS, STREAM_QOS
 from kbcrane_base.realtime import PeriodicLoop
@@ -51,6 +57,12 @@ NODE_NAME = "kbcrane_sim_node"
 
 #: Most steps one tick advances to catch up with the wall clock after a stall.
 MAX_CATCH_UP = 50
+
+#: payload_state rate [Hz]: the pendulum's period is seconds (3.5 s at 3 m), so 100 Hz
+#: resolves it finely at a tenth of actuator_state's messages.
+PAYLOAD_STATE_RATE_HZ = 100.0
+#: The names of payload_state's two entries.
+SWAY_NAMES = ["sway_radial", "sway_tangential"]
 
 #: Every parameter of the node (shared /** ones and its own section), with its description;
 #: defaults and validation live in SimParams.from_params (so the node and the ROS-free code
@@ -73,15 +85,17 @@ _MODEL = (
     "main_hinge_offset", "main_hinge_height", "main_boom_mass", "main_boom_length", "main_boom_cog",
     "main_boom_inertia", "knuckle_boom_mass", "knuckle_boom_length", "knuckle_boom_cog", "knuckle_boom_inertia",
     "main_linkage", "knuckle_linkage", "payload_mass", "position_resolution", "position_noise",
-    "pressure_resolution", "pressure_noise", "sample_delay", "velocity_filter_hz",
+    "pressure_resolution", "pressure_noise", "sample_delay", "velocity_filter_hz", "rope_damping",
 )
 PARAMS: dict[str, str] = {
     **_OWN,
     **LIMIT_PARAMS,
     **{k: "simulation model parameter (see config/hmf2020k4.yaml)" for k in _MODEL},
+    "rope_length": "rope from the tool point to the payload [m]; 0 = payload at the tool point; may change at run time",
 }
-#: Read at start only; initial_position may change (the pose reset_state returns to).
-_FIXED_PARAMS = frozenset(PARAMS) - {"initial_position"}
+#: Read at start only; initial_position may change (the pose reset_state returns to), and
+#: rope_length (a winch).
+_FIXED_PARAMS = frozenset(PARAMS) - {"initial_position", "rope_length"}
 
 
 class SimNode(Node):
@@ -102,6 +116,11 @@ class SimNode(Node):
         self.gate = CommandGate(p.n, p.command_timeout)
         self._cmd_in = PolledSubscription(self, ValveCommand, "valve_command", STREAM_QOS)
         self._pub = self.create_publisher(JointState, "actuator_state", STREAM_QOS)
+        self._payload_pub = self.create_publisher(JointState, "payload_state", STREAM_QOS)
+        self._payload_msg = JointState()
+        self._payload_msg.name = list(SWAY_NAMES)
+        self._payload_every = max(1, round(loop.rate_hz / PAYLOAD_STATE_RATE_HZ))
+        self._rope = p.rope_length > 0.0
         add_estop_services(self, self.gate.estop, self.gate.reset_estop)
         self.create_service(Trigger, "reset_state", self._on_reset_state, qos_profile=SERVICE_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -138,9 +157,12 @@ class SimNode(Node):
         # Real time: the simulation follows the wall clock, one step per tick normally.
         due = int((now_ns - self._t0_ns) * 1e-9 / self.params.dt) + 1 - self._steps_done
         steps = 1 if due < 1 else min(due, MAX_CATCH_UP)
+        sway = None
         with self._sim_lock:
             self._sim.step(u, steps)
             self._sim.measure_into(self._pos, self._vel, self._eff)
+            if self._rope and self.published % self._payload_every == 0:
+                sway = self._sim.sway()
         self._steps_done += steps
         self.caught_up += steps - 1
         msg = self._msg
@@ -152,6 +174,12 @@ class SimNode(Node):
         msg.effort = self._eff[0].tolist()
         self._pub.publish(msg)
         self.published += 1
+        if sway is not None:
+            pm = self._payload_msg
+            pm.header.stamp = msg.header.stamp
+            pm.position = sway[0][0].tolist()
+            pm.velocity = sway[1][0].tolist()
+            self._payload_pub.publish(pm)
 
     def _on_loop_error(self, exc: BaseException) -> None:
         self._loop_error = f"{type(exc).__name__}: {exc}"
@@ -185,7 +213,14 @@ class SimNode(Node):
         if refusal is not None:
             return refusal
         reset_to = None
+        rope = None
         for change in changes:
+            if change.name == "rope_length":
+                try:
+                    rope = float(change.value)
+                    self.params.replace(rope_length=rope)
+                except (TypeError, ValueError, ConfigError) as exc:
+                    return SetParametersResult(successful=False, reason=f"rope_length: {exc}")
             if change.name == "initial_position":
                 value = change.value
                 try:
@@ -200,6 +235,12 @@ class SimNode(Node):
                 reset_to = x
         if reset_to is not None:
             self._reset_to = reset_to
+        if rope is not None:
+            with self._sim_lock:
+                self._sim.set_rope_length(rope)
+                self.params = self._sim.params
+                self._rope = rope > 0.0
+            self.get_logger().info(f"rope_length {rope:g} m")
         return SetParametersResult(successful=True)
 
     def _diagnostics(self) -> list[Any]:

@@ -103,7 +103,7 @@ class SimParams:
     knuckle_boom_inertia: float  #: about the knuckle hinge [kg m^2]
     main_linkage: tuple[float, ...]  #: (a, b, phi0): pin distances [m] and angle offset [rad]
     knuckle_linkage: tuple[float, ...]
-    payload_mass: float  #: point mass at the tool point [kg]
+    payload_mass: float  #: the payload [kg]: a point mass at the tool point, or on the rope
     # --- sensors
     position_resolution: tuple[float, ...]  #: quantization step [rad, m, m]
     position_noise: tuple[float, ...]  #: white noise std [rad, m, m]
@@ -111,6 +111,12 @@ class SimParams:
     pressure_noise: float  #: pressure-transducer noise std [Pa]
     sample_delay: float  #: delay of every measurement [s] (rounded to whole steps)
     velocity_filter_hz: float  #: cut-off of the filtered position difference [Hz]
+    # --- hanging payload (beyond the paper: its future work)
+    #: rope from the tool point to the payload [m] (shared ``/**``: the path generator's sway
+    #: suppression plans for it); 0 = the payload rigid at the tool point (the paper)
+    rope_length: float = 0.0
+    #: damping ratio of the rope pendulum's light damping [-] (ASSUMPTION in the crane file)
+    rope_damping: float = 0.0
 
     @property
     def n(self) -> int:
@@ -193,9 +199,16 @@ class SimParams:
         for key in positive_scalars:
             if not getattr(self, key) > 0:
                 return f"{key} must be > 0, got {getattr(self, key)}"
-        for key in ("payload_mass", "pressure_noise", "sample_delay", "rest_pressure", "main_hinge_offset"):
+        for key in ("payload_mass", "pressure_noise", "sample_delay", "rest_pressure", "main_hinge_offset",
+                    "rope_length", "rope_damping"):
             if getattr(self, key) < 0:
                 return f"{key} must be >= 0, got {getattr(self, key)}"
+        if not (self.rope_length == 0.0 or 0.05 <= self.rope_length <= 50.0):
+            # Below 5 cm the pendulum's period (0.45 s) nears the booms' modes and the 1 ms
+            # step resolves it poorly; 0 is the rigid payload.
+            return f"rope_length must be 0 (payload at the tool point) or in [0.05, 50] m, got {self.rope_length}"
+        if self.rope_damping >= 1.0:
+            return f"rope_damping (a damping ratio) must be in [0, 1), got {self.rope_damping}"
         if self.supply_pressure <= self.compensator_pressure:
             return f"supply_pressure ({self.supply_pressure}) must exceed compensator_pressure ({self.compensator_pressure})"
         if self.main_boom_inertia < self.main_boom_mass * self.main_boom_cog**2:
@@ -299,6 +312,8 @@ class SimParams:
             main_linkage=links["main_linkage"],
             knuckle_linkage=links["knuckle_linkage"],
             payload_mass=_num(params, "payload_mass", 0.0),
+            rope_length=_num(params, "rope_length", 0.0),
+            rope_damping=_num(params, "rope_damping", 0.0),
             position_resolution=_vec(params, "position_resolution"),
             position_noise=_vec(params, "position_noise"),
             pressure_resolution=_num(params, "pressure_resolution"),
