@@ -57,6 +57,7 @@ from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 from .controller import (
     NODE_NAME,
     Controller,
+    OPTION_PARAMS,
     ControllerConfig,
     ControlOutput,
     Reason,
@@ -75,6 +76,7 @@ RUNTIME_PARAMS: dict[str, str] = {
     "deadband_in": "eq 34 deadband u- per actuator, (-1, 0]; runtime-changeable",
     "u_tilde": "eq 34 small deadband; runtime-changeable",
     "deadband_compensation": "eq 34 on per actuator (false: the valve driver compensates); runtime-changeable",
+    **{key: text + "; runtime-changeable" for key, text in OPTION_PARAMS.items()},
 }
 
 #: Every parameter the node declares, with its description (defaults and validation live in

@@ -100,3 +100,104 @@ def control_step(
                 u_out[j, i] = c.a_m[i] + c.b_m[i] * u
             else:
                 u_out[j, i] = 0.0
+
+
+# -- options beyond the paper (issue 17) -------------------------------------------------------
+class Beyond(NamedTuple):
+    """The options beyond the paper of :func:`control_step_beyond`, per actuator (N,).
+
+    Every option is off at 0, and with all of them off the step is eq 29 + eq 34 exactly
+    (:func:`control_step`): the paper's method is the default.
+    """
+
+    band: NDArray[np.float64]  #: smooth band w of the deadband inverse [-] (<= u~: eq 34's jump)
+    adapt: NDArray[np.float64]  #: deadband adaptation rate gamma [1/(rad s), 1/(m s)] (0: off)
+    adapt_max: NDArray[np.float64]  #: bound of the adapted offsets |d+|, |d-| [-]
+    dt: float  #: control period [s], the adaptation's integration step
+
+
+def beyond(cfg: ControllerConfig, dt: float = 0.001, enabled: bool | Sequence[bool] | None = None) -> Beyond:
+    """The options of a controller configuration; the adaptation is off where eq 34 is off."""
+    on = np.broadcast_to(cfg.deadband_compensation if enabled is None else enabled, (cfg.n,))
+    return Beyond(
+        np.ascontiguousarray(np.where(on, cfg.deadband_band, 0.0), dtype=float),
+        np.ascontiguousarray(np.where(on, cfg.deadband_adapt_rate, 0.0), dtype=float),
+        np.ascontiguousarray(cfg.deadband_adapt_max, dtype=float),
+        float(dt),
+    )
+
+
+def feed_forward_lead(v_ref: ArrayLike, a_ref: ArrayLike, cfg: ControllerConfig) -> NDArray[np.float64]:
+    """Eq 29's feed-forward with the acceleration feed-forward beyond the paper: v_FF times
+    (v_ref + tau a_ref), tau = ``cfg.ff_lead`` [s] per actuator (0: eq 29's v_ref * v_FF).
+
+    The valve spool lags its command (first order) and the flow then builds the speed, so a
+    command led by tau * a_ref makes the speed follow a ramp with less lag.
+    """
+    lead = np.asarray(cfg.ff_lead, dtype=float)
+    v = np.asarray(v_ref, dtype=float)
+    if not np.any(lead):
+        return feed_forward(v, cfg)
+    return feed_forward(v + lead * np.asarray(a_ref, dtype=float), cfg)
+
+
+@jit(inline=True)
+def control_step_beyond(
+    x_ref: np.ndarray, ff: np.ndarray, x: np.ndarray, k_p: np.ndarray, c: Eq34, o: Beyond,
+    d: np.ndarray, e_out: np.ndarray, u_raw_out: np.ndarray, u_out: np.ndarray,
+) -> None:
+    """One cycle of eq 29 + the deadband inverse beyond the paper for K copies (K, N).
+
+    As :func:`control_step`, and:
+
+    - smooth band (``o.band`` w > u~): between u~ and w the valve input ramps linearly from 0
+      to eq 34's line at w instead of jumping to the deadband edge u+ at u~, so a controller
+      output that wanders about zero no longer throws the spool between closed and the edge;
+    - deadband adaptation (``o.adapt`` gamma > 0): the edges used are u+ + d+ and u- + d-,
+      with d+ (d-) integrating gamma * e * dt while eq 34's "out" ("in") line is in use and
+      u_raw is not saturated (anti-windup), bounded by ``o.adapt_max``. A valve whose real
+      edge lies beyond the assumed one leaves an error e = (edge mismatch) / (k_p (1 - u+))
+      that a P controller keeps (eq 29); the adaptation moves the edge until it is gone.
+
+    :param d: adapted offsets (K, N, 2) [-]: [..., 0] on u+, [..., 1] on u-; updated in place.
+    """
+    k, n = x.shape
+    for j in range(k):
+        for i in range(n):
+            e = x_ref[i] - x[j, i]
+            e_out[j, i] = e
+            u = e * k_p[j, i] + ff[i]
+            sat = False
+            if u >= 1.0:
+                u = 1.0
+                sat = True
+            elif u <= -1.0:
+                u = -1.0
+                sat = True
+            u_raw_out[j, i] = u
+            ut = c.u_t[i]
+            w = o.band[i]
+            if u > ut:
+                a = c.a_p[i] + d[j, i, 0]
+                b = c.b_p[i] - d[j, i, 0]
+                if u < w:
+                    u_out[j, i] = (a + b * w) * (u - ut) / (w - ut)
+                else:
+                    u_out[j, i] = a + b * u
+                if o.adapt[i] > 0.0 and not sat:
+                    z = d[j, i, 0] + o.adapt[i] * e * o.dt
+                    m = o.adapt_max[i]
+                    d[j, i, 0] = m if z > m else (-m if z < -m else z)
+            elif u < -ut:
+                a = c.a_m[i] + d[j, i, 1]
+                b = c.b_m[i] + d[j, i, 1]
+                if u > -w:
+                    u_out[j, i] = (a + b * -w) * (u + ut) / (ut - w)
+                else:
+                    u_out[j, i] = a + b * u
+                if o.adapt[i] > 0.0 and not sat:
+                    z = d[j, i, 1] + o.adapt[i] * e * o.dt
+                    m = o.adapt_max[i]
+                    d[j, i, 1] = m if z > m else (-m if z < -m else z)
+            else:
+                u_out[j, i] = 0.0

@@ -53,10 +53,21 @@ from kbcrane_base.limits import ActuatorLimits
 from kbcrane_base.param_values import ConfigError, number, numbers
 
 from .control_law import control_law, hold_law
-from .deadband import U_TILDE, compensate, validate_deadband
+from .deadband import U_TILDE, compensate, compensate_beyond, validate_deadband
 
 #: Node name whose section of the parameters file configures the controller.
 NODE_NAME = "kbcrane_control_node"
+
+#: The options' defaults (off; the adaptation bound is only used when the rate is on).
+_OPTION_DEFAULTS = (("deadband_band", 0.0), ("deadband_adapt_rate", 0.0), ("deadband_adapt_max", 0.05), ("ff_lead", 0.0))
+
+#: The options beyond the paper (issue 17): parameter name -> description. Absent: off.
+OPTION_PARAMS: dict[str, str] = {
+    "deadband_band": "beyond the paper: smooth band w of the deadband inverse per actuator [-] (0: eq 34's jump)",
+    "deadband_adapt_rate": "beyond the paper: deadband adaptation rate per actuator [1/(rad s), 1/(m s)] (0: off)",
+    "deadband_adapt_max": "beyond the paper: bound of the adapted deadband offsets per actuator [-]",
+    "ff_lead": "beyond the paper: acceleration feed-forward lead per actuator [s] (0: off)",
+}
 
 
 class Status(IntEnum):
@@ -111,6 +122,29 @@ class ControllerConfig:
     extrapolation_horizon: float = 0.005  #: longest setpoint extrapolation [s]
     setpoint_timeout: float = 0.1  #: setpoint older than this: HOLD [s]
     state_timeout: float = 0.02  #: actuator state older than this: NEUTRAL [s]
+    # -- options beyond the paper (issue 17); each off at 0, the paper's method the default --
+    #: smooth band w of the deadband inverse [-]: for u~ < |u| < w the valve input ramps from 0
+    #: to eq 34's line instead of jumping to the deadband edge; <= u~ is eq 34's jump
+    deadband_band: tuple[float, ...] = ()
+    #: deadband adaptation rate gamma [1/(rad s), 1/(m s)]: the edge in use moves by
+    #: gamma * e * dt per cycle (:func:`kbcrane_control.control_step.control_step_beyond`); 0: off
+    deadband_adapt_rate: tuple[float, ...] = ()
+    #: bound of the adapted edge offsets [-]
+    deadband_adapt_max: tuple[float, ...] = ()
+    #: acceleration feed-forward lead tau [s]: eq 29's v_ref becomes v_ref + tau * a_ref; 0: off
+    ff_lead: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        # The options default to off for every actuator (an empty tuple: as many zeros as names).
+        n = len(self.names)
+        for key, default in _OPTION_DEFAULTS:
+            if getattr(self, key) == ():
+                object.__setattr__(self, key, (default,) * n)
+
+    @property
+    def beyond_paper(self) -> bool:
+        """True when any option beyond the paper is on."""
+        return any(self.deadband_band) or any(self.deadband_adapt_rate) or any(self.ff_lead)
 
     @property
     def n(self) -> int:
@@ -123,7 +157,7 @@ class ControllerConfig:
         if n == 0:
             return "actuator_names is empty"
         for key in ("k_p", "v_ff_out", "v_ff_in", "deadband_out", "deadband_in",
-                    "deadband_compensation", "resume_tolerance"):
+                    "deadband_compensation", "resume_tolerance", *OPTION_PARAMS):
             if len(getattr(self, key)) != n:
                 return f"{key} has {len(getattr(self, key))} values, expected {n} (one per actuator)"
         for name, k in zip(self.names, self.k_p):
@@ -138,6 +172,14 @@ class ControllerConfig:
         reason = validate_deadband(self.deadband_out, self.deadband_in, self.u_tilde)
         if reason is not None:
             return reason
+        for key, hi in (("deadband_band", 0.5), ("deadband_adapt_rate", math.inf), ("deadband_adapt_max", 0.3),
+                        ("ff_lead", 1.0)):
+            for name, v in zip(self.names, getattr(self, key)):
+                if not (math.isfinite(v) and 0.0 <= v <= hi):
+                    return f"{key} of '{name}' must be finite and in [0, {hi}], got {v}"
+        for name, up, um, m in zip(self.names, self.deadband_out, self.deadband_in, self.deadband_adapt_max):
+            if up + m >= 1.0 or um - m <= -1.0:
+                return f"deadband_adapt_max of '{name}' lets an adapted edge reach a full valve opening"
         for key in ("setpoint_timeout", "state_timeout"):
             v = getattr(self, key)
             if not (math.isfinite(v) and v > 0.0):
@@ -152,6 +194,11 @@ class ControllerConfig:
         for key, value in changes.items():
             if isinstance(value, (list, np.ndarray)):
                 changes[key] = tuple(value.tolist() if isinstance(value, np.ndarray) else value)
+        if "names" in changes and len(changes["names"]) != self.n:
+            # Options left at their defaults (off) follow the new actuator count.
+            for key, default in _OPTION_DEFAULTS:
+                if key not in changes and getattr(self, key) == (default,) * self.n:
+                    changes[key] = ()
         return dataclasses.replace(self, **changes)
 
     @classmethod
@@ -188,6 +235,7 @@ class ControllerConfig:
             extrapolation_horizon=scalar("extrapolation_horizon", 0.005),
             setpoint_timeout=scalar("setpoint_timeout", 0.1),
             state_timeout=scalar("state_timeout", 0.02),
+            **{key: _floats(params, key, n) for key in OPTION_PARAMS if key in params},
         )
         reason = cfg.validate()
         if reason is not None:
@@ -263,7 +311,8 @@ class WatchdogCounters:
 class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
-    __slots__ = ("cfg", "comp", "k_p", "n", "tol", "u_minus", "u_plus", "v_ff_in", "v_ff_out", "zeros")
+    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "k_p", "lead", "n", "tol", "u_minus",
+                 "u_plus", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -279,6 +328,12 @@ class _Arrays:
         )
         self.zeros = np.zeros(cfg.n)
         self.tol = np.array(cfg.resume_tolerance, dtype=float)
+        # The options beyond the paper (issue 17); ``beyond`` False: the paper's eq 29 + eq 34.
+        self.beyond = cfg.beyond_paper
+        self.band = np.array(cfg.deadband_band, dtype=float)
+        self.adapt = np.array(cfg.deadband_adapt_rate, dtype=float)
+        self.adapt_max = np.array(cfg.deadband_adapt_max, dtype=float)
+        self.lead = np.array(cfg.ff_lead, dtype=float)
 
 
 def _valid(a: Any, n: int) -> bool:
@@ -330,6 +385,17 @@ class Controller:
         self._state_ok = False
         self._x_cmd: NDArray[np.float64] | None = None
         self._x_hold: NDArray[np.float64] | None = None
+        # Beyond the paper: the adapted deadband offsets (N, 2) [-], the setpoint the
+        # acceleration reference was formed from, and that reference a_ref [rad/s^2, m/s^2].
+        self._d = np.zeros((self._a.n, 2))
+        self._sp_prev: SetpointSample | None = None
+        self._a_ref = np.zeros(self._a.n)
+        self._t_prev = math.nan
+
+    @property
+    def adapted_deadband(self) -> NDArray[np.float64]:
+        """The adapted deadband edges (N, 2) [-]: [:, 0] u+ + d+, [:, 1] u- + d- (issue 17)."""
+        return np.stack([self._a.u_plus, self._a.u_minus], axis=1) + self._d
 
     def request_config(self, cfg: ControllerConfig) -> str | None:
         """Validate ``cfg`` and apply it atomically at the start of the next step.
@@ -432,8 +498,19 @@ class Controller:
         self._status = Status.RUN
         self._reason = reason
         self._x_cmd = x_ref
-        control_law(x_ref, v_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
-        out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.comp)
+        if a.beyond:
+            # Acceleration feed-forward: v_ref + tau * a_ref, a_ref the backward difference of
+            # the setpoints' velocities (piecewise constant on eq 28's trapezoids, so exact
+            # between the corners); 0 when the setpoint is not extrapolated.
+            a_ref = self._acceleration(sp) if reason == Reason.OK else a.zeros
+            control_law(x_ref, v_ref + a.lead * a_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            dt = now - self._t_prev if math.isfinite(self._t_prev) else 0.0
+            out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
+                                         x_ref - x, a.adapt, a.adapt_max, min(max(dt, 0.0), cfg.state_timeout), a.comp)
+            self._t_prev = now
+        else:
+            control_law(x_ref, v_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.comp)
         out.x_ref[:] = x_ref
         out.v_ref[:] = v_ref
         np.subtract(x_ref, x, out=out.error)
@@ -442,11 +519,26 @@ class Controller:
         return out
 
     # -- helpers -------------------------------------------------------------------------------
+    def _acceleration(self, sp: SetpointSample | None) -> NDArray[np.float64]:
+        """a_ref from the newest two setpoints [rad/s^2, m/s^2], held between new setpoints."""
+        if sp is None or sp is self._sp_prev:
+            return self._a_ref
+        prev, self._sp_prev = self._sp_prev, sp
+        if prev is not None:
+            t0 = prev.stamp if math.isfinite(prev.stamp) else prev.received
+            t1 = sp.stamp if math.isfinite(sp.stamp) else sp.received
+            if 0.0 < t1 - t0 <= self._a.cfg.setpoint_timeout:
+                self._a_ref = (sp.velocity - prev.velocity) / (t1 - t0)
+            else:
+                self._a_ref = np.zeros(self._a.n)
+        return self._a_ref
+
     def _neutral(self, out: ControlOutput, reason: Reason) -> ControlOutput:
         if self._status != Status.NEUTRAL and reason in (Reason.STATE_STALE, Reason.NO_STATE):
             self.counters.state_trips += 1
         self._status = Status.NEUTRAL
         self._reason = reason
+        self._t_prev = math.nan
         out.u[:] = 0.0
         out.u_raw[:] = 0.0
         out.x_ref[:] = np.nan
@@ -462,7 +554,12 @@ class Controller:
         self._status = Status.HOLD
         self._reason = reason
         out.u_raw[:] = hold_law(self._x_hold, x, a.k_p)
-        out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.comp)
+        if a.beyond:  # the smooth band and the adapted edges, the adaptation frozen
+            out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.band, self._d,
+                                         self._x_hold - x, a.zeros, a.adapt_max, 0.0, a.comp)
+            self._t_prev = math.nan
+        else:
+            out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.comp)
         out.x_ref[:] = self._x_hold
         out.v_ref[:] = 0.0
         np.subtract(self._x_hold, x, out=out.error)

@@ -75,3 +75,54 @@ def validate_deadband(u_plus: ArrayLike, u_minus: ArrayLike, u_tilde: float) -> 
     if not (np.isfinite(u_tilde) and 0.0 <= u_tilde < 0.5):
         return f"u_tilde must be in [0, 0.5), got {u_tilde}"
     return None
+
+
+def compensate_beyond(
+    u: ArrayLike,
+    u_plus: ArrayLike,
+    u_minus: ArrayLike,
+    u_tilde: float,
+    band: ArrayLike,
+    d: NDArray[np.float64],
+    e: ArrayLike,
+    adapt: ArrayLike,
+    adapt_max: ArrayLike,
+    dt: float,
+    enabled: bool | ArrayLike = True,
+) -> NDArray[np.float64]:
+    """The deadband inverse beyond the paper (issue 17): eq 34 with a smooth band and adapted
+    edges, for one crane (N,). The node's twin of
+    :func:`kbcrane_control.control_step.control_step_beyond` (the same arithmetic in the same
+    order; ``test_control_step.py`` checks they agree).
+
+    - Smooth band: for u~ < |u| < w (``band``) the output ramps linearly from 0 to eq 34's line
+      at w rather than jumping to the edge at u~; w <= u~ is eq 34.
+    - Adapted edges: u+ + d+ and u- + d- (``d`` (N, 2)); while a side is in use and |u| < 1,
+      its offset integrates ``adapt`` * e * dt, bounded by ``adapt_max``; ``d`` is updated in
+      place. ``adapt`` 0 freezes it (the controller's HOLD).
+
+    :param u: eq 29's output in [-1, 1]; ``e``: its position error x_ref - x [rad, m].
+    """
+    u = np.minimum(np.maximum(np.asarray(u, dtype=float), -1.0), 1.0)
+    on = np.broadcast_to(np.asarray(enabled, dtype=bool), u.shape)
+    up = np.where(on, u_plus, 0.0)
+    um = np.where(on, u_minus, 0.0)
+    bp = np.where(on, np.subtract(1.0, u_plus), 1.0)
+    bm = np.where(on, np.add(1.0, u_minus), 1.0)
+    ut = np.where(on, u_tilde, 0.0)
+    w = np.where(on, band, 0.0)
+    rate = np.where(on, adapt, 0.0)
+    pos = u > ut
+    neg = u < -ut
+    a_p, b_p = up + d[:, 0], bp - d[:, 0]
+    a_m, b_m = um + d[:, 1], bm + d[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out_p = np.where(u < w, (a_p + b_p * w) * (u - ut) / (w - ut), a_p + b_p * u)
+        out_m = np.where(u > -w, (a_m + b_m * -w) * (u + ut) / (ut - w), a_m + b_m * u)
+    out = np.where(pos, out_p, np.where(neg, out_m, 0.0))
+    learn = (rate > 0.0) & (np.abs(u) < 1.0)
+    step = rate * np.asarray(e, dtype=float) * dt
+    m = np.asarray(adapt_max, dtype=float)
+    d[:, 0] = np.where(learn & pos, np.clip(d[:, 0] + step, -m, m), d[:, 0])
+    d[:, 1] = np.where(learn & neg, np.clip(d[:, 1] + step, -m, m), d[:, 1])
+    return out

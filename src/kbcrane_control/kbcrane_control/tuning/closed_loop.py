@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 from kbcrane_path.planner import Plan, PlannerConfig
 
 from ..control_law import as_gain_matrix
-from ..control_step import control_step, eq34_of, feed_forward
+from ..control_step import beyond, control_step, control_step_beyond, eq34_of, feed_forward, feed_forward_lead
 from ..controller import ControllerConfig, default_config
 from .objective import C1, C2, ObjectiveAccumulator
 
@@ -271,6 +271,9 @@ def run_closed_loop(
         plant = plant_factory(k) if plant_factory is not None else default_plant(k, seed, sim_params)
     _reset(plant, x_start, k)
     coeffs = eq34_of(cfg, deadband_compensation)
+    # The options beyond the paper (issue 17) run in their own step; without them the paper's.
+    opts = beyond(cfg, dt, deadband_compensation) if cfg.beyond_paper else None
+    adapted = np.zeros((k, n, 2))  # the adapted deadband offsets (control_step_beyond's d)
 
     steps = math.ceil((plan.duration + settle) / dt) + 1
     acc = ObjectiveAccumulator((k, n), dt, C1[:n] if len(C1) >= n else np.ones(n), C2[:n] if len(C2) >= n else np.ones(n))
@@ -292,14 +295,20 @@ def run_closed_loop(
         ts = (b0 + np.arange(nb)) * dt
         pos, vel = plan.sample_many(ts)
         pos = np.ascontiguousarray(pos, dtype=float)
-        ff = feed_forward(vel, cfg)  # (nb, N)
+        if opts is None:
+            ff = feed_forward(vel, cfg)  # (nb, N)
+        else:
+            ff = feed_forward_lead(vel, plan_acceleration(plan, ts, dt), cfg)
         for j in range(nb):
             if measure_into is not None:
                 measure_into(x_meas, v_meas, f_meas)
             else:
                 x_meas[...] = plant.measure().position
             X[j] = plant.position
-            control_step(pos[j], ff[j], x_meas, gains, coeffs, Em[j], UR[j], U[j])
+            if opts is None:
+                control_step(pos[j], ff[j], x_meas, gains, coeffs, Em[j], UR[j], U[j])
+            else:
+                control_step_beyond(pos[j], ff[j], x_meas, gains, coeffs, opts, adapted, Em[j], UR[j], U[j])
             plant.step(U[j])
         np.subtract(pos[:nb, None, :], X[:nb], out=E[:nb])
         acc.add(Em[:nb], UR[:nb])
@@ -329,6 +338,14 @@ def run_closed_loop(
         wall_time=wall,
         trace=rec.trace(),
     )
+
+
+def plan_acceleration(plan: Plan, ts: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+    """a_ref at the times ``ts`` (S,) [rad/s^2, m/s^2], (S, N): the backward difference of
+    v_ref over one control period, as the controller node forms it from its setpoints."""
+    _, v0 = plan.sample_many(np.maximum(ts - dt, 0.0))
+    _, v1 = plan.sample_many(ts)
+    return (v1 - v0) / dt
 
 
 def _plan(start: ArrayLike | None, waypoints: ArrayLike | None,

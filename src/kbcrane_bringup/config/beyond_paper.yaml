@@ -1,0 +1,32 @@
+# Preset: the controller's options beyond the paper (issue 17), an override of hmf2020k4.yaml.
+#
+# An override file, not a whole crane: give it after the crane file, e.g.
+#   run scripts: scripts/run_sim.sh --override beyond_paper.yaml; scripts/demo.sh --beyond-paper
+#   kbcrane plan / kbcrane tune: --override FILE
+#   ROS-free: params = load_node_params("kbcrane_control_node")
+#             params.update(load_node_params("kbcrane_control_node", FILE, include_shared=False))
+#             ControllerConfig.from_params(params)       (kbcrane_base.params_file)
+#
+# Without it the controller is the paper's (eq 29 + eq 34, Table 4 gains). Every value here is an
+# ASSUMPTION chosen by measurement on the sim (bench/compare_methods.py; the figures are in
+# bench/results.md, "Compared with the paper's method"), not from the paper.
+
+/**/kbcrane_control_node:
+  ros__parameters:
+    # Proportional gains [1/rad, 1/m, 1/m] (eq 29; Table 4 is 4.68, 4.72, 19.71). The loop's
+    # bandwidth k_p * v_max is far below the crane's modes (main 4.72 * 0.04 = 0.2 rad/s against
+    # the coupled main/knuckle mode at 16-22 rad/s); with the smooth band the higher gains no
+    # longer throw the valves across the deadband on every small error, and they shrink the
+    # error a mismatched deadband leaves while the adaptation catches up.
+    k_p: [6.0, 15.0, 25.0]
+    # Smooth band of the deadband inverse [-]: for u~ < |u| < w the valve input ramps from 0 to
+    # eq 34's line at w instead of jumping from 0 to the deadband edge at u~.
+    deadband_band: [0.1, 0.05, 0.05]
+    # Deadband adaptation [1/(rad s), 1/(m s)]: the edge in use moves by gamma * e * dt per cycle
+    # while its side of eq 34 is in use, so a valve whose real edge differs from Table 5 leaves
+    # no offset (a P controller keeps e = mismatch / (k_p (1 - u+))).
+    deadband_adapt_rate: [0.5, 2.0, 5.0]
+    # Bound of the adapted edge offsets [-] (the issue's mismatches are up to 0.03).
+    deadband_adapt_max: [0.06, 0.06, 0.06]
+    # Acceleration feed-forward lead [s]: eq 29's v_ref becomes v_ref + tau * a_ref.
+    ff_lead: [0.45, 0.05, 0.05]
