@@ -103,7 +103,8 @@ class ViewNode:
         node = crane.node
         ns = crane.namespace
         # Best effort matches the reliable writers and sends no acknowledgements; keep-last 1:
-        # the reader holds only the newest sample, which is all a frame needs.
+        # the reader holds only the newest sample, which is all a frame needs, so a frame takes
+        # once per stream (max_drain=1): a take that finds nothing costs as much as one that does.
         newest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                             durability=DurabilityPolicy.VOLATILE)
         self.topic_names = {
@@ -132,6 +133,10 @@ class ViewNode:
             (PolledSubscription(node, DiagnosticArray, "/diagnostics", LISTEN_QOS), self._on_diagnostics),
         ]
         self._requests: queue.Queue[tuple[str, Future]] = queue.Queue()
+        #: path_status (10 Hz) and /diagnostics (1 Hz) are taken on every n-th frame only (about
+        #: 10 Hz at 30 Hz): a take costs rclpy as much when nothing waits as when a message does
+        self.slow_every = max(1, round(rate_hz / 10.0))
+        self._frames = 0
 
     # -- the slow topics, every message (this thread, on the frame) ------------------------------
     def _take_slow(self, limit: int = 100) -> None:
@@ -180,14 +185,16 @@ class ViewNode:
         """Take the newest sample of each stream into the model; returns the JSON of each topic
         with a sample new since the last frame (path_status and /diagnostics only when they came)."""
         names, watched = self.topic_names, self.watched
-        self._take_slow()
-        got = self._state.take_latest()
+        if self._frames % self.slow_every == 0:
+            self._take_slow()
+        self._frames += 1
+        got = self._state.take_latest(max_drain=1)
         if got is not None:
             msg = got[0]
             self.model.update_state(msg.position, msg.velocity)
             if watched(names["state"]):
                 self._fresh[names["state"]] = state_json(msg)
-        got = self._command.take_latest()
+        got = self._command.take_latest(max_drain=1)
         if got is not None:
             msg = got[0]
             self.model.update_command(msg.u, msg.position_error, int(msg.state), msg.position_reference)
@@ -201,7 +208,7 @@ class ViewNode:
                 self._setpoint.destroy()
                 self._setpoint = None
         if self._setpoint is not None:
-            got = self._setpoint.take_latest()
+            got = self._setpoint.take_latest(max_drain=1)
             if got is not None:
                 self._fresh[names["setpoint"]] = setpoint_json(got[0])
         fresh, self._fresh = self._fresh, {}
