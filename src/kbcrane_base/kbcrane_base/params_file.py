@@ -54,3 +54,30 @@ def load_node_params(node_name: str, path: str | Path | None = None, include_sha
         if key == node_name or (isinstance(key, str) and key.endswith("/" + node_name)):
             params.update(_section(doc, key, file))
     return params
+
+
+def resolve_override(name: str | Path) -> Path:
+    """An override file (``--override FILE``): ``name`` when it exists, else the file of that
+    name beside the crane file in kbcrane_bringup's config/ (``beyond_paper.yaml``).
+
+    :raises ParamsFileError: neither exists.
+    """
+    path = Path(name)
+    if path.is_file():
+        return path
+    from kbcrane_base.share import ShareFileError, config_file
+
+    try:
+        return config_file(str(name))
+    except ShareFileError as exc:
+        raise ParamsFileError(f"override file {name} not found (nor in kbcrane_bringup's config/)") from exc
+
+
+def load_with_overrides(node_name: str, path: str | Path | None = None,
+                        overrides: list[str | Path] | tuple[str | Path, ...] = ()) -> dict[str, Any]:
+    """:func:`load_node_params` of ``path``, then of each override file in order (its ``/**``
+    and node sections; later values win), as rcl applies ``--params-file`` given repeatedly."""
+    params = load_node_params(node_name, path)
+    for name in overrides:
+        params.update(load_node_params(node_name, resolve_override(name)))
+    return params

@@ -71,3 +71,82 @@ def test_the_cases_cover_every_region() -> None:
     c_on = eq34([0.2] * 3, [-0.3] * 3, 0.01, True)
     control_step(x_ref, np.zeros(N), x, k_p, c_on, e, ur, u)
     assert u[0, 2] == 0.0 and u[1, 2] == 0.0  # |u_raw| = 0.002 <= u~
+
+
+# -- the options beyond the paper (issue 17) ---------------------------------------------------
+from kbcrane_control.control_step import Beyond, control_step_beyond  # noqa: E402
+from kbcrane_control.deadband import compensate_beyond  # noqa: E402
+
+
+@st.composite
+def beyond_cases(draw: st.DrawFn) -> dict:
+    c = draw(cases())
+    c["x"] = c["x"][:1]
+    c["k_p"] = c["k_p"][:1]
+    c["band"] = draw(arrays(np.float64, N, elements=_floats(0.0, 0.3)))
+    c["adapt"] = draw(arrays(np.float64, N, elements=st.sampled_from([0.0, 0.5, 5.0, 500.0])))
+    c["adapt_max"] = draw(arrays(np.float64, N, elements=_floats(0.0, 0.1)))
+    # A few cycles with the positions moving, so the adapted offsets carry over.
+    c["moves"] = draw(arrays(np.float64, (4, N), elements=_floats(-0.05, 0.05)))
+    return c
+
+
+@settings(max_examples=60, deadline=None)
+@given(beyond_cases())
+def test_compiled_options_step_equals_the_numpy_twin(c: dict) -> None:
+    """control_step_beyond (closed loop, compare_methods, tuner) and compensate_beyond (the
+    node's Controller): the same valve inputs and the same adapted offsets, cycle after cycle."""
+    coeffs = eq34(c["u_plus"], c["u_minus"], c["u_tilde"], c["enabled"])
+    on = c["enabled"]
+    o = Beyond(np.where(on, c["band"], 0.0), np.where(on, c["adapt"], 0.0), c["adapt_max"], 0.001)
+    d_c = np.zeros((1, N, 2))
+    d_n = np.zeros((N, 2))
+    e_out, ur_out, u_out = (np.full((1, N), np.nan) for _ in range(3))
+    for move in c["moves"]:
+        x = c["x"] + move
+        u_raw = control_law(c["x_ref"], c["v_ref"], x[0], c["k_p"][0], c["v_ff_out"], c["v_ff_in"])
+        u = compensate_beyond(u_raw, c["u_plus"], c["u_minus"], c["u_tilde"], c["band"], d_n, c["x_ref"] - x[0],
+                              c["adapt"], c["adapt_max"], 0.001, on)
+        ff = c["v_ref"] * np.where(c["v_ref"] >= 0.0, c["v_ff_out"], c["v_ff_in"])
+        control_step_beyond(c["x_ref"], ff, x, c["k_p"], coeffs, o, d_c, e_out, ur_out, u_out)
+        np.testing.assert_array_equal(ur_out[0], u_raw)
+        np.testing.assert_array_equal(u_out[0], u)
+        np.testing.assert_array_equal(d_c[0], d_n)
+
+
+@settings(max_examples=40, deadline=None)
+@given(cases())
+def test_options_off_is_the_papers_step(c: dict) -> None:
+    """Every option off: control_step_beyond is eq 29 + eq 34 bit for bit (the default)."""
+    k = c["x"].shape[0]
+    coeffs = eq34(c["u_plus"], c["u_minus"], c["u_tilde"], c["enabled"])
+    ff = c["v_ref"] * np.where(c["v_ref"] >= 0.0, c["v_ff_out"], c["v_ff_in"])
+    a = [np.full((k, N), np.nan) for _ in range(3)]
+    b = [np.full((k, N), np.nan) for _ in range(3)]
+    control_step(c["x_ref"], ff, c["x"], c["k_p"], coeffs, *a)
+    off = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001)
+    control_step_beyond(c["x_ref"], ff, c["x"], c["k_p"], coeffs, off, np.zeros((k, N, 2)), *b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_smooth_band_is_continuous_and_adaptation_moves_the_edge() -> None:
+    """The band ramps from 0 at u~ to eq 34's line at w (no jump); a persistent positive error
+    on the "out" side raises u+ by gamma * e * dt per cycle, up to the bound."""
+    up, um = np.array([0.2] * N), np.array([-0.3] * N)
+    band, d = np.full(N, 0.1), np.zeros((N, 2))
+    u = np.array([0.0101, 0.05, 0.1])
+    out = compensate_beyond(u, up, um, 0.01, band, d, np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001)
+    np.testing.assert_allclose(out, [(0.2 + 0.8 * 0.1) * 0.0001 / 0.09, (0.2 + 0.8 * 0.1) * 0.04 / 0.09, 0.2 + 0.8 * 0.1])
+    assert out[0] < 1e-3  # just past u~: nearly closed, where eq 34 jumps to 0.2
+    for _ in range(100):
+        compensate_beyond(np.full(N, 0.5), up, um, 0.01, band, d, np.full(N, 0.1), np.full(N, 2.0), np.full(N, 0.05), 0.001)
+    np.testing.assert_allclose(d[:, 0], 100 * 2.0 * 0.1 * 0.001)
+    assert np.all(d[:, 1] == 0.0)  # the "in" side was not in use
+    for _ in range(1000):
+        compensate_beyond(np.full(N, 0.5), up, um, 0.01, band, d, np.full(N, 0.1), np.full(N, 2.0), np.full(N, 0.05), 0.001)
+    np.testing.assert_allclose(d[:, 0], 0.05)  # bounded
+    d[:] = 0.01
+    d0 = d.copy()
+    compensate_beyond(np.full(N, 1.0), up, um, 0.01, band, d, np.full(N, 0.1), np.full(N, 2.0), np.full(N, 0.05), 0.001)
+    np.testing.assert_array_equal(d, d0)  # saturated: anti-windup

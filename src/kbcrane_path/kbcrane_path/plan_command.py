@@ -16,7 +16,7 @@ def cmd_plan(args: argparse.Namespace, interrupt: threading.Event) -> int:
     """Plan the waypoints as the path node would, from the same parameters file, and print
     what the crane would do; nothing is sent anywhere."""
     from kbcrane_base.param_values import ConfigError
-    from kbcrane_base.params_file import ParamsFileError, load_node_params
+    from kbcrane_base.params_file import ParamsFileError, load_with_overrides
     from kbcrane_path.plan_report import format_plan, plan_report
     from kbcrane_path.planner import PlannerConfig, plan_waypoints
     from kbcrane_path.validation import PlanError, check_start
@@ -34,7 +34,7 @@ def cmd_plan(args: argparse.Namespace, interrupt: threading.Event) -> int:
     else:
         raise UsageError("--from X,Y,Z is needed (the crane's position; only a --file with 'start' gives one)")
     try:
-        cfg = PlannerConfig.from_params(load_node_params("kbcrane_path_node", args.params))
+        cfg = PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", args.params, args.override or ()))
     except (ParamsFileError, ConfigError) as exc:
         raise UsageError(str(exc)) from None
     try:
@@ -62,6 +62,9 @@ def _args_plan(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--params", help="the crane's parameters file (default: the installed kbcrane_bringup "
                    "config/hmf2020k4.yaml)")
+    p.add_argument("--override", action="append", metavar="FILE",
+                   help="a parameters file read after the crane file (repeatable), as the run scripts' "
+                   "--override; a bare name is looked up beside the crane file (beyond_paper.yaml)")
     p.add_argument("--json", action="store_true", help="the plan as JSON (per segment: time, limiting actuator, ...)")
 
 

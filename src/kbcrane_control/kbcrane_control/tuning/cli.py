@@ -68,6 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim = parser.add_argument_group("closed loop")
     sim.add_argument("--params", metavar="FILE", default=None,
                      help="crane parameters file (default: the installed kbcrane_bringup config/hmf2020k4.yaml)")
+    sim.add_argument("--override", action="append", metavar="FILE", default=None,
+                     help="a parameters file read after --params (repeatable), as the run scripts' --override; "
+                     "a bare name is looked up beside the crane file: --override beyond_paper.yaml tunes k_p "
+                     "with the options beyond the paper on")
     sim.add_argument("--waypoints", metavar="FILE", default=None,
                      help="waypoint list, YAML or CSV as for 'kbcrane move' (default the demo path)")
     sim.add_argument("--segments", type=int, default=None, metavar="N",
@@ -177,7 +181,8 @@ def run(args: argparse.Namespace, interrupt: threading.Event | None = None) -> i
         label = f"waypoints of {args.waypoints} ({len(waypoints)})"
     try:
         problem = make_problem(args.params, waypoints=waypoints, segments=args.segments,
-                               settle=args.settle, path_label=label, speed_scale=speed_scale)
+                               settle=args.settle, path_label=label, speed_scale=speed_scale,
+                               overrides=tuple(args.override or ()))
     except (ParamsFileError, ValueError) as exc:  # ConfigError and PlanError are ValueErrors
         _err(str(exc))
         return EXIT_USAGE

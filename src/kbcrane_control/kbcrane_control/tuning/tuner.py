@@ -51,7 +51,7 @@ from kbcrane_sim.batch import BatchState
 from kbcrane_sim.plant import CraneSim, SimParams
 
 from ..control_law import TABLE4_K_P
-from ..control_step import Eq34, control_step, eq34_of, feed_forward
+from ..control_step import Beyond, Eq34, beyond, control_step_beyond, eq34_of, feed_forward_lead
 from ..controller import NODE_NAME, ControllerConfig
 from .ga import GaConfig, GaResult, run_ga
 from .objective import C1, C2, ObjectiveTerms
@@ -81,6 +81,8 @@ class TuningProblem:
     seed: int = 0  #: sensor-noise seed of the sim
     path_label: str = "demo path"
     params_file: str | None = None
+    #: override files read after ``params_file`` (``--override``; e.g. beyond_paper.yaml)
+    overrides: tuple[str, ...] = ()
 
     @property
     def steps(self) -> int:
@@ -105,6 +107,7 @@ def make_problem(
     settle: float = DEFAULT_SETTLE,
     path_label: str | None = None,
     speed_scale: float = 1.0,
+    overrides: Sequence[str | Path] = (),
 ) -> TuningProblem:
     """Build the problem from a crane parameters file (default: the installed kbcrane_bringup config/hmf2020k4.yaml).
 
@@ -113,15 +116,18 @@ def make_problem(
         position (the middle of each range by default).
     :param segments: use only the first ``segments`` waypoints (a shortened path, quick runs).
     :param speed_scale: the planner's speed scale in (0, 1].
+    :param overrides: parameters files read after ``params_file`` (later values win), e.g.
+        ``beyond_paper.yaml``: the GA then tunes k_p with the options beyond the paper on.
     """
-    from kbcrane_base.params_file import load_node_params
+    from kbcrane_base.params_file import load_with_overrides
     from kbcrane_path.planner import PlannerConfig, plan_waypoints
     from kbcrane_path.waypoints_file import load_demo_path
 
     pf = None if params_file is None else str(params_file)
-    controller = ControllerConfig.from_params(load_node_params(NODE_NAME, pf))
-    sim_params = SimParams.from_params(load_node_params("kbcrane_sim_node", pf))
-    planner = PlannerConfig.from_params(load_node_params("kbcrane_path_node", pf))
+    ov = tuple(str(o) for o in overrides)
+    controller = ControllerConfig.from_params(load_with_overrides(NODE_NAME, pf, ov))
+    sim_params = SimParams.from_params(load_with_overrides("kbcrane_sim_node", pf, ov))
+    planner = PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", pf, ov))
     demo = waypoints is None
     demo_path = load_demo_path() if demo else None
     wps = np.asarray(demo_path.waypoints, dtype=float) if demo_path else np.atleast_2d(np.asarray(waypoints, dtype=float))
@@ -139,15 +145,19 @@ def make_problem(
     plan = plan_waypoints(x0, wps, planner, speed_scale=speed_scale)
     dt = float(sim_params.dt)
     steps = math.ceil((plan.duration + settle) / dt) + 1
-    pos, vel = plan.sample_many(np.arange(steps) * dt)
-    ff = feed_forward(vel, controller)
+    ts = np.arange(steps) * dt
+    pos, vel = plan.sample_many(ts)
+    # a_ref for the acceleration feed-forward (off in the paper's method): the backward
+    # difference of v_ref, as the closed loop and the controller node form it.
+    _, v_prev = plan.sample_many(np.maximum(ts - dt, 0.0))
+    ff = feed_forward_lead(vel, (vel - v_prev) / dt, controller)
     limits = planner.limits
     return TuningProblem(
         names=tuple(controller.names), units=tuple(limits.units), controller=controller,
         sim_params=sim_params, start=x0, waypoints=wps, plan_duration=float(plan.duration),
         settle=float(settle), dt=dt, x_ref=np.ascontiguousarray(pos), v_ref=np.ascontiguousarray(vel),
         ff=np.ascontiguousarray(ff), seed=int(getattr(sim_params, "seed", 0)), path_label=label,
-        params_file=pf,
+        params_file=pf, overrides=ov,
     )
 
 
@@ -173,7 +183,7 @@ class PopulationResult:
 
 
 def _kernel_impl(
-    x_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray, c: Eq34, sim: BatchState,
+    x_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray, c: Eq34, o: Beyond, sim: BatchState,
     se: np.ndarray, sdu: np.ndarray, max_e: np.ndarray, max_u: np.ndarray,
     stride: int, rec_x: np.ndarray, rec_u: np.ndarray,
 ) -> int:
@@ -189,11 +199,13 @@ def _kernel_impl(
     ur = np.empty((n_k, n))
     u = np.zeros((n_k, n))
     last = np.zeros((n_k, n))
+    adapted = np.zeros((n_k, n, 2))  # the adapted deadband offsets (options beyond the paper)
     head = sim.head
     for t in range(n_t):
         rec = stride > 0 and t % stride == 0
         x_true = batch.true_positions(sim)
-        control_step(x_ref[t], ff[t], batch.measured_positions(sim), gains, c, em, ur, u)
+        # With every option off (the paper's method) this is control_step bit for bit.
+        control_step_beyond(x_ref[t], ff[t], batch.measured_positions(sim), gains, c, o, adapted, em, ur, u)
         for k in range(n_k):
             for i in range(n):
                 se[k, i] += em[k, i] * em[k, i]
@@ -249,6 +261,7 @@ def evaluate_population(
     sim.common_noise()  # common random numbers (module docstring)
     state = batch.batch_state(sim)
     coeffs = eq34_of(problem.controller)
+    opts = beyond(problem.controller, problem.dt)
     se = np.zeros((k, n))
     sdu = np.zeros((k, n))
     max_e = np.zeros((k, n))
@@ -267,7 +280,7 @@ def evaluate_population(
         rx = np.zeros((n_rec, hi - lo, n))
         ru = np.zeros((n_rec, hi - lo, n))
         _kernel(
-            problem.x_ref, problem.ff, gains[s], coeffs, state.part(lo, hi),
+            problem.x_ref, problem.ff, gains[s], coeffs, opts, state.part(lo, hi),
             se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
         )
         parts.append((s, rx, ru))
@@ -321,10 +334,10 @@ def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[flo
     Table 4 (4.68, 4.72, 19.71) lies inside.
     """
     from kbcrane_base.limits import ActuatorLimits
-    from kbcrane_base.params_file import load_node_params
+    from kbcrane_base.params_file import load_with_overrides
 
-    limits = ActuatorLimits.from_params(load_node_params(NODE_NAME, problem.params_file))
-    goal_tolerance = load_node_params("kbcrane_path_node", problem.params_file).get("goal_tolerance")
+    limits = ActuatorLimits.from_params(load_with_overrides(NODE_NAME, problem.params_file, problem.overrides))
+    goal_tolerance = load_with_overrides("kbcrane_path_node", problem.params_file, problem.overrides).get("goal_tolerance")
     tolerances = [float(g) for g in goal_tolerance] if goal_tolerance else [0.0] * limits.n
     u_t = problem.controller.u_tilde
     lower = tuple(
@@ -504,6 +517,7 @@ def write_run(
     info = {
         "path": problem.path_label,
         "params file": problem.params_file or "config/hmf2020k4.yaml (default)",
+        **({"override files": ", ".join(problem.overrides)} if problem.overrides else {}),
         "simulated time per individual": f"{problem.duration:.1f} s ({problem.steps} steps of {problem.dt * 1e3:g} ms)",
         "population": cfg.population,
         "generations": result.generations,
@@ -532,7 +546,7 @@ def write_run(
         constrained=bool(result.max_error),
     )
     if problem.path_label != "demo path":
-        demo = make_problem(problem.params_file, settle=problem.settle)
+        demo = make_problem(problem.params_file, settle=problem.settle, overrides=problem.overrides)
         check = evaluate_population(demo, [result.best, base], threads=threads).objective
         data.demo_check = {"tuned": float(check[0]), "table4": float(check[1])}
     report = write_report(d, data)
