@@ -145,17 +145,40 @@ def decode_actuator_setpoint(buf: bytes) -> tuple[int, tuple[float, ...], tuple[
         raise _malformed("ActuatorSetpoint", exc) from exc
 
 
+def _valve_command_head(buf: bytes, e: str) -> tuple[int, tuple[float, ...], tuple[float, ...], int, int]:
+    stamp, off = header(buf, e)
+    u, off = doubles(buf, off, e)
+    u_raw, off = doubles(buf, off, e)
+    state, off = uint8(buf, off)
+    return stamp, u, u_raw, state, off
+
+
 def decode_valve_command(buf: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...], int]:
-    """kbcrane_msgs/ValveCommand -> (stamp [ns], u, u_raw, state). The later fields are unread.
+    """kbcrane_msgs/ValveCommand -> (stamp [ns], u, u_raw, state). The later fields are unread
+    (the recorder's and the controller's 1 kHz paths need no more).
+
+    :raises CdrError: on a malformed buffer.
+    """
+    try:
+        stamp, u, u_raw, state, _ = _valve_command_head(buf, endian(buf))
+        return stamp, u, u_raw, state
+    except struct.error as exc:
+        raise _malformed("ValveCommand", exc) from exc
+
+
+def decode_valve_command_all(buf: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...], int,
+                                                  tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """kbcrane_msgs/ValveCommand -> (stamp [ns], u, u_raw, state, position_reference,
+    velocity_reference, position_error): every field.
 
     :raises CdrError: on a malformed buffer.
     """
     try:
         e = endian(buf)
-        stamp, off = header(buf, e)
-        u, off = doubles(buf, off, e)
-        u_raw, off = doubles(buf, off, e)
-        state, _ = uint8(buf, off)
-        return stamp, u, u_raw, state
+        stamp, u, u_raw, state, off = _valve_command_head(buf, e)
+        x_ref, off = doubles(buf, off, e)
+        v_ref, off = doubles(buf, off, e)
+        error, _ = doubles(buf, off, e)
+        return stamp, u, u_raw, state, x_ref, v_ref, error
     except struct.error as exc:
         raise _malformed("ValveCommand", exc) from exc

@@ -73,3 +73,22 @@ def test_truncated_raises() -> None:
     for cut in (8, 20, len(data) - 30):
         with pytest.raises(CdrError):
             decode_joint_state(data[:cut])
+
+
+@settings(max_examples=100, deadline=None)
+@given(frame=name, u=st.lists(floats, max_size=4), u_raw=st.lists(floats, max_size=4), state=st.integers(0, 2),
+       x_ref=st.lists(floats, max_size=4), v_ref=st.lists(floats, max_size=4), err=st.lists(floats, max_size=4))
+def test_valve_command_every_field_round_trips(frame: str, u: list[float], u_raw: list[float], state: int,
+                                               x_ref: list[float], v_ref: list[float], err: list[float]) -> None:
+    from kbcrane_base.cdr import decode_valve_command, decode_valve_command_all
+    from kbcrane_msgs.msg import ValveCommand
+
+    m = ValveCommand(u=u, u_raw=u_raw, state=state, position_reference=x_ref, velocity_reference=v_ref,
+                     position_error=err)
+    m.header.frame_id = frame
+    buf = serialize_message(m)
+    got = decode_valve_command_all(buf)
+    assert [list(v) if isinstance(v, tuple) else v for v in got[1:]] == [u, u_raw, state, x_ref, v_ref, err]
+    assert decode_valve_command(buf) == got[:4]
+    with pytest.raises(CdrError):
+        decode_valve_command_all(buf[:20])  # cut inside the header or before u's count

@@ -13,9 +13,10 @@ topic                          schema (encoding)          carries (about 30 Hz)
                                (protobuf)
 ``/tf``                        foxglove.FrameTransform    ``world`` -> ``base`` (identity)
 ``/kbcrane_view/page``         JSON                       the page's state (:meth:`ViewModel.page_state`)
-``<ns>/actuator_state`` ...    JSON                       the newest sample of each kbcrane topic, as
-                                                          the ROS message's fields (state, setpoint,
-                                                          valve_command, path_status, /diagnostics)
+``<ns>/actuator_state`` ...    the ROS type (cdr,         the newest sample of each kbcrane topic as
+                               ``ros2msg`` schema)        the middleware delivered it (state,
+                                                          setpoint, valve_command, path_status,
+                                                          /diagnostics), as foxglove_bridge sends
 =============================  =========================  ==========================================
 
 HTTP (the page): ``/`` the page, ``/view.js``, ``/view.css``, ``/layout.json`` (the Foxglove
@@ -38,6 +39,7 @@ import foxglove
 from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 from foxglove.websocket import Capability, ServerListener, Service, ServiceSchema
 
+from kbcrane_cli.msg_defs import complete_definition
 from kbcrane_view.foxglove_scene import base_transform, scene_update
 from kbcrane_view.model import ViewModel
 
@@ -62,6 +64,14 @@ WEB_FILES = {
 def web_asset(name: str) -> bytes:
     """A shipped file of ``kbcrane_view/web`` (importlib.resources: venv and colcon alike)."""
     return resources.files("kbcrane_view").joinpath("web", name).read_bytes()
+
+
+def ros_channel(topic: str, type_name: str, context: foxglove.Context) -> foxglove.Channel:
+    """A channel for a ROS topic's serialized samples: ``cdr`` encoding with the type's complete
+    ``ros2msg`` definition, which the Foxglove app decodes by field name (as from foxglove_bridge
+    or an MCAP recording)."""
+    schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=complete_definition(type_name).encode())
+    return foxglove.Channel(topic, message_encoding="cdr", schema=schema, context=context)
 
 
 class _Subscriptions(ServerListener):
@@ -91,7 +101,8 @@ class ViewServer:
     """The Foxglove WebSocket server and the page's HTTP server.
 
     :param model: the view's model (read on :meth:`publish`, from the caller's thread).
-    :param topics: ROS topic names (absolute) of the JSON channels to advertise.
+    :param topics: ROS topic name (absolute) -> ROS type (``sensor_msgs/msg/JointState``) of each
+        channel that carries a kbcrane topic's serialized samples.
     :param host: bind address (127.0.0.1 unless told otherwise).
     :param port: WebSocket port (0: any free one; :attr:`port` tells).
     :param http_port: the page's port (0: any free one; None: no page).
@@ -103,7 +114,7 @@ class ViewServer:
     def __init__(
         self,
         model: ViewModel,
-        topics: list[str],
+        topics: dict[str, str],
         host: str = "127.0.0.1",
         port: int = 8765,
         http_port: int | None = 8080,
@@ -120,7 +131,7 @@ class ViewServer:
         self.scene = SceneUpdateChannel(SCENE_TOPIC, context=self.context)
         self.tf = FrameTransformChannel(TF_TOPIC, context=self.context)
         self.page = foxglove.Channel(PAGE_TOPIC, message_encoding="json", context=self.context)
-        self.topics = {t: foxglove.Channel(t, message_encoding="json", context=self.context) for t in topics}
+        self.topics = {t: ros_channel(t, type_name, self.context) for t, type_name in topics.items()}
         services = []
         if commands is not None:
             services = [
@@ -152,9 +163,10 @@ class ViewServer:
             threading.Thread(target=self.http.serve_forever, name="kbcrane-view-http", daemon=True).start()
 
     # -- publishing (the caller's thread, at the frame rate) ----------------------------------
-    def publish(self, stamp_ns: int, topic_values: dict[str, dict[str, Any]] | None = None) -> None:
-        """Send one frame: the scene, the page's state and the topics' new values, each only when
-        a client watches it. The trail and plan go with every :attr:`paths_every`-th frame."""
+    def publish(self, stamp_ns: int, topic_values: dict[str, bytes] | None = None) -> None:
+        """Send one frame: the scene, the page's state and the topics' new samples (CDR bytes),
+        each only when a client watches it. The trail and plan go with every
+        :attr:`paths_every`-th frame."""
         m = self.model
         watched = self.subs.watched
         with_paths = self._frame % self.paths_every == 0
@@ -169,7 +181,7 @@ class ViewServer:
         for topic, value in (topic_values or {}).items():
             ch = self.topics.get(topic)
             if ch is not None and watched(topic):
-                ch.log(json.dumps(value).encode(), log_time=stamp_ns)
+                ch.log(value, log_time=stamp_ns)
 
     def watched_any(self) -> bool:
         return self.subs.any()

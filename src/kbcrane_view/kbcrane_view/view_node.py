@@ -7,10 +7,14 @@ the frame. Why it costs little:
 
 - the streams are read with :class:`kbcrane_base.PolledSubscription` on best-effort, keep-last-1
   subscriptions: the middleware keeps only the newest sample, so a frame takes one message per
-  topic, and the executor runs no callback per message (path_status at 10 Hz and /diagnostics at
-  1 Hz are ordinary callbacks);
-- path_status and /diagnostics are taken on the frame as well, so no executor runs at all between
-  frames (the loop sleeps; rclpy's ``spin_once`` costs more than the takes);
+  topic, and the executor runs no callback per message;
+- the streams are taken as serialized bytes (``raw``): the model reads the few fields it needs
+  with :mod:`kbcrane_base.cdr`, and the Foxglove channels forward the bytes as they came (CDR with
+  the ``ros2msg`` schema, as foxglove_bridge does), so no Python message is built (a raw take
+  costs about a seventh of a message take: docs/measurements.md);
+- path_status (10 Hz) and /diagnostics (1 Hz) are taken at about 10 Hz on the frame as well, so no
+  executor runs at all between frames (the loop sleeps; rclpy's ``spin_once`` costs more than
+  the takes);
 - a frame is built only for what a client watches, and ``setpoint`` (500 Hz) is subscribed only
   while a client watches its channel (the page and the planned path take x_ref from
   valve_command);
@@ -33,6 +37,7 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
 
+from kbcrane_base.cdr import CdrError, decode_joint_state, decode_valve_command_all
 from kbcrane_view.model import StatusInfo, ViewModel
 from kbcrane_view.scene import CraneGeometry
 from kbcrane_view.server import ViewServer
@@ -41,43 +46,10 @@ from kbcrane_view.server import ViewServer
 NICE = 10
 
 
-def _stamp(header: Any) -> dict[str, int]:
-    return {"sec": int(header.stamp.sec), "nanosec": int(header.stamp.nanosec)}
-
-
-def state_json(msg: Any) -> dict[str, Any]:
-    """sensor_msgs/JointState as the JSON channel carries it (the message's fields)."""
-    return {"header": {"stamp": _stamp(msg.header), "frame_id": msg.header.frame_id}, "name": list(msg.name),
-            "position": list(msg.position), "velocity": list(msg.velocity), "effort": list(msg.effort)}
-
-
-def setpoint_json(msg: Any) -> dict[str, Any]:
-    return {"header": {"stamp": _stamp(msg.header)}, "position": list(msg.position), "velocity": list(msg.velocity),
-            "goal_id": int(msg.goal_id), "segment": int(msg.segment), "moving": bool(msg.moving)}
-
-
-def command_json(msg: Any) -> dict[str, Any]:
-    return {"header": {"stamp": _stamp(msg.header)}, "u": list(msg.u), "u_raw": list(msg.u_raw),
-            "state": int(msg.state), "position_reference": _finite(msg.position_reference),
-            "velocity_reference": _finite(msg.velocity_reference), "position_error": _finite(msg.position_error)}
-
-
-def status_json(msg: Any) -> dict[str, Any]:
-    return {"header": {"stamp": _stamp(msg.header)}, "state": int(msg.state), "goal_id": int(msg.goal_id),
-            "segment": int(msg.segment), "segment_count": int(msg.segment_count), "elapsed": float(msg.elapsed),
-            "planned": float(msg.planned), "message": str(msg.message)}
-
-
-def diagnostics_json(msg: Any) -> dict[str, Any]:
-    return {"header": {"stamp": _stamp(msg.header)}, "status": [
-        {"level": int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level),
-         "name": s.name, "message": s.message, "hardware_id": s.hardware_id,
-         "values": [{"key": kv.key, "value": kv.value} for kv in s.values]} for s in msg.status]}
-
-
-def _finite(values: Any) -> list[float | None]:
-    # JSON has no NaN (x_ref is NaN in NEUTRAL)
-    return [v if v == v and abs(v) != float("inf") else None for v in values]
+def diagnostic_statuses(msg: Any) -> list[dict[str, Any]]:
+    """diagnostic_msgs/DiagnosticArray's statuses as the model takes them."""
+    return [{"level": int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level),
+             "name": s.name, "message": s.message} for s in msg.status]
 
 
 class ViewNode:
@@ -90,6 +62,7 @@ class ViewNode:
     def __init__(self, crane: Any, model: ViewModel, rate_hz: float = 30.0) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.serialization import serialize_message
         from sensor_msgs.msg import JointState
 
         from kbcrane_base.polled import PolledSubscription
@@ -117,14 +90,22 @@ class ViewNode:
         self._newest_qos = newest
         self._polled_cls = PolledSubscription
         self._setpoint_type = ActuatorSetpoint
-        self._state = PolledSubscription(node, JointState, self.topic_names["state"], newest)
-        self._command = PolledSubscription(node, ValveCommand, self.topic_names["command"], newest)
+        #: ROS type of each topic (the Foxglove channels' schemas)
+        self.topic_types = {
+            self.topic_names["state"]: "sensor_msgs/msg/JointState",
+            self.topic_names["setpoint"]: "kbcrane_msgs/msg/ActuatorSetpoint",
+            self.topic_names["command"]: "kbcrane_msgs/msg/ValveCommand",
+            self.topic_names["status"]: "kbcrane_msgs/msg/PathStatus",
+            "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+        }
+        self._state = PolledSubscription(node, JointState, self.topic_names["state"], newest, raw=True)
+        self._command = PolledSubscription(node, ValveCommand, self.topic_names["command"], newest, raw=True)
         # setpoint (500 Hz) only while a client watches its channel: the page and the planned path
         # take x_ref from valve_command, and every stream received costs the middleware CPU
         self._setpoint: Any = None
         #: does a client watch this topic? (the server's; until then: nobody)
         self.watched: Callable[[str], bool] = lambda _topic: False
-        self._fresh: dict[str, dict[str, Any]] = {}  # topic -> JSON of a sample new since the last frame
+        self._fresh: dict[str, bytes] = {}  # topic -> CDR of a sample new since the last frame
         self._status_stamp = -1
         # path_status and /diagnostics are taken on the frame too: no executor callbacks at all, so
         # the loop sleeps between frames (rclpy's spin_once costs far more than a take)
@@ -133,6 +114,8 @@ class ViewNode:
             (PolledSubscription(node, DiagnosticArray, "/diagnostics", LISTEN_QOS), self._on_diagnostics),
         ]
         self._requests: queue.Queue[tuple[str, Future]] = queue.Queue()
+        self._serialize = serialize_message
+        self.malformed = 0  #: stream samples that did not decode (skipped)
         #: path_status (10 Hz) and /diagnostics (1 Hz) are taken on every n-th frame only (about
         #: 10 Hz at 30 Hz): a take costs rclpy as much when nothing waits as when a message does
         self.slow_every = max(1, round(rate_hz / 10.0))
@@ -153,13 +136,12 @@ class ViewNode:
                                             int(msg.segment_count), float(msg.elapsed), float(msg.planned),
                                             str(msg.message)))
         if self.watched(self.topic_names["status"]):
-            self._fresh[self.topic_names["status"]] = status_json(msg)
+            self._fresh[self.topic_names["status"]] = self._serialize(msg)
 
     def _on_diagnostics(self, msg: Any) -> None:
-        value = diagnostics_json(msg)
-        self.model.update_diagnostics(value["status"])
+        self.model.update_diagnostics(diagnostic_statuses(msg))
         if self.watched("/diagnostics"):
-            self._fresh["/diagnostics"] = value
+            self._fresh["/diagnostics"] = self._serialize(msg)
 
     # -- commands (any thread) ----------------------------------------------------------------
     def command(self, name: str, timeout: float = 5.0) -> tuple[bool, str]:
@@ -181,36 +163,47 @@ class ViewNode:
                 fut.set_exception(exc)
 
     # -- the frame ----------------------------------------------------------------------------
-    def take_frame(self) -> dict[str, dict[str, Any]]:
-        """Take the newest sample of each stream into the model; returns the JSON of each topic
-        with a sample new since the last frame (path_status and /diagnostics only when they came)."""
+    def take_frame(self) -> dict[str, bytes]:
+        """Take the newest sample of each stream into the model; returns the serialized (CDR)
+        sample of each watched topic with one new since the last frame (path_status and
+        /diagnostics only when they came). A sample that does not decode leaves the model as it was
+        and is counted in :attr:`malformed`.
+        """
         names, watched = self.topic_names, self.watched
         if self._frames % self.slow_every == 0:
             self._take_slow()
         self._frames += 1
         got = self._state.take_latest(max_drain=1)
         if got is not None:
-            msg = got[0]
-            self.model.update_state(msg.position, msg.velocity)
+            buf = got[0]
+            try:
+                _stamp, _names, position, velocity = decode_joint_state(buf)
+                self.model.update_state(position, velocity)
+            except CdrError:
+                self.malformed += 1
             if watched(names["state"]):
-                self._fresh[names["state"]] = state_json(msg)
+                self._fresh[names["state"]] = buf
         got = self._command.take_latest(max_drain=1)
         if got is not None:
-            msg = got[0]
-            self.model.update_command(msg.u, msg.position_error, int(msg.state), msg.position_reference)
+            buf = got[0]
+            try:
+                _stamp, u, _u_raw, state, x_ref, _v_ref, error = decode_valve_command_all(buf)
+                self.model.update_command(u, error, state, x_ref)
+            except CdrError:
+                self.malformed += 1
             if watched(names["command"]):
-                self._fresh[names["command"]] = command_json(msg)
+                self._fresh[names["command"]] = buf
         if watched(names["setpoint"]) != (self._setpoint is not None):
             if self._setpoint is None:
                 self._setpoint = self._polled_cls(self.crane.node, self._setpoint_type, names["setpoint"],
-                                                  self._newest_qos)
+                                                  self._newest_qos, raw=True)
             else:
                 self._setpoint.destroy()
                 self._setpoint = None
         if self._setpoint is not None:
             got = self._setpoint.take_latest(max_drain=1)
             if got is not None:
-                self._fresh[names["setpoint"]] = setpoint_json(got[0])
+                self._fresh[names["setpoint"]] = got[0]
         fresh, self._fresh = self._fresh, {}
         return fresh
 
@@ -256,7 +249,7 @@ def run_view(args: Any, interrupt: threading.Event) -> int:
                      node_name=f"kbcrane_view_{os.getpid()}") as crane:
         view = ViewNode(crane, model, rate_hz=args.rate)
         try:
-            server = ViewServer(model, list(view.topic_names.values()), host=args.bind, port=args.port,
+            server = ViewServer(model, view.topic_types, host=args.bind, port=args.port,
                                 http_port=args.http_port, commands=view.command if args.allow_commands else None)
         except OSError as exc:
             raise UsageError(f"cannot listen on {args.bind}: {exc}") from None

@@ -11,12 +11,25 @@ import urllib.request
 
 import pytest
 
+from kbcrane_base.cdr import decode_joint_state
 from kbcrane_view.model import StatusInfo, ViewModel
 from kbcrane_view.server import PAGE_TOPIC, SCENE_TOPIC, TF_TOPIC, ViewServer
 from kbcrane_view.ws_client import FoxgloveClient, decode_protobuf
 
-TOPICS = ["/kbcrane/actuator_state", "/kbcrane/setpoint", "/kbcrane/valve_command", "/kbcrane/path_status",
-          "/diagnostics"]
+TOPICS = {
+    "/kbcrane/actuator_state": "sensor_msgs/msg/JointState",
+    "/kbcrane/setpoint": "kbcrane_msgs/msg/ActuatorSetpoint",
+    "/kbcrane/valve_command": "kbcrane_msgs/msg/ValveCommand",
+    "/kbcrane/path_status": "kbcrane_msgs/msg/PathStatus",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+
+def _state_cdr(x) -> bytes:
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    return serialize_message(JointState(name=["slew", "main", "knuckle"], position=list(x)))
 
 
 @pytest.fixture
@@ -31,7 +44,7 @@ def served(geom):
 def _frames(model, server, positions):
     for x in positions:
         model.update_state(x)
-        server.publish(time.time_ns(), {"/kbcrane/actuator_state": {"position": list(x)}})
+        server.publish(time.time_ns(), {"/kbcrane/actuator_state": _state_cdr(x)})
         time.sleep(0.02)
 
 
@@ -43,7 +56,12 @@ def test_channels_advertised_scene_decodes_and_positions_match(served):
         by_topic = {ch["topic"]: ch for ch in client.channels.values()}
         assert by_topic[SCENE_TOPIC]["schemaName"] == "foxglove.SceneUpdate"
         assert by_topic[TF_TOPIC]["schemaName"] == "foxglove.FrameTransform"
-        assert all(by_topic[t]["encoding"] == "json" for t in [PAGE_TOPIC, *TOPICS])
+        assert by_topic[PAGE_TOPIC]["encoding"] == "json"
+        for topic, type_name in TOPICS.items():  # as foxglove_bridge advertises a ROS topic
+            ch = by_topic[topic]
+            assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", type_name)
+        assert "\nstd_msgs/Header header\n" in by_topic["/kbcrane/valve_command"]["schema"]
+        assert "\nMSG: std_msgs/msg/Header\n" in by_topic["/kbcrane/valve_command"]["schema"]
         client.subscribe([SCENE_TOPIC, PAGE_TOPIC, "/kbcrane/actuator_state", TF_TOPIC])
         time.sleep(0.3)  # the subscription reaches the server
         xs = [(0.1 * k, 1.45 + 0.01 * k, 1.40) for k in range(6)]
@@ -69,7 +87,8 @@ def test_channels_advertised_scene_decodes_and_positions_match(served):
     assert [m.json() for m in got if m.topic == PAGE_TOPIC][len(xs) - 1]["trail"]["top"][-1] == pytest.approx(
         list(model.pose.tool[:2]), abs=1e-4)
     assert page["position"] == pytest.approx(list(xs[-1]))
-    assert last["/kbcrane/actuator_state"].json()["position"] == pytest.approx(list(xs[-1]))
+    _stamp, names, position, _velocity = decode_joint_state(last["/kbcrane/actuator_state"].payload)
+    assert (names, position) == (["slew", "main", "knuckle"], pytest.approx(list(xs[-1])))
     tf = decode_protobuf(last[TF_TOPIC].channel, last[TF_TOPIC].payload)
     assert (tf.parent_frame_id, tf.child_frame_id) == ("world", "base")
 
@@ -111,7 +130,7 @@ def test_page_assets_config_and_commands(served):
 def test_without_allow_commands_there_are_no_buttons_no_api_and_no_services(geom):
     model = ViewModel(geom)
     model.update_status(StatusInfo(state=1, goal_id=1))
-    server = ViewServer(model, [], port=0, http_port=0, commands=None)
+    server = ViewServer(model, {}, port=0, http_port=0, commands=None)
     try:
         base = f"http://127.0.0.1:{server.http_port}"
         assert json.loads(urllib.request.urlopen(base + "/config.json").read())["commands"] is False

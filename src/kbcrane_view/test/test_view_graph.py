@@ -18,6 +18,7 @@ try:
 except ImportError:  # the layout before kbcrane_testing moved into kbcrane_base
     from kbcrane_testing.processes import Graph, NodeProcess
 
+from kbcrane_base.cdr import decode_joint_state
 from kbcrane_view.server import PAGE_TOPIC, SCENE_TOPIC
 from kbcrane_view.testing import browser_available, free_port, headless_chromium, view_cmd, wait_listening
 from kbcrane_view.ws_client import FoxgloveClient, decode_protobuf
@@ -62,9 +63,9 @@ def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_n
         rest = np.mean(states[-200:], axis=0)
         for page in pages[-5:]:
             np.testing.assert_allclose(page["position"], rest, atol=2e-3)  # the sim at rest, sensor noise
-        state_msgs = [m.json() for m in got if m.topic == f"{ns}/actuator_state"]
-        assert state_msgs and state_msgs[-1]["name"] == ["slew", "main", "knuckle"]
-        np.testing.assert_allclose(state_msgs[-1]["position"], rest, atol=2e-3)
+        state_msgs = [decode_joint_state(m.payload) for m in got if m.topic == f"{ns}/actuator_state"]
+        assert state_msgs and state_msgs[-1][1] == ["slew", "main", "knuckle"]
+        np.testing.assert_allclose(state_msgs[-1][2], rest, atol=2e-3)
         scene = next(m for m in reversed(got) if m.topic == SCENE_TOPIC)
         tool = next(e for e in decode_protobuf(scene.channel, scene.payload).entities if e.id == "tool")
         assert tool.spheres[0].pose.position.z > 1.0
