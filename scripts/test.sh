@@ -10,7 +10,7 @@ cd "$here"
 export PYTHONDONTWRITEBYTECODE=1
 export MPLBACKEND=Agg
 set +e
-"$here/scripts/isolated.sh" "$here/.venv/bin/python" -m pytest -p no:cacheprovider "$@"
+"$here/scripts/isolated.sh" "$here/.venv/bin/python" -m pytest -p no:cacheprovider --durations=25 "$@"
 code=$?
 set -e
 if [ "$code" -eq 5 ]; then echo "[test] no tests were collected: failing" >&2; exit 1; fi
