@@ -46,6 +46,17 @@ def _utc(seconds: float) -> str:
     return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(seconds))
 
 
+def _hand_written(md: Path) -> str:
+    """The text of ``md`` from its first "## " heading on ('' when none or no file)."""
+    if not md.exists():
+        return ""
+    lines = md.read_text().splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.startswith("## "):
+            return "".join(lines[i:])
+    return ""
+
+
 def main(src: str, json_out: str, md_out: str) -> int:
     """Merge ``src/*.json`` into ``json_out`` and ``md_out``.
 
@@ -87,7 +98,10 @@ def main(src: str, json_out: str, md_out: str) -> int:
         on.setdefault(m["machine"], []).append(f"{name} {m['date']}")
     md = [*(f"Measured on {m}: {'; '.join(entries)}." for m, entries in on.items()), "",
           "| bench | figure | value | target |", "| --- | --- | --- | --- |", *rows, ""]
-    Path(md_out).write_text("\n".join(md))
+    # The hand-written sections after the table (each starts with a "## " heading) are kept:
+    # they hold figures no bench JSON has (issue write-ups, compare_methods' tables).
+    kept = _hand_written(Path(md_out))
+    Path(md_out).write_text("\n".join(md) + ("\n" + kept if kept else ""))
     print("\n".join(md))
     return 0
 

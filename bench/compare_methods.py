@@ -19,7 +19,7 @@ after the plan's end). Figures per actuator: max |e| and RMS e (true position), 
 the settle time counting to the last), RMS du/dt of the valve input u [1/s], plan time, DONE.
 
 Usage: ``.venv/bin/python bench/compare_methods.py [--quick] [--json FILE] [--plots DIR]``
-(full: about 5 min on 2 cores; --quick: under a minute).
+(full: about 2 min on 2 cores; --quick: about a minute; --smoke: a few seconds, the test's).
 """
 
 from __future__ import annotations
@@ -223,7 +223,7 @@ def aggregate(runs: list[Run]) -> dict:
     }
 
 
-def compare(quick: bool, seed: int = 17) -> dict:
+def compare(quick: bool, seed: int = 17, smoke: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     ctrls = controllers()
     n = ctrls["paper"].n
@@ -232,11 +232,11 @@ def compare(quick: bool, seed: int = 17) -> dict:
     planner = PlannerConfig.from_params(path_params)
     demo = load_demo_path()
     demo_path = (np.asarray(demo.start, dtype=float), np.asarray(demo.waypoints, dtype=float))
-    out: dict = {"seed": seed, "quick": quick}
+    out: dict = {"seed": seed, "quick": quick, "smoke": smoke}
 
     # 1. The issue's mismatched crane on random waypoint lists (the "Must show" case).
-    n_paths = 3 if quick else 12
-    paths = random_paths(rng, planner, n_paths)
+    n_paths = 1 if smoke else 3 if quick else 12
+    paths = random_paths(rng, planner, n_paths, (2, 2) if smoke else (3, 5))
     mism = mismatch_draws(rng, n_paths, n)
     cases = [(crane(base, 300.0, 1.3, *mism[i]), paths[i]) for i in range(n_paths)]
     out["mismatched_random"] = {}
@@ -244,6 +244,9 @@ def compare(quick: bool, seed: int = 17) -> dict:
         runs = [run(cfg, sp, planner, path_params, *p, seed=i) for i, (sp, p) in enumerate(cases)]
         out["mismatched_random"][name] = aggregate(runs)
         print(f"  mismatched crane, random paths, {name}: done {out['mismatched_random'][name]['done_rate']:.2f}", flush=True)
+    out["names"] = list(ctrls["paper"].names)
+    if smoke:  # the test's run: the must-show section only
+        return out
 
     # 2. The grid: payload x friction x deadband mismatch, on the demo path and random lists.
     payloads = (0.0, 250.0, 500.0)
@@ -264,7 +267,6 @@ def compare(quick: bool, seed: int = 17) -> dict:
     out["demo_nominal"] = {name: aggregate([run(cfg, base, planner, path_params, *demo_path)]) for name, cfg in ctrls.items()}
     mis = crane(base, 300.0, 1.3, *mismatch_draws(rng, 1, n)[0])
     out["demo_mismatched"] = {name: aggregate([run(cfg, mis, planner, path_params, *demo_path)]) for name, cfg in ctrls.items()}
-    out["names"] = list(ctrls["paper"].names)
     return out
 
 
@@ -356,19 +358,22 @@ def plots(res: dict, directory: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="few cases (a test, under a minute)")
+    ap.add_argument("--quick", action="store_true", help="few cases (about a minute)")
+    ap.add_argument("--smoke", action="store_true", help="one short path on the mismatched crane (the test)")
     ap.add_argument("--seed", type=int, default=17)
     ap.add_argument("--json", help="write the figures to this JSON file")
     ap.add_argument("--plots", help="write PNG plots into this directory")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    res = compare(args.quick, args.seed)
+    res = compare(args.quick, args.seed, args.smoke)
     res["checks"] = checks(res)
     res["wall_s"] = round(time.perf_counter() - t0, 1)
     for key, title in (("mismatched_random", "mismatched crane (deadbands off by up to 0.03, 300 kg, friction x 1.3), random waypoint lists"),
                        ("grid", "payload 0/250/500 kg x friction x deadband mismatch, demo path and random lists"),
                        ("demo_nominal", "demo path, the crane file's crane"),
                        ("demo_mismatched", "demo path, mismatched crane (300 kg, friction x 1.3)")):
+        if key not in res:
+            continue
         print(f"\n### {title}\n\n{table(res[key], res['names'])}")
     print("\nchecks (issue 17, mismatched crane, random lists): " + json.dumps(res["checks"]))
     print(f"wall {res['wall_s']} s")

@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # The main job: run the simulated HMF 2020K4 through the demo path and report.
-#   scripts/demo.sh [--short] [--run-dir DIR] [--speed-scale S] [--override FILE ...]
+#   scripts/demo.sh [--short] [--run-dir DIR] [--speed-scale S] [--override FILE ...] [--beyond-paper]
 # Sets up when needed, starts the sim graph (path + control + sim nodes) inside a private
 # network namespace, records every kbcrane topic to MCAP, sends the demo waypoint list through
 # move_waypoints, waits, prints the summary table (per actuator: max |e|, RMS e, max |u|,
 # RMS du/dt, duration), writes the paper-like PNG plots (Figs 13-17 and the tool-point path),
 # then shuts the graph down. --short runs the first two segments only (the test suite uses it).
 # --override FILE (repeatable): a parameters file read after the crane file by every node, e.g. a
-# variant of the crane beside it in kbcrane_bringup/config/.
+# variant of the crane beside it in kbcrane_bringup/config/ (a bare name is looked up there).
+# --beyond-paper: the controller's options beyond the paper (--override beyond_paper.yaml).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 short=0; run_dir=""; speed=""; overrides=()
@@ -16,8 +17,9 @@ while [ $# -gt 0 ]; do
     --short) short=1; shift ;;
     --run-dir) run_dir="$2"; shift 2 ;;
     --speed-scale) speed="$2"; shift 2 ;;
-    --override) overrides+=(--override "$(realpath "$2")"); shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    --override) if [ -e "$2" ]; then overrides+=(--override "$(realpath "$2")"); else overrides+=(--override "$2"); fi; shift 2 ;;
+    --beyond-paper) overrides+=(--override beyond_paper.yaml); shift ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done

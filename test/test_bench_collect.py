@@ -57,3 +57,20 @@ def test_no_previous_results(tmp_path: Path) -> None:
     results = tmp_path / "results.json"
     assert collect.main(str(out), str(results), str(tmp_path / "results.md")) == 0
     assert list(json.loads(results.read_text())["benches"]) == ["sim"]
+
+
+def test_hand_written_sections_survive_a_rerun(tmp_path: Path) -> None:
+    """results.md's sections after the generated table ("## ..." headings) are kept."""
+    collect = _collect()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "sim.json").write_text(json.dumps({"rtf": 143.0}))
+    md = tmp_path / "results.md"
+    assert collect.main(str(out), str(tmp_path / "results.json"), str(md)) == 0
+    md.write_text(md.read_text() + "\n## Compared with the paper's method\n| a | b |\n\n## Another\ntext\n")
+    (out / "sim.json").write_text(json.dumps({"rtf": 150.0}))
+    assert collect.main(str(out), str(tmp_path / "results.json"), str(md)) == 0
+    text = md.read_text()
+    assert "| sim | rtf | 150 |  |" in text and "| sim | rtf | 143 |" not in text
+    assert text.count("## Compared with the paper's method\n| a | b |\n") == 1
+    assert text.endswith("## Another\ntext\n")

@@ -254,3 +254,101 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     assert len(pngs) >= 5, pngs
     assert (run_dir / "demo.mcap").stat().st_size > 10_000
     assert "max abs e" in result.stdout, result.stdout[-2000:] + result.stderr[-2000:]
+
+
+def _valve_entries(t: np.ndarray, u: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Entries of each valve into open (|u| >= 0.1 after |u| < 0.05) per segment (S, N); a
+    segment runs from edges[k] to edges[k + 1] (the last to the end of the recording)."""
+    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(edges) - 2)
+    out = np.zeros((len(edges) - 1, u.shape[1]), dtype=int)
+    for i in range(u.shape[1]):
+        closed = True
+        for s, v in zip(seg, np.abs(u[:, i])):
+            if closed and v >= 0.1:
+                out[s, i] += 1
+                closed = False
+            elif not closed and v < 0.05:
+                closed = True
+    return out
+
+
+def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
+    """max |e| (moving + 1 s) and the valve entries per segment of one goal of a recording."""
+    from kbcrane_base.params_file import load_node_params
+    from kbcrane_cli.summary import summarize
+    from kbcrane_path.planner import PlannerConfig, plan_waypoints
+
+    mine = run.sp_moving.astype(bool) & (run.sp_goal == goal_id)
+    t0, t1 = float(run.sp_t[mine][0]), float(run.sp_t[mine][-1])
+    summary = summarize(run.names, run.sp_t, run.sp_x, run.state_t, run.state_x, run.cmd_t, run.cmd_u,
+                        run.cmd_u_raw, window=(t0, t1 + 1.0))
+    print(summary.to_markdown())
+    plan = plan_waypoints(start, waypoints, PlannerConfig.from_params(load_node_params("kbcrane_path_node")))
+    edges = t0 + np.asarray(plan.segment_start_times)
+    keep = (run.cmd_t >= t0) & (run.cmd_t <= t_end)
+    entries = _valve_entries(run.cmd_t[keep], run.cmd_u[keep], edges)
+    return np.array([s.max_abs_e for s in summary.actuators]), entries
+
+
+def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
+    """Issue 17 on the sim graph: a crane whose valve deadbands are off from Table 5 by up to
+    0.03 (a seeded draw), with 300 kg and 30 % more friction. The preset beyond_paper.yaml on a
+    seeded random waypoint list: DONE, max |e| within 0.02 rad / 5 mm / 5 mm, at most 2 valve
+    entries into open per segment and actuator. Then the paper's method (the crane file's
+    controller, set at runtime) on a second list: still within 0.04 rad / 0.01 m."""
+    from kbcrane_base.params_file import load_node_params
+    from kbcrane_base.share import config_file
+
+    rng = np.random.default_rng(1717)
+    sim = load_node_params("kbcrane_sim_node")
+    off_out, off_in = rng.uniform(-0.03, 0.03, 3), rng.uniform(-0.03, 0.03, 3)
+    mismatched = {
+        "payload_mass": 300.0,
+        "valve_deadband_out": [float(v) for v in np.add(sim["valve_deadband_out"], off_out)],
+        "valve_deadband_in": [float(v) for v in np.add(sim["valve_deadband_in"], off_in)],
+        **{k: [float(v) * 1.3 for v in sim[k]] for k in ("friction_static", "friction_coulomb", "friction_viscous")},
+    }
+    preset = load_node_params("kbcrane_control_node", config_file("beyond_paper.yaml"), include_shared=False)
+    paper = load_node_params("kbcrane_control_node")
+    start = np.array([0.0, 1.5, 1.4])  # the sim's initial position (the middle of each range)
+    # Two seeded waypoint lists of two waypoints each in the inner 80 % of the position box.
+    lo, hi = np.array([-1.5, 1.32, 1.22]), np.array([1.5, 1.68, 1.58])
+    lo, hi = lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo)
+    span = np.array([0.5, 0.1, 0.1])  # short moves: the test's time budget
+    wps1 = [np.clip(start + rng.uniform(-span, span), lo, hi)]
+    wps1.append(np.clip(wps1[0] + rng.uniform(-span, span), lo, hi))
+    wps2 = [np.clip(wps1[-1] + rng.uniform(-span, span), lo, hi)]
+    wps1 = [w.round(3).tolist() for w in wps1]
+    wps2 = [w.round(3).tolist() for w in wps2]
+
+    graph = Graph(tmp_path, overrides={"sim": mismatched, "control": preset})
+    try:
+        rec = graph.start_recorder(tmp_path / "run.mcap")
+        with e2e_client(graph.ns) as client:
+            wait_graph_ready(client, graph)
+            res = client.move(wps1)
+            assert res.accepted, res.message
+            final = client.wait_done(res.goal_id, timeout=res.duration + 15.0)
+            assert final.state_name == "DONE", final.describe()
+            # The paper's method on the same crane: the crane file's controller values.
+            back = {k: paper[k] for k in ("k_p",)} | {k: [0.0] * 3 for k in ("deadband_band", "deadband_adapt_rate", "ff_lead")}
+            set_res = client.set_parameters("kbcrane_control_node", back)
+            assert set_res.success, set_res.message
+            res2 = client.move(wps2)
+            assert res2.accepted, res2.message
+            final2 = client.wait_done(res2.goal_id, timeout=res2.duration + 15.0)
+            print("paper's method on the mismatched crane:", final2.describe())
+        rec.signal(signal.SIGINT)
+        rec.proc.wait(15)
+        assert graph.all_alive(), graph.logs()
+    finally:
+        graph.stop()
+    run = load_run(tmp_path / "run.mcap")
+    goal2_t0 = float(run.sp_t[run.sp_moving.astype(bool) & (run.sp_goal == res2.goal_id)][0])
+    e1, entries1 = _goal_figures(run, res.goal_id, start, wps1, goal2_t0 - 0.5)
+    print("preset: max |e|", e1, "valve entries per segment", entries1.tolist())
+    assert e1[0] <= 0.02 and e1[1] <= 0.005 and e1[2] <= 0.005, e1
+    assert entries1.max() <= 2, entries1
+    e2, entries2 = _goal_figures(run, res2.goal_id, np.array(wps1[-1]), wps2, float(run.cmd_t[-1]))
+    print("paper's method: max |e|", e2, "valve entries per segment", entries2.tolist())
+    assert e2[0] <= 0.04 and e2[1] <= 0.01 and e2[2] <= 0.01, e2

@@ -135,7 +135,9 @@ kb_common_args() {
       # sets keys that section does not have; --override FILE (same layout as the crane file,
       # read after it) changes any key.
       -p) KB_ROS_ARGS+=(-p "$2"); shift 2 ;;
-      --override) KB_ROS_ARGS+=(--params-file "$(realpath "$2")"); shift 2 ;;
+      # A bare name that is not a file here is looked up beside the crane file (beyond_paper.yaml).
+      --override) if [ ! -f "$2" ] && [ -f "$(dirname "$PARAMS")/$2" ]; then KB_ROS_ARGS+=(--params-file "$(dirname "$PARAMS")/$2")
+                  else KB_ROS_ARGS+=(--params-file "$(realpath "$2")"); fi; shift 2 ;;
       *) KB_REST+=("$1"); shift ;;
     esac
   done

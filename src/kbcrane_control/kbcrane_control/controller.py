@@ -523,14 +523,19 @@ class Controller:
         """a_ref from the newest two setpoints [rad/s^2, m/s^2], held between new setpoints."""
         if sp is None or sp is self._sp_prev:
             return self._a_ref
-        prev, self._sp_prev = self._sp_prev, sp
-        if prev is not None:
-            t0 = prev.stamp if math.isfinite(prev.stamp) else prev.received
-            t1 = sp.stamp if math.isfinite(sp.stamp) else sp.received
-            if 0.0 < t1 - t0 <= self._a.cfg.setpoint_timeout:
-                self._a_ref = (sp.velocity - prev.velocity) / (t1 - t0)
-            else:
-                self._a_ref = np.zeros(self._a.n)
+        prev = self._sp_prev
+        if prev is None:
+            self._sp_prev = sp
+            return self._a_ref
+        t0 = prev.stamp if math.isfinite(prev.stamp) else prev.received
+        t1 = sp.stamp if math.isfinite(sp.stamp) else sp.received
+        if t1 - t0 <= 0.0:  # a repeat of the same instant: keep a_ref and the older setpoint
+            return self._a_ref
+        self._sp_prev = sp
+        if t1 - t0 <= self._a.cfg.setpoint_timeout:
+            self._a_ref = (sp.velocity - prev.velocity) / (t1 - t0)
+        else:  # a gap in the stream: no acceleration estimate across it
+            self._a_ref = np.zeros(self._a.n)
         return self._a_ref
 
     def _neutral(self, out: ControlOutput, reason: Reason) -> ControlOutput:

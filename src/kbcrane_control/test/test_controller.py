@@ -345,3 +345,67 @@ def test_invariants_random_sequences(events: list[tuple[float, bool, bool, float
             np.testing.assert_array_equal(out.error, out.x_ref - st_s.position)
         if out.status == Status.RUN:
             assert sp_s is not None and t - sp_s.received <= CFG.setpoint_timeout
+
+
+# -- the options beyond the paper (issue 17) ---------------------------------------------------
+def _preset() -> ControllerConfig:
+    from kbcrane_base.params_file import load_with_overrides
+
+    return ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, ("beyond_paper.yaml",)))
+
+
+def test_the_crane_file_is_the_papers_method_and_the_preset_is_not() -> None:
+    assert not CFG.beyond_paper
+    assert CFG.deadband_band == CFG.deadband_adapt_rate == CFG.ff_lead == (0.0, 0.0, 0.0)
+    p = _preset()
+    assert p.beyond_paper and p.validate() is None
+    assert p.k_p != CFG.k_p and all(w > p.u_tilde for w in p.deadband_band)
+    assert "deadband_band" in (p.replace(deadband_band=(0.1, -0.1, 0.1)).validate() or "")
+    assert "deadband_adapt_max" in (p.replace(deadband_adapt_max=(0.31, 0.31, 0.31)).validate() or "")
+
+
+def test_options_step_smooth_band_adaptation_and_hold() -> None:
+    """Small errors ramp the valve (no jump to the edge), a persistent error moves the edge in
+    use, HOLD keeps the adapted edge without adapting, and the result equals compensate_beyond."""
+    from kbcrane_control.deadband import compensate_beyond
+
+    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), extrapolation_horizon=0.005)
+    c = running(cfg)
+    x = X0 - np.array([0.002, 0.0005, 0.0002])  # u_raw = k_p e: 0.012, 0.0075, 0.005
+    out = c.step(0.001, state(0.001, x), sp(0.001))
+    assert out.u[0] < 0.05 < cfg.deadband_out[0]  # eq 34 would jump to u+ = 0.23
+    assert out.u[1] == 0.0 and out.u[2] == 0.0  # inside u~
+    d = np.zeros((3, 2))
+    ref = compensate_beyond(out.u_raw, cfg.deadband_out, cfg.deadband_in, cfg.u_tilde, cfg.deadband_band, d,
+                            X0 - x, np.zeros(3), cfg.deadband_adapt_max, 0.0)
+    np.testing.assert_array_equal(out.u, ref)
+    far = X0 - np.array([0.05, 0.004, 0.004])  # beyond the band, out side, persistent
+    for i in range(2, 1002):
+        c.step(i * 0.001, state(i * 0.001, far), sp(i * 0.001))
+    edges = c.adapted_deadband
+    np.testing.assert_allclose(edges[:, 0] - cfg.deadband_out, np.array(cfg.deadband_adapt_rate) * [0.05, 0.004, 0.004],
+                               rtol=0.01)
+    np.testing.assert_array_equal(edges[:, 1], cfg.deadband_in)
+    # HOLD (setpoint stale): the adapted edge is used, not moved.
+    t = 1.002 + cfg.setpoint_timeout + 0.01
+    out = c.step(t, state(t, far), None)
+    assert out.status == Status.HOLD
+    np.testing.assert_array_equal(c.adapted_deadband, edges)
+    assert out.u[1] == pytest.approx(edges[1, 0] + (1 - edges[1, 0]) * out.u_raw[1])
+
+
+def test_acceleration_feed_forward_from_the_setpoints() -> None:
+    """ff_lead: eq 29's v_ref becomes v_ref + tau * a_ref, a_ref from consecutive setpoints."""
+    cfg = CFG.replace(ff_lead=(0.01, 0.0, 0.0))
+    c = running(cfg)
+    c.step(0.002, state(0.002), sp(0.002, v=(0.01, 0.0, 0.0), stamp=0.002))
+    out = c.step(0.004, state(0.004), sp(0.004, v=(0.011, 0.0, 0.0), stamp=0.004))  # a_ref = 0.5 rad/s^2
+    assert out.u_raw[0] == pytest.approx((0.011 + 0.01 * 0.5) * cfg.v_ff_out[0], rel=1e-9)
+    held = sp(0.004, v=(0.011, 0.0, 0.0), stamp=0.004)
+    out = c.step(0.005, state(0.005), held)  # the same instant again: a_ref held; x_ref extrapolated 1 ms
+    e = 0.011 * 0.001
+    assert out.u_raw[0] == pytest.approx(e * cfg.k_p[0] + (0.011 + 0.005) * cfg.v_ff_out[0], rel=1e-9)
+    paper = running(CFG)
+    paper.step(0.002, state(0.002), sp(0.002, v=(0.01, 0.0, 0.0), stamp=0.002))
+    out = paper.step(0.004, state(0.004), sp(0.004, v=(0.011, 0.0, 0.0), stamp=0.004))
+    assert out.u_raw[0] == pytest.approx(0.011 * CFG.v_ff_out[0], rel=1e-12)  # the paper's eq 29
