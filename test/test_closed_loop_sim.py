@@ -54,3 +54,73 @@ def test_batch_copy_with_other_gains_differs(demo_run) -> None:
     assert r.objective[0] != r.objective[1]
     # Half the P gain tracks worse on the cylinders (the feed-forward carries both).
     assert r.rms_e[1, 1] > r.rms_e[0, 1]
+
+
+# -- issue 17: the preset beyond the paper on a crane that differs from its file -----------------
+def _mismatched_crane(rng: np.random.Generator):
+    from kbcrane_base.params_file import load_node_params
+    from kbcrane_sim.plant import SimParams
+
+    p = SimParams.from_params(load_node_params("kbcrane_sim_node"))
+    return p.replace(
+        payload_mass=300.0,
+        valve_deadband_out=tuple(np.add(p.valve_deadband_out, rng.uniform(-0.03, 0.03, 3))),
+        valve_deadband_in=tuple(np.add(p.valve_deadband_in, rng.uniform(-0.03, 0.03, 3))),
+        **{k: tuple(np.multiply(getattr(p, k), 1.3)) for k in ("friction_static", "friction_coulomb", "friction_viscous")},
+    )
+
+
+def _entries_per_segment(t: np.ndarray, u: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(edges) - 2)
+    out = np.zeros((len(edges) - 1, u.shape[1]), dtype=int)
+    for i in range(u.shape[1]):
+        closed = True
+        for s, v in zip(seg, np.abs(u[:, i])):
+            if closed and v >= 0.1:
+                out[s, i] += 1
+                closed = False
+            elif not closed and v < 0.05:
+                closed = True
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [5, 11])
+def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
+    """Issue 17's "Must show" on the ROS-free closed loop: deadbands off by up to 0.03, 300 kg,
+    friction x 1.3, a seeded random waypoint list. Preset: max |e| within 0.02 rad / 5 mm / 5 mm,
+    at most 2 valve entries into open per segment, RMS du/dt at most half the paper's, at the
+    goal within goal_tolerance after goal_time; the paper's method within 0.04 rad / 0.01 m."""
+    from kbcrane_base.params_file import load_node_params, load_with_overrides
+    from kbcrane_control.controller import ControllerConfig
+    from kbcrane_control.tuning.closed_loop import default_planner_config
+    from kbcrane_path.planner import plan_waypoints
+
+    rng = np.random.default_rng(seed)
+    sim = _mismatched_crane(rng)
+    planner = default_planner_config()
+    lo, hi = np.array(planner.limits.position_min), np.array(planner.limits.position_max)
+    lo, hi = lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo)
+    start = rng.uniform(lo, hi)
+    wps = [rng.uniform(lo, hi) for _ in range(2)]
+    path = load_node_params("kbcrane_path_node")
+    settle = float(path["goal_time"])
+    paper = ControllerConfig.from_params(load_node_params("kbcrane_control_node"))
+    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, ("beyond_paper.yaml",)))
+    runs = {name: run_closed_loop(controller=cfg, sim_params=sim, start=start, waypoints=wps, planner=planner,
+                                  settle=settle, record_every=1, seed=seed)
+            for name, cfg in (("paper", paper), ("preset", preset))}
+    edges = plan_waypoints(start, wps, planner).segment_start_times
+    for name, r in runs.items():
+        print(name, "max |e|", r.max_abs_e[0], "RMS du/dt", r.rms_du_dt[0], "final |e|", r.final_abs_e[0],
+              "entries", _entries_per_segment(r.trace.t, r.trace.u[:, 0], edges).max(axis=0))
+    p, b = runs["paper"], runs["preset"]
+    assert b.max_abs_e[0, 0] <= 0.02 and np.all(b.max_abs_e[0, 1:] <= 0.005), b.max_abs_e[0]
+    assert _entries_per_segment(b.trace.t, b.trace.u[:, 0], edges).max() <= 2
+    assert np.all(b.rms_du_dt[0] <= 0.5 * p.rms_du_dt[0]), (b.rms_du_dt[0], p.rms_du_dt[0])
+    # DONE as the path node decides it: within goal_tolerance of the last waypoint at some
+    # instant of the goal_time after the plan's end.
+    after = b.trace.t >= b.plan_duration
+    inside = np.all(np.abs(b.trace.x[after, 0] - wps[-1]) < np.asarray(path["goal_tolerance"]), axis=1)
+    assert inside.any(), np.abs(b.trace.x[after, 0] - wps[-1]).min(axis=0)
+    assert p.max_abs_e[0, 0] <= 0.04 and np.all(p.max_abs_e[0, 1:] <= 0.01), p.max_abs_e[0]
