@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from kbcrane_base.params_file import load_node_params
+from kbcrane_base.share import default_crane_file
 from kbcrane_commissioning.experiment import Identifier, IdentifyConfig
 from kbcrane_commissioning.output import write_parameters
 from kbcrane_commissioning.plant_io import SimPlantIO
@@ -30,6 +31,7 @@ from kbcrane_commissioning.testing import hidden_sim_params
 from kbcrane_control.controller import ControllerConfig
 from kbcrane_control.tuning.closed_loop import run_closed_loop
 from kbcrane_path.planner import PlannerConfig
+from kbcrane_sim.mechanics import natural_frequencies
 
 DEADBANDS = ("deadband_out", "deadband_in")
 
@@ -51,13 +53,21 @@ def closed_loop(sp, extra: Path | None, seed: int, only: tuple[str, ...] | None 
     return s
 
 
+def _modal_at_lowest_ring(sp, ax) -> float | None:  # noqa: ANN001
+    fitted = [r for r in ax.rings if r.fit.ok]
+    if not fitted:
+        return None
+    low = min(fitted, key=lambda r: r.fit.omega_n)
+    return float(natural_frequencies(sp, low.position)[ax.index])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     sp = hidden_sim_params(args.seed)
-    cfg = IdentifyConfig.from_params(load_node_params("kbcrane_identify"), load_node_params("kbcrane_control_node"))
+    cfg = IdentifyConfig.from_file()
     t0 = time.perf_counter()
     res = Identifier(SimPlantIO(sp, seed=args.seed), cfg).run()
     wall = time.perf_counter() - t0
@@ -69,14 +79,16 @@ def main() -> int:
         row = {
             "deadband_out": (ax.out.edge, sp.valve_deadband_out[i]), "deadband_in": (ax.inward.edge, sp.valve_deadband_in[i]),
             "v_max_out": (ax.out.top_speed, sp.limits.v_max_out[i]), "v_max_in": (ax.inward.top_speed, sp.limits.v_max_in[i]),
-            "omega_n": (ax.omega_n, None),
+            # the sim's modal analysis for this actuator where the reported (lowest) ring rang
+            "omega_n": (ax.omega_n, _modal_at_lowest_ring(sp, ax)),
         }
         out["axes"][ax.name] = row
-        print(f"{ax.name}: " + ", ".join(f"{k} {v[0]:.4f}" + (f" (hidden {v[1]:.4f})" if v[1] is not None else "")
+        print(f"{ax.name}: " + ", ".join(f"{k} {v[0]:.4f}" + (f" ({'modal at the pose' if k == 'omega_n' else 'hidden'} "
+                                                           f"{v[1]:.4f})" if v[1] is not None else "")
                                          for k, v in row.items()))
     with tempfile.TemporaryDirectory() as d:
         ident = Path(d) / "identified.yaml"
-        write_parameters(res, ident, "crane file")
+        write_parameters(res, ident, default_crane_file())
         before = closed_loop(sp, None, args.seed)
         after = closed_loop(sp, ident, args.seed, DEADBANDS)
         speeds = closed_loop(sp, ident, args.seed, (*DEADBANDS, "v_max_out", "v_max_in"))

@@ -12,8 +12,9 @@ Pure functions of sampled positions (numpy only; no rclpy, no sim). Units: t [s]
   needs to raise the pilot pressure (seconds at 1 % opening) hide the first flow, and a
   "smallest input that moves" found there would be high by a stiction-dependent amount.
 - Natural frequency: the free response after a valve stop, the solution of ``x'' + 2 zeta w x'
-  + w^2 (x - c) = 0`` under- or overdamped (:func:`fit_ringdown`), fitted by variable projection
-  (grid over w, zeta; amplitudes by least squares). Positions only: the hw node's CAN module
+  + w^2 (x - c) = -w^2 delta sign(x')`` (viscous and dry friction) under- or overdamped
+  (:func:`fit_ringdown`), fitted by variable projection (grid over w, zeta; amplitudes and the
+  friction offset by least squares). Whose mode a coupled ring is: :func:`energy_share`. Positions only: the hw node's CAN module
   reports no chamber pressures (the sim publishes ``effort``, the real crane's actuator_state
   need not), so nothing here relies on them.
 """
@@ -21,6 +22,7 @@ Pure functions of sampled positions (numpy only; no rclpy, no sim). Units: t [s]
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,7 +85,7 @@ class RingFit:
 
     omega_n: float  #: undamped natural frequency [rad/s]
     zeta: float  #: damping ratio (>= 1: overdamped, two real poles)
-    amplitude: float  #: largest excursion of the fitted response from its rest [rad or m]
+    amplitude: float  #: largest excursion of the fitted response from where it ends [rad or m]
     residual: float  #: RMS residual [rad or m]
     ok: bool
     reason: str = ""
@@ -91,14 +93,17 @@ class RingFit:
     offset: float = 0.0
     a: float = 0.0  #: coefficient of the first free-response basis function (:func:`free_basis`)
     b: float = 0.0  #: of the second
+    friction: float = 0.0  #: coefficient of the dry-friction basis (:func:`friction_basis`) [rad or m]
+    turns: tuple[float, ...] = ()  #: turning points, where dry friction reverses [s after t0]
+    t_end: float = math.inf  #: where the fitted window ends (the motion stuck or the record ended) [s]
 
     def model(self, t: ArrayLike) -> NDArray[np.float64]:
         """The fitted response at times ``t`` [s] (absolute, as the record's)."""
         tt = np.asarray(t, dtype=float) - self.t0
         if not math.isfinite(self.omega_n):
             return np.full_like(tt, self.offset)
-        b1, b2 = free_basis(tt, np.array([self.omega_n]), np.array([self.zeta]))
-        return self.offset + self.a * b1[0] + self.b * b2[0]
+        basis = ring_basis(tt, np.array([self.omega_n]), np.array([self.zeta]), self.turns)[0]
+        return basis @ np.array([self.offset, self.a, self.b, self.friction][:basis.shape[1]])
 
 
 #: Natural-frequency search range [rad/s]: the paper's cranes are 1-5 rad/s (Table 1); stiff oil
@@ -140,20 +145,51 @@ def free_basis(tt: NDArray[np.float64], w: NDArray[np.float64], z: NDArray[np.fl
     return b1, b2
 
 
-def _vp_residuals(tt: NDArray[np.float64], x: NDArray[np.float64], w: NDArray[np.float64],
-                  z: NDArray[np.float64], chunk: int = 256) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Residual sum of squares and coefficients (c, a, b) for every (w, zeta) pair (in chunks:
-    the basis of every pair at once would be (pairs, samples, 3))."""
-    if w.size > chunk:
-        parts = [_vp_residuals(tt, x, w[i:i + chunk], z[i:i + chunk], chunk) for i in range(0, w.size, chunk)]
-        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+def friction_basis(tt: NDArray[np.float64], w: NDArray[np.float64], z: NDArray[np.float64],
+                   turns: Sequence[float]) -> NDArray[np.float64]:
+    """Response to dry friction that reverses at each turning point, per unit friction offset.
+
+    Coulomb friction ``F`` against the motion adds ``-w^2 delta sign(x')`` (``delta = F / k``)
+    to the mode's equation; ``sign(x')`` is constant between turning points and steps by 2 at
+    each. Its response is the sum of the mode's step responses ``h(t - t_k)`` (``h = 1 - b1 -
+    zeta b2`` of :func:`free_basis`), alternating in sign: linear in ``delta`` for a given
+    (w, zeta), so it joins the variable projection as a fourth basis function. The constant
+    part before the first turn is the offset's.
+    :returns: (P, N).
+    """
+    out = np.zeros((w.size, tt.size))
+    sign = 1.0
+    for tk in turns:
+        m = tt >= tk
+        if m.any():
+            c1, c2 = free_basis(tt[m] - tk, w, z)
+            out[:, m] += sign * (1.0 - c1 - z[:, None] * c2)
+        sign = -sign
+    return out
+
+
+def ring_basis(tt: NDArray[np.float64], w: NDArray[np.float64], z: NDArray[np.float64],
+               turns: Sequence[float] = ()) -> NDArray[np.float64]:
+    """(P, N, 3 or 4): constant, the two free solutions, and with ``turns`` the friction basis."""
     b1, b2 = free_basis(tt, w, z)
-    basis = np.empty((w.size, tt.size, 3))
-    basis[:, :, 0] = 1.0
-    basis[:, :, 1] = b1
-    basis[:, :, 2] = b2
+    cols = [np.ones_like(b1), b1, b2]
+    if len(turns):
+        cols.append(friction_basis(tt, w, z, turns))
+    return np.stack(cols, axis=2)
+
+
+def _vp_residuals(tt: NDArray[np.float64], x: NDArray[np.float64], w: NDArray[np.float64],
+                  z: NDArray[np.float64], turns: Sequence[float] = (), chunk: int = 256
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Residual sum of squares and linear coefficients (c, a, b[, friction]) for every (w, zeta)
+    pair (in chunks: the basis of every pair at once would be (pairs, samples, 4))."""
+    if w.size > chunk:
+        parts = [_vp_residuals(tt, x, w[i:i + chunk], z[i:i + chunk], turns, chunk) for i in range(0, w.size, chunk)]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    basis = ring_basis(tt, w, z, turns)
+    nb = basis.shape[2]
     bt = basis.transpose(0, 2, 1)
-    gram = bt @ basis + 1e-12 * np.eye(3)
+    gram = bt @ basis + 1e-12 * np.eye(nb)
     rhs = bt @ x
     coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
     fit = basis @ coef[..., None]
@@ -168,39 +204,49 @@ def slowest_decay(omega_n: float, zeta: float) -> float:
     return omega_n * (zeta - math.sqrt(zeta**2 - 1.0))
 
 
-def fit_ringdown(t: ArrayLike, x: ArrayLike, noise: float, min_amplitude_ratio: float = 8.0) -> RingFit:
-    """Fit the free response of a second-order mode after a valve stop, under- or overdamped.
-
-    Valve closed, the actuator's mass on its oil column is ``x'' + 2 zeta w x' + w^2 (x - c) = 0``
-    (eqs 3-6 linearised about the holding pressure: ``w^2 = k / m`` with the hydraulic stiffness
-    ``k = beta (A_a^2 / V_a + A_b^2 / V_b)``). Its solution ``x = c + a b1(t) + b b2(t)``
-    (:func:`free_basis`) covers the ring (zeta < 1) and the stop without a ring (zeta >= 1: two
-    real poles, ``w = sqrt(p1 p2)``, ``zeta = (p1 + p2) / (2 w)``), so a heavily damped crane still
-    gives a frequency: the slow pole ``k / c`` shows in the creep back to rest, the fast one
-    ``c / m`` in how abruptly the motion ends. Fitted by variable projection: a grid over
-    (w, zeta), refined; (c, a, b) by linear least squares at each point.
-
-    :param t: times [s], starting where the response is free (the valve closed).
-    :param x: positions [rad or m].
-    :param noise: sensor noise std (:func:`noise_std`) [rad or m].
-    :param min_amplitude_ratio: the response's excursion must exceed this many noise stds.
-    :returns: the fit; ``ok`` False when the response is below the noise, first order (the fit
-        runs to the edge of the search), decays before half an undamped period rises above the
-        noise, or the model does not fit.
-    """
+def smooth(t: ArrayLike, x: ArrayLike, width: float = 0.01) -> NDArray[np.float64]:
+    """Moving average over ``width`` [s] (the ends, where the window is cut, left raw)."""
     ta = np.asarray(t, dtype=float)
     xa = np.asarray(x, dtype=float)
-    if ta.size < 20:
-        return RingFit(math.nan, math.nan, 0.0, math.nan, False, "record too short")
-    # 4 ms samples (13 per period at 120 rad/s) keep the grid affordable.
-    step = max(1, int(round(0.004 / max(float(np.median(np.diff(ta))), 1e-6))))
-    tt = ta[::step] - ta[0]
-    xx = xa[::step]
-    floor = max(noise, 1e-12)
-    w_lo = max(OMEGA_RANGE[0], 2 * math.pi / (4 * max(tt[-1], 1e-3)))  # a quarter period inside
-    w_grid = np.geomspace(w_lo, OMEGA_RANGE[1], 70)
+    k = max(1, int(round(width / max(float(np.median(np.diff(ta))) if ta.size > 1 else 1.0, 1e-6))))
+    if k < 2 or xa.size <= k:
+        return xa.copy()
+    xs = np.convolve(xa, np.ones(k) / k, mode="same")
+    h = k // 2
+    xs[:h] = xa[:h]
+    xs[xa.size - h:] = xa[xa.size - h:]
+    return xs
+
+
+def turning_points(x: ArrayLike, threshold: float) -> list[int]:
+    """Indices of the turning points of a (smoothed) record: extremes that the record then
+    leaves the other way by more than ``threshold`` (hysteresis, so noise makes none)."""
+    xs = np.asarray(x, dtype=float)
+    turns: list[int] = []
+    d = 0
+    ext = 0
+    for j in range(1, xs.size):
+        if d == 0:
+            if abs(xs[j] - xs[0]) > threshold:
+                d = 1 if xs[j] > xs[0] else -1
+                ext = int(np.argmax(xs[:j + 1]) if d > 0 else np.argmin(xs[:j + 1]))
+        elif d * (xs[j] - xs[ext]) >= 0:
+            ext = j
+        elif d * (xs[ext] - xs[j]) > threshold:
+            turns.append(ext)
+            d = -d
+            ext = j
+    return turns
+
+
+def _vp_fit(tt: NDArray[np.float64], xx: NDArray[np.float64], w_lo: float, turns: Sequence[float],
+            w_hi: float = OMEGA_RANGE[1], points: int = 70) -> tuple[float, float, list[float], float]:
+    """Best (omega_n, zeta, linear coefficients, residual sum of squares) over the grid
+    (``points`` frequencies from ``w_lo`` to ``w_hi``, every :data:`ZETA_GRID` damping), refined."""
+    w_grid = np.geomspace(w_lo, w_hi, points)
     W, Z = np.meshgrid(w_grid, ZETA_GRID, indexing="ij")
-    rss, _ = _vp_residuals(tt, xx, W.ravel(), Z.ravel())
+    # The coarse grid on every other sample (8 ms): its job is only the basin.
+    rss, _ = _vp_residuals(tt[::2], xx[::2], W.ravel(), Z.ravel(), turns)
     best = int(np.argmin(rss))
     w0, z0 = float(W.ravel()[best]), float(Z.ravel()[best])
     # Refine on a finer local grid (four times, halving the span; zeta in ratio, as the grid).
@@ -209,21 +255,127 @@ def fit_ringdown(t: ArrayLike, x: ArrayLike, noise: float, min_amplitude_ratio: 
         wf = np.clip(w0 * np.exp(np.linspace(-span_w, span_w, 15)), w_lo, OMEGA_RANGE[1])
         zf = np.clip(z0 * np.exp(np.linspace(-span_z, span_z, 15)), 0.002, ZETA_MAX)
         W2, Z2 = np.meshgrid(wf, zf, indexing="ij")
-        rss2, coef2 = _vp_residuals(tt, xx, W2.ravel(), Z2.ravel())
+        rss2, coef2 = _vp_residuals(tt, xx, W2.ravel(), Z2.ravel(), turns)
         j = int(np.argmin(rss2))
         w0, z0 = float(W2.ravel()[j]), float(Z2.ravel()[j])
-        c, a, b = (float(v) for v in coef2[j])
-        res = math.sqrt(float(rss2[j]) / tt.size)
+        coef = [float(v) for v in coef2[j]]
+        rss_min = float(rss2[j])
         span_w, span_z = span_w / 2, span_z / 2
-    b1, b2 = free_basis(tt, np.array([w0]), np.array([z0]))
-    amp = float(np.max(np.abs(a * b1[0] + b * b2[0])))
-    out = dict(omega_n=w0, zeta=z0, amplitude=amp, residual=res, t0=float(ta[0]), offset=c, a=a, b=b)
+    return w0, z0, coef, rss_min
+
+
+def _best_model(ta: NDArray[np.float64], xs: NDArray[np.float64], tt: NDArray[np.float64],
+                xx: NDArray[np.float64], n_raw: int, threshold: float, floor: float, coulomb: bool,
+                viscous: tuple[float, float, list[float], float] | None = None
+                ) -> tuple[float, float, list[float], float, tuple[float, ...]]:
+    """The viscous fit of the window ``tt`` (the first ``n_raw`` raw samples, smoothed ``xs``;
+    ``viscous`` when already fitted), or with dry friction where the record turns and the
+    friction term earns its coefficient."""
+    w_lo = max(OMEGA_RANGE[0], 2 * math.pi / (4 * max(float(tt[-1]), 1e-3)))  # a quarter period inside
+    w0, z0, coef, rss = viscous if viscous is not None else _vp_fit(tt, xx, w_lo, ())
+    turn_idx = turning_points(xs[:n_raw], threshold) if coulomb else []
+    if not turn_idx:
+        return w0, z0, coef, rss, ()
+    turns = tuple(float(ta[j] - ta[0]) for j in turn_idx)
+    # Friction moves the frequency far less than the damping: search +-40 % about the viscous
+    # fit's (the costly basis, one step response per turn, on a fifth of the grid).
+    lo, hi = max(w_lo, w0 / 1.4), min(OMEGA_RANGE[1], w0 * 1.4)
+    if not lo < hi:
+        return w0, z0, coef, rss, ()
+    fw, fz, fc, frss = _vp_fit(tt, xx, lo, turns, hi, 15)
+    # It must lower the residual by more than an extra coefficient buys from noise alone.
+    if rss - frss > 25.0 * floor**2 and lo * 1.001 < fw < hi * 0.999:
+        return fw, fz, fc, frss, turns
+    return w0, z0, coef, rss, ()
+
+
+def fit_ringdown(t: ArrayLike, x: ArrayLike, noise: float, min_amplitude_ratio: float = 8.0,
+                 coulomb: bool = True) -> RingFit:
+    """Fit the free response of a second-order mode after a valve stop, under- or overdamped,
+    with dry friction.
+
+    Valve closed, the actuator's mass on its oil column is ``x'' + 2 zeta w x' + w^2 (x - c) =
+    -w^2 delta sign(x')`` (eqs 3-6 linearised about the holding pressure: ``w^2 = k / m`` with
+    the hydraulic stiffness ``k = beta (A_a^2 / V_a + A_b^2 / V_b)``; ``delta = F_c / k`` the
+    Coulomb friction's offset). The solution is ``x = c + a b1(t) + b b2(t) + delta g(t)``
+    (:func:`free_basis`, :func:`friction_basis` with the record's turning points); under- or
+    overdamped, so a heavily damped crane still gives a frequency (the slow pole ``k / c``
+    shows in the creep back to rest, the fast one ``c / m`` in how abruptly the motion ends).
+    Dry friction is why it is there: the seals' and the slew bearing's friction band
+    ``+-delta`` is a good part of a ring's amplitude, and a viscous-only model fitted to such a
+    ring is biased either way (an exponential envelope bent to the friction's linear decay, an
+    offset that jumps at each turn; figures in bench/results.md). Stiction ends the
+    motion at a turning point where the model would carry on, so the fit ends where the
+    record comes to rest. Fitted by variable projection: a grid over (w, zeta), refined; the
+    linear coefficients by least squares at each point.
+
+    :param t: times [s], starting where the response is free (the valve closed).
+    :param x: positions [rad or m].
+    :param noise: sensor noise std (:func:`noise_std`) [rad or m].
+    :param min_amplitude_ratio: the response's excursion must exceed this many noise stds.
+    :param coulomb: fit the dry-friction term (False: the viscous-only model).
+    :returns: the fit; ``ok`` False when the response is below the noise, first order (the fit
+        runs to the edge of the search), decays before half an undamped period rises above the
+        noise, or the model does not fit.
+    """
+    ta = np.asarray(t, dtype=float)
+    xa = np.asarray(x, dtype=float)
+    if ta.size < 20:
+        return RingFit(math.nan, math.nan, 0.0, math.nan, False, "record too short")
+    floor = max(noise, 1e-12)
+    xs = smooth(ta, xa)
+    # 4 ms samples (13 per period at 120 rad/s) keep the grid affordable.
+    step = max(1, int(round(0.004 / max(float(np.median(np.diff(ta))), 1e-6))))
+    tt = ta[::step] - ta[0]
+    xx = xa[::step]
+    threshold = 4.0 * floor
+    # Where the motion ends: the last sample farther than the threshold from the final rest.
+    rest = float(np.median(xs[-max(5, xs.size // 20):]))
+    far = np.nonzero(np.abs(xs - rest) > threshold)[0]
+    cut = int(far[-1]) + 1 if far.size else xa.size
+    n_cut = (cut + step - 1) // step
+    w_lo = max(OMEGA_RANGE[0], 2 * math.pi / (4 * max(float(tt[-1]), 1e-3)))  # a quarter period inside
+    viscous = _vp_fit(tt, xx, w_lo, ())
+    best = None
+    if math.sqrt(viscous[3] / tt.size) <= 2.0 * floor:
+        best = (*viscous, ())  # the viscous mode explains the whole record to the noise
+        j_end = xa.size
+    elif n_cut >= 20 and n_cut < 0.9 * tt.size:
+        # Stiction can end the motion where the model would carry on (at a turning point):
+        # fit up to the end of the motion; if that fit, carried on, leaves the still tail, the
+        # motion stuck and the window stays cut; else the tail is the mode's own rest.
+        best = _best_model(ta, xs, tt[:n_cut], xx[:n_cut], cut, threshold, floor, coulomb)
+        tail = ring_basis(tt[n_cut:], np.array([best[0]]), np.array([best[1]]), best[4])[0] @ np.array(best[2])
+        if np.max(np.abs(tail - xs[::step][n_cut:])) <= 2.0 * threshold:
+            best = None
+        else:
+            tt, xx, j_end = tt[:n_cut], xx[:n_cut], cut
+    if best is None:
+        j_end = xa.size
+        best = _best_model(ta, xs, tt, xx, xa.size, threshold, floor, coulomb, viscous)
+    w0, z0, coef, rss_min, turns = best
+    w_lo = max(OMEGA_RANGE[0], 2 * math.pi / (4 * max(float(tt[-1]), 1e-3)))  # as _best_model's
+    res = math.sqrt(rss_min / tt.size)
+    c, a, b = coef[:3]
+    fr = coef[3] if len(coef) > 3 else 0.0
+    model = ring_basis(tt, np.array([w0]), np.array([z0]), turns)[0] @ np.array(coef)
+    amp = float(np.max(np.abs(model - model[-1])))
+    out = dict(omega_n=w0, zeta=z0, amplitude=amp, residual=res, t0=float(ta[0]), offset=c, a=a, b=b,
+               friction=fr, turns=turns, t_end=float(ta[j_end - 1]))
     if amp < min_amplitude_ratio * floor:
         return RingFit(**{**out, "omega_n": math.nan}, ok=False,
                        reason=f"no response above the noise (amplitude {amp:.2g} < {min_amplitude_ratio:g} x noise {floor:.2g})")
     if z0 >= 0.999 * ZETA_MAX or w0 >= 0.999 * OMEGA_RANGE[1] or w0 <= 1.001 * w_lo:
         return RingFit(**{**out, "omega_n": math.nan}, ok=False,
                        reason=f"no second-order response (fit at the search edge: omega_n {w0:.3g}, zeta {z0:.2f})")
+    if z0 > 1.0:
+        # Overdamped: both real poles must show (x = c + A_s exp(-p_s t) + A_f exp(-p_f t)); a
+        # first-order creep fits any fast pole with a part below the noise.
+        g = w0 * math.sqrt(z0**2 - 1.0)
+        part = min(abs(a / 2 + b * w0 / (2 * g)), abs(a / 2 - b * w0 / (2 * g)))
+        if part < min_amplitude_ratio * floor:
+            return RingFit(**{**out, "omega_n": math.nan}, ok=False,
+                           reason=f"first order, no second pole above the noise (its part {part:.2g})")
     # The response must stay above 3 x noise for half an undamped period (half a damped one
     # when it rings): else the mode's time scale is not in the record.
     visible = math.log(amp / (3 * floor)) / slowest_decay(w0, z0)
@@ -238,20 +390,37 @@ def fit_ringdown(t: ArrayLike, x: ArrayLike, noise: float, min_amplitude_ratio: 
 
 
 def mode_share(t: ArrayLike, x_other: ArrayLike, fit: RingFit) -> float:
-    """How much a coupled actuator moves in the fitted mode, relative to the fitted actuator:
-    the excursion of the same free response (``fit``'s omega_n, zeta; own c, a, b by least
-    squares) in ``x_other`` over ``fit.amplitude``. Above 1 the mode is mostly the other
-    actuator's (the kinetic-energy share :func:`kbcrane_sim.mechanics.natural_frequencies` uses,
-    with stroke as the proxy): main and knuckle share the arm's coupled modes (Table 1 gives one
-    per actuator), and a stop of one rings the other's mode too."""
+    """How far a coupled actuator strokes in the fitted mode, relative to the fitted actuator:
+    the excursion of the same response (``fit``'s omega_n, zeta and turning points; own linear
+    coefficients by least squares) in ``x_other`` over ``fit.amplitude``, within the fitted
+    window. Main and knuckle share the arm's coupled modes (Table 1 gives one per actuator), and
+    a stop of one rings the other's mode too; :func:`energy_share` says whose mode it is."""
     if not fit.ok or fit.amplitude <= 0:
         return math.nan
-    ta = np.asarray(t, dtype=float) - fit.t0
-    xo = np.asarray(x_other, dtype=float)
-    b1, b2 = free_basis(ta, np.array([fit.omega_n]), np.array([fit.zeta]))
-    basis = np.stack([np.ones_like(ta), b1[0], b2[0]], axis=1)
+    ta = np.asarray(t, dtype=float)
+    keep = ta <= fit.t_end
+    tt = ta[keep] - fit.t0
+    xo = np.asarray(x_other, dtype=float)[keep]
+    if tt.size < 3:
+        return math.nan
+    basis = ring_basis(tt, np.array([fit.omega_n]), np.array([fit.zeta]), fit.turns)[0]
     coef, *_ = np.linalg.lstsq(basis, xo, rcond=None)
-    return float(np.max(np.abs(basis[:, 1:] @ coef[1:]))) / fit.amplitude
+    m = basis @ coef
+    return float(np.max(np.abs(m - m[-1]))) / fit.amplitude
+
+
+def energy_share(stroke_ratio: float, stiffness_ratio: float = 1.0) -> float:
+    """Share of a coupled mode's energy in the other actuator, from its stroke relative to the
+    fitted one's (:func:`mode_share`) and the hydraulic stiffness ratio ``k_other / k_own``.
+
+    The hydraulic springs act on each cylinder alone (K diagonal in actuator space), so in a
+    mode ``K phi = w^2 M phi`` the kinetic-energy share ``phi_i (M phi)_i`` of actuator ``i``
+    that :func:`kbcrane_sim.mechanics.natural_frequencies` assigns modes by equals its spring's
+    share ``k_i phi_i^2 / sum_j k_j phi_j^2``; no mass matrix needed. Above 0.5 the mode is the
+    other actuator's.
+    """
+    e = stiffness_ratio * stroke_ratio**2
+    return e / (1.0 + e) if math.isfinite(e) else math.nan
 
 
 def free_response_start(t: ArrayLike, x: ArrayLike, t_stop: float, min_delay: float = 0.05,

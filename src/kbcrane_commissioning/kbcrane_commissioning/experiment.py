@@ -14,8 +14,13 @@ Per actuator (the others held neutral), from motion alone:
    run at ``ring_fraction`` through the pose, valve to neutral, record ``ring_time``; fit the
    free response of a second-order mode, under- or overdamped
    (:func:`~kbcrane_commissioning.estimators.fit_ringdown`). Main and knuckle share the arm's
-   coupled modes: a fit whose mode moves the other one more
-   (:func:`~kbcrane_commissioning.estimators.mode_share` > 1) is the other's and is left out. The lowest fitted frequency is the estimate (Table 1's "low
+   coupled modes: a fit whose mode carries more of its energy in the other one's oil column
+   (:func:`~kbcrane_commissioning.estimators.energy_share` > 0.5, from both cylinders' strokes in
+   the mode and the cylinders' hydraulic stiffness ratio) is the other's and is left out. The
+   knuckle rings with the main held retracted (:attr:`IdentifyConfig.partner_pose`): the main's
+   oil column is shortest there, so the arm's low mode is the knuckle's own rather than the
+   main's (the sim's modal sweep: the knuckle's share of it is largest with the main retracted
+   and the knuckle near either end). The lowest fitted frequency is the estimate (Table 1's "low
    estimates" feed eq 17's a_max, so the lowest is the safe one).
 
 Safety, checked on every sample while commanding (:class:`Identifier`): the commanded actuator
@@ -42,7 +47,17 @@ from numpy.typing import NDArray
 from kbcrane_base.limits import ActuatorLimits
 from kbcrane_base.param_values import ConfigError
 
-from .estimators import LineFit, RingFit, fit_deadband, fit_ringdown, free_response_start, mode_share, noise_std, slope
+from .estimators import (
+    LineFit,
+    RingFit,
+    energy_share,
+    fit_deadband,
+    fit_ringdown,
+    free_response_start,
+    mode_share,
+    noise_std,
+    slope,
+)
 from .plant_io import PlantFault, PlantIO
 
 #: Actuators that share the arm's coupled modes (main and knuckle; the slew is decoupled): a
@@ -84,7 +99,17 @@ class IdentifyConfig:
     ring_fraction: float = 0.8
     ring_run: tuple[float, ...] = (3.0, 1.2, 1.2)  #: run before the stop [s]
     ring_time: tuple[float, ...] = (5.0, 3.0, 3.0)  #: record after the stop [s]
-    ring_poses: tuple[float, ...] = (0.3, 0.7)  #: stop poses as fractions of the guarded range
+    #: stop poses per actuator as fractions of its guarded range (the knuckle near its ends,
+    #: where its share of the low mode is largest)
+    ring_poses: tuple[tuple[float, ...], ...] = ((0.3, 0.7), (0.3, 0.7), (0.1, 0.9))
+    #: per actuator: where its coupled partner (:data:`COUPLED`) is held during its ring-downs, a
+    #: fraction of the partner's guarded range (None: where it is). The main retracted for the
+    #: knuckle.
+    partner_pose: tuple[float | None, ...] = (None, None, 0.0)
+    #: cylinder geometry for the hydraulic stiffness ratio of coupled actuators
+    #: (:meth:`stiffness`): the crane file's areas (``/**``) and the sim section's chamber
+    #: volumes, stroke ends and counterbalance sides; None: not in the file (stroke ratio alone)
+    geometry: Mapping[str, tuple[float, ...]] | None = None
     overspeed: float = 2.0  #: abort above this times the expected speed (+15 % of top speed), over 0.1 s
     #: (the slew's stick-slip through its counterbalance valves peaks near twice its mean speed)
     brake_time: float = 0.25  #: stop this long before the guard at the current speed [s]
@@ -93,6 +118,13 @@ class IdentifyConfig:
     @property
     def n(self) -> int:
         return len(self.names)
+
+    def partner(self, i: int) -> int | None:
+        """The coupled actuator held at :attr:`partner_pose` during ``i``'s ring-downs, or None."""
+        other = COUPLED.get(self.names[i])
+        if other not in self.names or i >= len(self.partner_pose) or self.partner_pose[i] is None:
+            return None
+        return self.names.index(other)
 
     def guard(self, i: int) -> tuple[float, float]:
         """The allowed range of actuator ``i``: position limits minus the margin."""
@@ -109,11 +141,27 @@ class IdentifyConfig:
                 return f"margin of '{self.names[i]}' ({self.margin[i]}) leaves no range inside its limits"
             if not (0 <= self.deadband_out[i] < 1 and -1 < self.deadband_in[i] <= 0):
                 return f"deadbands of '{self.names[i]}' out of range"
-        if len(self.ring_poses) < 2:
-            return "ring-downs need two or more poses"
+        for i in self.axes:
+            poses = self.ring_poses[i] if i < len(self.ring_poses) else ()
+            if len(poses) < 2 or any(not 0 <= p <= 1 for p in poses):
+                return f"ring-downs of '{self.names[i]}' need two or more poses in [0, 1]"
         if any(not 0 < f <= 1 for f in self.fractions) or len(self.fractions) < 2:
             return "fractions must be two or more values in (0, 1]"
         return None
+
+    def stiffness(self, x: Sequence[float]) -> NDArray[np.float64] | None:
+        """Hydraulic spring rate per actuator with the valves closed, over the oil's bulk
+        modulus (which cancels in a ratio) [m^4/m^3]: ``sum A^2 / V`` over the chambers a
+        counterbalance valve traps (eqs 4-6; kbcrane_sim.mechanics.hydraulic_stiffness).
+        None without the geometry."""
+        g = self.geometry
+        if g is None:
+            return None
+        xa = np.asarray(x, dtype=float)
+        va = np.asarray(g["dead_volume_a"]) + np.asarray(g["area_out"]) * (xa - np.asarray(g["stop_min"]))
+        vb = np.asarray(g["dead_volume_b"]) + np.asarray(g["area_in"]) * (np.asarray(g["stop_max"]) - xa)
+        return (np.asarray(g["cb_side_a"], dtype=float) * np.asarray(g["area_out"]) ** 2 / va
+                + np.asarray(g["cb_side_b"], dtype=float) * np.asarray(g["area_in"]) ** 2 / vb)
 
     def u_for(self, i: int, direction: int, fraction: float) -> float:
         """Eq 34 for an opening fraction above the file's deadband, capped at ``speed_cap``."""
@@ -133,9 +181,10 @@ class IdentifyConfig:
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any], control: Mapping[str, Any], axes: Sequence[str] | None = None,
-                    **settings: Any) -> IdentifyConfig:
-        """From the crane file: ``params`` the ``/**`` values (limits), ``control`` the
-        controller's section (deadbands). ``axes`` by name (default all).
+                    sim: Mapping[str, Any] | None = None, **settings: Any) -> IdentifyConfig:
+        """From the crane file: ``params`` the ``/**`` values (limits, areas), ``control`` the
+        controller's section (deadbands), ``sim`` the sim section (cylinder chamber geometry
+        for :meth:`stiffness`; optional). ``axes`` by name (default all).
 
         :raises ConfigError: naming the bad value.
         """
@@ -153,15 +202,35 @@ class IdentifyConfig:
         span = np.asarray(lim.position_max) - np.asarray(lim.position_min)
         margin = settings.pop("margin", None)
         margin_t = tuple(float(m) for m in (margin if margin is not None else 0.05 * span))
+        geometry = None
+        keys_sim = ("dead_volume_a", "dead_volume_b", "stop_min", "stop_max", "cb_side_a", "cb_side_b")
+        if sim is not None and all(k in sim for k in keys_sim) and all(k in params for k in ("area_out", "area_in")):
+            geometry = {k: tuple(float(v) for v in sim[k]) for k in keys_sim}
+            geometry.update({k: tuple(float(v) for v in params[k]) for k in ("area_out", "area_in")})
+            if any(len(v) != n for v in geometry.values()):
+                raise ConfigError(f"cylinder geometry ({', '.join(geometry)}) needs {n} values each")
         cfg = cls(
             names=lim.names, units=lim.units, position_min=lim.position_min, position_max=lim.position_max,
             v_max_out=lim.v_max_out, v_max_in=lim.v_max_in, deadband_out=db_out, deadband_in=db_in,
-            omega_n=lim.omega_n, axes=tuple(names.index(a) for a in chosen), margin=margin_t, **settings,
+            omega_n=lim.omega_n, axes=tuple(names.index(a) for a in chosen), margin=margin_t, geometry=geometry,
+            **settings,
         )
         reason = cfg.validate()
         if reason is not None:
             raise ConfigError(reason)
         return cfg
+
+    @classmethod
+    def from_file(cls, path: str | None = None, axes: Sequence[str] | None = None, **settings: Any) -> IdentifyConfig:
+        """From a crane parameters file (default the installed crane file): its ``/**``, control
+        and sim sections (:meth:`from_params`).
+
+        :raises ConfigError: naming the bad value; ParamsFileError: the file.
+        """
+        from kbcrane_base.params_file import load_node_params
+
+        return cls.from_params(load_node_params("kbcrane_identify", path), load_node_params("kbcrane_control_node", path),
+                               axes, sim=load_node_params("kbcrane_sim_node", path), **settings)
 
 
 # ---------------------------------------------------------------- plan (for --dry-run)
@@ -191,7 +260,12 @@ def plan_motions(cfg: IdentifyConfig) -> list[PlannedMotion]:
                 out.append(PlannedMotion(name, "velocity", u, t, d * cfg.expected_speed(i, u) * t,
                                          f"settle {cfg.settle[i]:g} s, window {cfg.window[i]:g} s"))
         lo, hi = cfg.guard(i)
-        for p in cfg.ring_poses:
+        partner = cfg.partner(i)
+        if partner is not None:
+            plo, phi = cfg.guard(partner)
+            out.append(PlannedMotion(cfg.names[partner], "position", 0.0, 0.0, 0.0,
+                                     f"held at {plo + cfg.partner_pose[i] * (phi - plo):.3f} during {name}'s ring-downs"))
+        for p in cfg.ring_poses[i]:
             for d in (1, -1):
                 u = cfg.u_for(i, d, cfg.ring_fraction)
                 out.append(PlannedMotion(name, "ring", u, cfg.ring_run[i] + cfg.ring_time[i],
@@ -235,6 +309,8 @@ class RingRecord:
     t_stop: float
     start: int  #: index where the fitted free response begins
     fit: RingFit
+    position: tuple[float, ...] = ()  #: every actuator's position where the record ends
+    energy_share: float = math.nan  #: the coupled actuator's share of the mode (> 0.5: its mode)
 
 
 @dataclass
@@ -473,7 +549,14 @@ class Identifier:
         cfg = self.cfg
         i = ax.index
         lo, hi = cfg.guard(i)
-        for p in cfg.ring_poses:
+        j = cfg.names.index(COUPLED[ax.name]) if COUPLED.get(ax.name) in cfg.names else None
+        partner = cfg.partner(i)
+        if partner is not None:
+            plo, phi = cfg.guard(partner)
+            target = plo + cfg.partner_pose[i] * (phi - plo)
+            self.progress(f"{ax.name}: {cfg.names[partner]} to {target:.3f} for the ring-downs (its valve closed)")
+            self.move_to(partner, target)
+        for p in cfg.ring_poses[i]:
             pose = lo + p * (hi - lo)
             for d in (1, -1):
                 u = cfg.u_for(i, d, cfg.ring_fraction)
@@ -487,15 +570,19 @@ class Identifier:
                 x = np.concatenate([xs1, xs2[:, i]])
                 k = free_response_start(t, x, t_stop)
                 fit = fit_ringdown(t[k:], x[k:], ax.noise)
-                j = cfg.names.index(COUPLED[ax.name]) if COUPLED.get(ax.name) in cfg.names else None
+                share = math.nan
                 if j is not None and fit.ok:
                     kk = max(k, ts1.size)
-                    share = mode_share(t[kk:], xs2[kk - ts1.size:, j], fit)
-                    if share > 1.0:
+                    stroke = mode_share(t[kk:], xs2[kk - ts1.size:, j], fit)
+                    k_all = cfg.stiffness(xs2[-1])
+                    share = energy_share(stroke, 1.0 if k_all is None else float(k_all[j] / k_all[i]))
+                    if not share <= 0.5:
                         fit = dataclasses.replace(
                             fit, ok=False, omega_n=math.nan,
                             reason=f"the coupled {cfg.names[j]} mode (omega_n {fit.omega_n:.2f} rad/s, zeta "
-                                   f"{fit.zeta:.2f}): {cfg.names[j]} moves {share:.2f} x as much in it")
-                ax.rings.append(RingRecord(float(self.x[i]), d, t, x, t_stop, k, fit))
+                                   f"{fit.zeta:.2f}): {share:.0%} of its energy in {cfg.names[j]}'s oil column "
+                                   f"({cfg.names[j]} strokes {stroke:.2f} x as far)")
+                ax.rings.append(RingRecord(float(self.x[i]), d, t, x, t_stop, k, fit,
+                                           tuple(float(v) for v in xs2[-1]), share))
                 what = f"omega_n {fit.omega_n:.2f} rad/s, zeta {fit.zeta:.2f}" if fit.ok else f"no fit: {fit.reason}"
                 self.progress(f"{ax.name}: ring-down at {self.x[i]:.3f} ({'out' if d > 0 else 'in'}): {what}")

@@ -21,14 +21,12 @@ from kbcrane_base.command import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_US
 
 def _config(args: argparse.Namespace):  # noqa: ANN202 - IdentifyConfig, imported lazily
     from kbcrane_base.param_values import ConfigError
-    from kbcrane_base.params_file import ParamsFileError, load_node_params
+    from kbcrane_base.params_file import ParamsFileError
     from kbcrane_commissioning.experiment import IdentifyConfig
 
     axes = [a.strip() for a in args.axes.split(",") if a.strip()] if args.axes else None
     try:
-        shared = load_node_params("kbcrane_identify", args.params)
-        control = load_node_params("kbcrane_control_node", args.params)
-        return IdentifyConfig.from_params(shared, control, axes, speed_cap=args.speed_cap)
+        return IdentifyConfig.from_file(args.params, axes, speed_cap=args.speed_cap)
     except (ParamsFileError, ConfigError) as exc:
         raise UsageError(str(exc)) from None
 
@@ -51,10 +49,14 @@ def cmd_identify(args: argparse.Namespace, interrupt: threading.Event) -> int:
     if args.dry_run:
         _print_plan(cfg)
         return EXIT_OK
+    from kbcrane_base.share import default_crane_file
+
     out = Path(args.out)
     if not out.parent.exists():
         raise UsageError(f"--out: folder {out.parent} does not exist")
-    from kbcrane_base.share import default_crane_file
+    source = Path(args.params) if args.params else default_crane_file()
+    if out.exists() and out.resolve() == source.resolve():
+        raise UsageError(f"--out {out} is the crane file identify reads (--params): write a new file")
     from kbcrane_commissioning.experiment import Identifier, Interrupted
     from kbcrane_commissioning.output import write_parameters, write_report
     from kbcrane_commissioning.plant_io import PlantFault
@@ -94,7 +96,7 @@ def cmd_identify(args: argparse.Namespace, interrupt: threading.Event) -> int:
         wall = time.monotonic() - t0
     finally:
         io.close()
-    kept = write_parameters(result, out, str(args.params or default_crane_file()))
+    kept = write_parameters(result, out, source)
     report = write_report(result, Path(args.report_dir) if args.report_dir else out.parent, out.stem, out, kept, wall)
     print(f"wrote {out} and {report} ({wall:.0f} s)", flush=True)
     return EXIT_OK
@@ -103,7 +105,8 @@ def cmd_identify(args: argparse.Namespace, interrupt: threading.Event) -> int:
 def _args(p: argparse.ArgumentParser) -> None:
     # --ns (the crane's namespace) and --timeout (wait for a fresh actuator_state) are the
     # command line's common options.
-    p.add_argument("--out", required=True, help="the parameters file to write (crane file layout)")
+    p.add_argument("--out", required=True, help="the crane file to write: --params with the measured values in "
+                   "place (a --params FILE for the run scripts, kbcrane plan and kbcrane tune, or an --override)")
     p.add_argument("--axes", default=None, help="comma-separated actuators (default all: slew,main,knuckle)")
     p.add_argument("--params", default=None, help="the crane's parameters file (limits, expected values; default "
                    "the installed kbcrane_bringup config/hmf2020k4.yaml)")

@@ -1,18 +1,22 @@
 """What ``kbcrane identify`` writes: the crane's parameters file and the report beside it.
 
-The parameters file has the crane file's layout (``/**``: ``v_max_out``, ``v_max_in``,
-``omega_n``; ``/**/kbcrane_control_node``: ``deadband_out``, ``deadband_in``;
-``/**/kbcrane_sim_node``: ``valve_deadband_out`` / ``_in`` so the sim can stand in for the
-measured crane), so it works as a second parameters file after the crane's (``--override`` of
-the run scripts, ``kbcrane plan --params`` / ``kbcrane tune`` on a merged copy). Quantities
-the tool did not measure are not written; in a written vector, the entries of actuators not
-identified (``--axes``, a natural frequency without a ring to fit) keep the old file's value, and
-the header comment names them. Imports neither rclpy nor messages (matplotlib with Agg).
+The parameters file is a complete crane file: the source crane file (``--params``, default the
+installed one) with the measured values put in place of the file's on their own lines (each
+marked ``# identified``; ``/**``: ``v_max_out``, ``v_max_in``, ``omega_n``;
+``/**/kbcrane_control_node``: ``deadband_out``, ``deadband_in``; ``/**/kbcrane_sim_node``:
+``valve_deadband_out`` / ``_in`` so the sim can stand in for the measured crane), everything
+else the source's, comments included, and a header naming what was measured and the source. So
+it is a ``--params FILE`` for everything (the run scripts, ``kbcrane plan``, ``kbcrane tune``,
+``kbcrane identify`` again) and still an ``--override FILE`` after the source. In a written
+vector, the entries of actuators not identified (``--axes``, a natural frequency without a ring
+to fit) keep the source's value, and the header names them. Imports neither rclpy nor messages
+(matplotlib with Agg).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -63,20 +67,93 @@ class _NoAliases(yaml.SafeDumper):
         return True
 
 
-def write_parameters(result: IdentifyResult, path: str | Path, source: str) -> list[str]:
-    """Write the identified parameters file; :returns: the entries kept from ``source``."""
+_SECTION = re.compile(r"""^(["']?)(/[^\s:"']*)\1:\s*(#.*)?$""")
+
+
+def _flow(values: list[float]) -> str:
+    return yaml.dump(values, Dumper=_NoAliases, default_flow_style=True).strip()
+
+
+def substitute(text: str, doc: dict[str, Any]) -> str | None:
+    """``text`` (a parameters file) with each value of ``doc`` (``{section: {"ros__parameters":
+    {key: list}}}``) in place of the one on its line in that section, marked ``# identified``
+    with the old value; None when a key is not on exactly one line of its section (a block
+    list, a missing key or section): then the file cannot keep its own text."""
+    lines = text.splitlines()
+    sections: dict[str, tuple[int, int]] = {}
+    current, begin = None, 0
+    for n, line in enumerate(lines + ["/end-of-file:"]):
+        if line and not line[0].isspace() and not line.startswith("#"):
+            if current is not None:
+                sections[current] = (begin, n)
+            m = _SECTION.match(line)
+            current, begin = (m.group(2), n + 1) if m else (None, 0)
+    for section, body in doc.items():
+        if section not in sections:
+            return None
+        lo, hi = sections[section]
+        for key, values in body["ros__parameters"].items():
+            pattern = re.compile(rf"^(\s+){re.escape(key)}:\s*(\[[^\]#]*\])\s*(#.*)?$")
+            hits = [n for n in range(lo, hi) if pattern.match(lines[n])]
+            if len(hits) != 1:
+                return None
+            m = pattern.match(lines[hits[0]])
+            assert m is not None
+            lines[hits[0]] = f"{m.group(1)}{key}: {_flow(values)}  # identified (was {m.group(2)})"
+    return "\n".join(lines) + "\n"
+
+
+#: The keys written, in file order; the sim's valve deadbands are named after the controller's
+#: in the kept list.
+_KEYS = ("v_max_out", "v_max_in", "omega_n", "deadband_out", "deadband_in", "valve_deadband_out", "valve_deadband_in")
+
+
+def _kept_name(key: str) -> str:
+    return key.removeprefix("valve_")
+
+
+def write_parameters(result: IdentifyResult, path: str | Path, source: str | Path) -> list[str]:
+    """Write the identified crane file: ``source`` with the measured values in place (module
+    docstring). :returns: the entries kept from ``source``.
+    :raises OSError: ``source`` unreadable.
+    """
     doc, kept = parameters_document(result)
+    # A vector none of whose entries was measured stays the source's line as it is.
+    n = result.config.n
+    doc = {sec: {"ros__parameters": {k: v for k, v in body["ros__parameters"].items()
+                                     if sum(e.startswith(_kept_name(k) + "[") for e in kept) < n}}
+           for sec, body in doc.items()}
+    doc = {sec: body for sec, body in doc.items() if body["ros__parameters"]}
     names = ", ".join(result.axes)
+    base = Path(source).read_text()
+    text = substitute(base, doc)
+    measured = ", ".join(sorted({k for body in doc.values() for k in body["ros__parameters"]},
+                                key=lambda k: list(_KEYS).index(k)))
     header = [
-        f"# Identified by kbcrane identify from motion ({names}); old values: {source}.",
-        "# v_max_*: top speed at full opening (Table 2); omega_n: lowest ring-down frequency (Table 1);",
-        "# deadband_* / valve_deadband_*: the zero crossing of the fitted velocity-vs-input line (Table 5).",
-        "# Use it after the crane's file: run_sim.sh / run_hw.sh --override FILE.",
+        f"# Identified by kbcrane identify from motion ({names}); source crane file: {source}.",
+        f"# Measured, in place of the source's values (lines marked '# identified'): {measured}.",
+        "# v_max_*: top speed at full opening (Table 2); omega_n: lowest ring-down frequency of the actuator's",
+        "# own mode (Table 1); deadband_* / valve_deadband_*: the zero crossing of the fitted velocity-vs-input",
+        "# line (Table 5). Everything else is the source's. A complete crane file: --params FILE (run scripts,",
+        "# kbcrane plan, kbcrane tune), or --override FILE after the source.",
     ]
     if kept:
-        header.append("# Kept from the old file (not measured): " + ", ".join(kept))
-    text = yaml.dump(doc, Dumper=_NoAliases, sort_keys=False, default_flow_style=None)
+        header.append("# Kept from the source (not measured): " + ", ".join(kept))
+    if text is None:
+        # The source's layout has a measured key where one line cannot hold it: write the
+        # merged document (the source's comments are lost; the header says so).
+        merged = yaml.safe_load(base) or {}
+        for section, body in doc.items():
+            merged.setdefault(section, {}).setdefault("ros__parameters", {}).update(body["ros__parameters"])
+        header.append("# The source's comments are not kept (a measured key is not on one line of its section).")
+        text = yaml.dump(merged, Dumper=_NoAliases, sort_keys=False, default_flow_style=None)
     Path(path).write_text("\n".join(header) + "\n" + text)
+    written = yaml.safe_load(Path(path).read_text())
+    for section, body in doc.items():
+        for key, values in body["ros__parameters"].items():
+            if written[section]["ros__parameters"][key] != values:
+                raise RuntimeError(f"{path}: {section} {key} reads back as {written[section]['ros__parameters'][key]}, "
+                                   f"not {values}")
     return kept
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from kbcrane_commissioning.estimators import fit_deadband, fit_ringdown, mode_share, noise_std, slope
+from kbcrane_commissioning.estimators import energy_share, fit_deadband, fit_ringdown, mode_share, noise_std, slope
 
 
 def test_noise_std_ignores_the_trend() -> None:
@@ -91,3 +91,51 @@ def test_mode_share_tells_whose_mode_it_is() -> None:
     assert fit.ok and fit.omega_n == pytest.approx(9.0, rel=0.02)
     assert mode_share(t, other, fit) == pytest.approx(1 / 0.45, rel=0.05)
     assert mode_share(t, 1.5 + rng.normal(0, 5e-6, t.size), fit) < 0.05
+
+
+def _dry_friction_ring(w: float, zeta: float, delta: float, stick: float, x0: float, t_end: float,
+                       dt: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """x'' + 2 zeta w x' + w^2 x = -w^2 delta sign(x'), released from rest at x0; it sticks where
+    the velocity turns with the spring's pull within the stiction band (|x| <= stick). Sampled
+    at 1 ms."""
+    x, v, stuck = x0, 0.0, False
+    ts, xs = [], []
+    every = int(round(1e-3 / dt))
+    for k in range(int(t_end / dt)):
+        if not stuck:
+            s = np.sign(v) if v != 0 else -np.sign(x)
+            a = -2 * zeta * w * v - w**2 * x - w**2 * delta * s
+            v_new = v + a * dt
+            if v != 0 and np.sign(v_new) != np.sign(v) and abs(x) <= stick:
+                v_new, stuck = 0.0, True
+            x += v_new * dt
+            v = v_new
+        if k % every == 0:
+            ts.append(k * dt)
+            xs.append(x)
+    return np.asarray(ts), np.asarray(xs)
+
+
+def test_fit_ringdown_sees_through_dry_friction() -> None:
+    """A slew-like ring whose Coulomb band is a tenth of its amplitude and which sticks at a turn
+    (2.7 s): the viscous-only model is biased, the fit with the friction term is not."""
+    rng = np.random.default_rng(7)
+    t, x = _dry_friction_ring(w=3.5, zeta=0.1, delta=3e-3, stick=4e-3, x0=0.03, t_end=4.0)
+    assert np.ptp(x[t > 3.0]) == 0.0  # it stuck before the record ends
+    x = 0.5 + x + rng.normal(0, 1e-4, t.size)
+    viscous = fit_ringdown(t, x, 1e-4, coulomb=False)
+    fit = fit_ringdown(t, x, 1e-4)
+    assert fit.ok, fit.reason
+    assert len(fit.turns) >= 1 and fit.t_end < 3.0  # the still tail left out
+    assert fit.omega_n == pytest.approx(3.5, rel=0.01)
+    assert fit.zeta == pytest.approx(0.1, abs=0.02)
+    assert abs(viscous.omega_n / 3.5 - 1) > 0.03, viscous  # what the friction term is for
+
+
+def test_energy_share_weighs_the_stroke_by_the_stiffness() -> None:
+    assert energy_share(1.0) == pytest.approx(0.5)
+    assert energy_share(0.5, 1.0) == pytest.approx(0.2)
+    # The knuckle strokes 1.3 x the main in the low mode, but the main's column is 1.8 x as
+    # stiff: the main holds 1.8 / (1.8 + 1.69) of the energy, the mode is the main's.
+    assert energy_share(1 / 1.3, 1.8) == pytest.approx(1.8 / (1.8 + 1.69), rel=1e-6)
+    assert energy_share(1 / 1.3, 1.8) > 0.5 > energy_share(1 / 1.3, 1.0)

@@ -14,7 +14,6 @@ import math
 import numpy as np
 import pytest
 
-from kbcrane_base.params_file import load_node_params
 from kbcrane_commissioning.experiment import Identifier, IdentifyConfig, IdentifyResult
 from kbcrane_commissioning.plant_io import SimPlantIO
 from kbcrane_commissioning.testing import hidden_sim_params
@@ -22,8 +21,7 @@ from kbcrane_sim.mechanics import natural_frequencies
 
 
 def _config(**kw: object) -> IdentifyConfig:
-    return IdentifyConfig.from_params(load_node_params("kbcrane_identify"), load_node_params("kbcrane_control_node"),
-                                      **kw)
+    return IdentifyConfig.from_file(**kw)  # type: ignore[arg-type]
 
 
 def modal_range(sp: object) -> tuple[np.ndarray, np.ndarray]:
@@ -47,14 +45,8 @@ def identified(seed: int) -> tuple[object, IdentifyResult]:
     return _cache[seed]
 
 
-#: Draw 3 is a known defect, not a tolerance to widen: its slew ring-down fits 3.18 rad/s, 3 %
-#: below the lowest the linear modal analysis gives over the workspace (3.28); top speeds and
-#: deadbands are within the issue's bounds. Not yet explained (friction and the counterbalance
-#: valves are not in the linear analysis); strict, so a fix shows.
-#: Each draw is a whole three-axis identification on the core (about 23 s): slow, all of them.
-SEEDS = [pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow),
-         pytest.param(3, marks=[pytest.mark.slow, pytest.mark.xfail(
-             strict=True, reason="slew omega_n 3.18 rad/s, 3 % below the modal range's 3.28 (issue #15, open)")])]
+#: Each draw is a whole three-axis identification on the core (about 30 s): slow, all of them.
+SEEDS = [pytest.param(seed, marks=pytest.mark.slow) for seed in (1, 2, 3)]
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -69,13 +61,18 @@ def test_hidden_crane_is_identified(seed: int) -> None:
         assert abs(ax.out.edge - sp.valve_deadband_out[i]) < 0.02, ax.name
         assert abs(ax.inward.edge - sp.valve_deadband_in[i]) < 0.02, ax.name
         assert len({round(r.pose, 2) for r in ax.rings}) >= 2
-        if ax.name in ("slew", "main"):
-            assert math.isfinite(ax.omega_n), [r.fit.reason for r in ax.rings]
-        # A knuckle stop's free response is the coupled main-dominated mode (main moves about
-        # twice as much in it, mode_share): not the knuckle's, so the tool says so and keeps the
-        # file's value. Where a frequency is fitted it must be in range.
-        if math.isfinite(ax.omega_n):
-            assert lo[i] <= ax.omega_n <= hi[i], (ax.name, ax.omega_n, lo[i], hi[i])
+        # Every actuator's own natural frequency, the knuckle's too (its ring-downs with the main
+        # retracted, where the arm's low mode is the knuckle's), within the modal range.
+        assert math.isfinite(ax.omega_n), [r.fit.reason for r in ax.rings]
+        assert lo[i] <= ax.omega_n <= hi[i], (ax.name, ax.omega_n, lo[i], hi[i])
+        # The reported (lowest) ring is the mode the sim's modal analysis gives this actuator at
+        # the pose it rang at, not the coupled one (the knuckle's coupled main mode is 2-4 x off):
+        # within 10 %.
+        fitted = [r for r in ax.rings if r.fit.ok]
+        assert len(fitted) >= 2, [r.fit.reason for r in ax.rings]
+        low = min(fitted, key=lambda r: r.fit.omega_n)
+        own = natural_frequencies(sp, low.position)[i]
+        assert low.fit.omega_n == pytest.approx(own, rel=0.10), (ax.name, low.position, low.fit.omega_n, own)
     assert res.plant_time < 600.0, "three axes in under 10 minutes of plant time"
 
 

@@ -15,8 +15,7 @@ from kbcrane_sim.sim_params import SimParams
 
 
 def _config(**kw: object) -> IdentifyConfig:
-    return IdentifyConfig.from_params(load_node_params("kbcrane_identify"), load_node_params("kbcrane_control_node"),
-                                      **kw)
+    return IdentifyConfig.from_file(**kw)  # type: ignore[arg-type]
 
 
 @pytest.fixture(scope="module")
@@ -113,5 +112,6 @@ def test_dry_run_plan_names_every_experiment() -> None:
     cfg = _config()
     motions = plan_motions(cfg)
     kinds = {(m.axis, m.kind) for m in motions}
-    assert kinds == {(a, k) for a in ("slew", "main", "knuckle") for k in ("noise", "velocity", "ring")}
+    assert kinds == {(a, k) for a in ("slew", "main", "knuckle") for k in ("noise", "velocity", "ring")} | {
+        ("main", "position")}  # held retracted for the knuckle's ring-downs
     assert all(abs(m.u) <= 1 for m in motions)
