@@ -90,6 +90,13 @@
     # passes at its zero crossings. With a cleaner velocity (an encoder, a flow-based estimate) set
     # it above that sensor's noise.
     stopped_velocity_tolerance: [0.0, 0.0, 0.0]
+    # Sway suppression (beyond the paper: its future work): segment profiles that leave a payload
+    # on the rope (rope_length, /**) no residual sway; false = the paper's segments. May be
+    # changed while running (with rope_length), taking effect at the next goal. README 'Hanging payload'.
+    sway_suppression: false
+    # How: zvd (default: ZVD shaper, +1 pendulum period per segment), zv (+1/2 period), ramps
+    # (ramps of whole periods), ramps+zv; measured in the closed loop: README 'Hanging payload'.
+    sway_method: zvd
     # Optional pump-flow budget (beyond the paper): 0 disables it.
     # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.
     pump_flow_max: 0.0

@@ -28,6 +28,7 @@ to the loop through the executive's one-slot hand-off.
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import itertools
 import math
@@ -37,6 +38,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
@@ -46,8 +48,9 @@ from std_srvs.srv import Trigger
 from kbcrane_base.diagnostics import OK, WARN, DiagnosticsPublisher, diagnostic_status
 from kbcrane_base.limits import LIMIT_PARAMS
 from kbcrane_base.loop_settings import REALTIME_PARAMS
-from kbcrane_base.node_params import declare_params, refuse_parameter_changes
+from kbcrane_base.node_params import declare_params, fixed_parameter_refusal
 from kbcrane_base.node_runner import run_node
+from kbcrane_base.param_values import ConfigError, number
 from kbcrane_base.qos import SERVICE_QOS, STATUS_QOS, STREAM_QOS
 from kbcrane_base.realtime import PeriodicLoop
 from kbcrane_base.stamps import StampClock, stamp_from_ns
@@ -78,8 +81,16 @@ PARAMS: dict[str, str] = {
     "goal_time": "time after the plan's end to get within goal_tolerance, else ABORTED [s]; 0 = no limit",
     "stopped_velocity_tolerance": "per actuator: max |measured velocity| for DONE, checked with goal_tolerance "
                                   "[rad/s, m/s]; 0 = off",
+    "rope_length": "rope from the tool point to a hanging payload [m] (/**); 0 = none; may change at run time "
+                   "(a winch), taking effect at the next goal",
+    "sway_suppression": "plan segments that leave a pendulum of rope_length no residual sway (default false = "
+                        "the paper); may change at run time, taking effect at the next goal",
+    "sway_method": "how sway_suppression shapes segments: zvd (default), zv, ramps, ramps+zv (kbcrane_path.planner); "
+                   "may change at run time, taking effect at the next goal",
     **REALTIME_PARAMS,
 }
+#: Parameters a running node takes (from the next goal on); the others are read at start.
+_CHANGEABLE = frozenset({"rope_length", "sway_suppression", "sway_method"})
 
 
 @dataclass
@@ -95,8 +106,10 @@ class PathNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         params = declare_params(self, PARAMS)
-        refuse_parameter_changes(self, PARAMS)  # read once here; a change would not take effect
+        # Read once here (a change would not take effect), but for the rope's: the next goal plans with them.
+        self._fixed = frozenset(PARAMS) - _CHANGEABLE
         self._cfg = PlannerConfig.from_params(params)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self._names = list(self._cfg.limits.names)
         self._n = len(self._names)
         self._settings = s = NodeSettings.from_params(params, self._n)
@@ -156,11 +169,33 @@ class PathNode(Node):
             f"path_tolerance {self._tolerance_text(s.path_tolerance)}, goal_tolerance "
             f"{self._tolerance_text(s.goal_tolerance)}, stopped_velocity_tolerance "
             f"{self._tolerance_text(s.stopped_velocity_tolerance, '/s')}, goal_time {s.goal_time:g} s, "
-            f"state_timeout {s.state_timeout:g} s"
+            f"state_timeout {s.state_timeout:g} s; sway_suppression "
+            + (f"{self._cfg.sway_method} for a {self._cfg.rope_length:g} m rope (period {self._cfg.sway_period:.3f} s)"
+               if self._cfg.sway_period > 0.0 else "off")
         )
         if not any(v > 0.0 for v in s.path_tolerance):
             self.get_logger().warning("path_tolerance is off: a crane that stops following the setpoint "
                                       "(controller watchdog, e-stop) is not detected")
+
+    def _on_set_parameters(self, changes: list[Any]) -> SetParametersResult:
+        """rope_length / sway_suppression / sway_method: validated, then the next goal plans with them (a
+        running goal keeps its plan); every other parameter is refused (read at start)."""
+        refusal = fixed_parameter_refusal(changes, self._fixed)
+        if refusal is not None:
+            return refusal
+        values = {c.name: c.value for c in changes}
+        try:
+            if "rope_length" in values:
+                values["rope_length"] = number(values, "rope_length")
+            cfg = dataclasses.replace(self._cfg, **values)
+        except (ConfigError, TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._cfg = cfg  # one reference swap; _start_goal reads it once per goal
+        self.get_logger().info(
+            f"next goals: rope_length {cfg.rope_length:g} m, sway_suppression "
+            f"{cfg.sway_method if cfg.sway_suppression else 'off'}"
+            + (f" (pendulum period {cfg.sway_period:.3f} s)" if cfg.sway_period > 0.0 else ""))
+        return SetParametersResult(successful=True)
 
     def _tolerance_text(self, values: tuple[float, ...], per: str = "") -> str:
         if not any(v > 0.0 for v in values):
@@ -232,7 +267,8 @@ class PathNode(Node):
         else:
             assert self._state.position is not None
             start = self._state.position
-        plan = plan_waypoints(start, wps, self._cfg, speed_scale=scale)
+        cfg = self._cfg  # rope_length / sway_suppression may change between goals
+        plan = plan_waypoints(start, wps, cfg, speed_scale=scale)
         plan.segment_at(0.0)  # builds the segment-time list here, not in the loop's first tick
         goal = Goal(gid, plan, source)
         self._exec.start(goal)
@@ -240,6 +276,8 @@ class PathNode(Node):
         self.accepted += 1
         self.last_plan_ms = (time.perf_counter() - t0) * 1e3
         self.max_plan_ms = max(self.max_plan_ms, self.last_plan_ms)
+        if plan.sway_period > 0.0:
+            note += f", {plan.duration - plan.unsuppressed_duration:.3f} s of it for sway suppression"
         message = f"goal {gid}: {plan.segment_count} waypoints, {plan.duration:.3f} s{note}"
         return goal, message
 

@@ -30,7 +30,8 @@ def plan_report(
         without areas), ``pump_flow_max``, and ``segments``: per segment ``to`` (the
         waypoint), ``time`` [s], ``limited_by`` (an actuator name, or ``"pump budget"``),
         ``peak_velocity`` (signed, per actuator, eq 25/27), ``acceleration`` (magnitude),
-        ``peak_flow`` [m^3/s] or None.
+        ``peak_flow`` [m^3/s] or None; ``sway_period`` [s] (0 without sway suppression),
+        ``unsuppressed_duration`` (the paper's plan of the same goal) and ``sway_added_time`` [s].
     """
     limiting = plan.limiting_actuator
     if limiting is None:
@@ -56,6 +57,9 @@ def plan_report(
         "start": plan.start.tolist(),
         "peak_flow": plan.peak_flow,
         "pump_flow_max": pump_flow_max,
+        "sway_period": plan.sway_period,
+        "unsuppressed_duration": plan.unsuppressed_duration,
+        "sway_added_time": plan.duration - plan.unsuppressed_duration,
         "segments": segments,
     }
 
@@ -77,7 +81,16 @@ def format_plan(report: dict[str, Any]) -> str:
         head += f" peak_flow_l_min={flow * L_PER_MIN:.1f}"
         if budget:
             head += f" budget_l_min={budget * L_PER_MIN:.1f}"
-    lines = [head, f"  from {_vector(report['start'], units)}"]
+    if report.get("sway_period", 0.0) > 0.0:
+        head += f" sway_added_s={report['sway_added_time']:.3f}"
+    lines = [head]
+    if report.get("sway_period", 0.0) > 0.0:
+        added = report["sway_added_time"]
+        lines.append(
+            f"  sway suppression for a pendulum period of {report['sway_period']:.3f} s: +{added:.3f} s over the "
+            f"paper's {report['unsuppressed_duration']:.3f} s ({100.0 * added / max(report['unsuppressed_duration'], 1e-12):.1f} %)"
+        )
+    lines.append(f"  from {_vector(report['start'], units)}")
     for k, seg in enumerate(report["segments"], start=1):
         line = (
             f"  segment {k}: {seg['time']:.3f} s, set by {seg['limited_by']}; to {_vector(seg['to'], units)},"

@@ -27,6 +27,31 @@ Choices where the paper is silent (each tested in test_planner.py):
 - speed scale s in (0, 1]: scales v_i,max; a_i,max follows from eq 17 on the scaled speed,
   so T_r = 6 / omega_n still holds (eq 15) and the motion is gentler, not just slower.
 
+Sway suppression (beyond the paper, its future work: a payload on a rope of length L; option
+``sway_suppression``, default off = the paper), for the pendulum period T_p = 2 pi sqrt(L / g).
+The tool point's acceleration is (linearized over a segment) the sum of the actuators'
+accelerations through the Jacobian, so a profile whose every actuator leaves an undamped
+pendulum no residual swing leaves none in sum. ``sway_method`` picks how:
+
+- ``zvd`` (default): each segment's profile (eqs 26-28, unchanged) convolved with the ZVD input
+  shaper, impulses 1/4, 1/2, 1/4 at 0, T_p / 2, T_p (Singer and Seering 1990): a double zero
+  of the residual at the pendulum's frequency, so it tolerates a period off by some percent
+  (a swinging load moves a compliant crane: the coupled period is longer). +T_p per segment.
+- ``zv``: the same with 1/2, 1/2 at 0, T_p / 2 (a single zero). +T_p / 2 per segment.
+- ``ramps``: every moving actuator's acceleration and deceleration last a whole number n of
+  periods; a constant acceleration a for t leaves a swing of 2 (a / g) |sin(pi t / T_p)|, zero
+  at t = n T_p. Per actuator the n giving its shortest time T^_i(n) = max(2 n T_p,
+  dx_i / v_i,max + n T_p, n T_p + dx_i / (a_i,max n T_p)) (eq 9, 17; ramps at most half the
+  segment); T~ = max_i T^_i(n_i) (eq 24); each actuator then takes the gentlest n that fits T~,
+  v^_i = dx_i / (T~ - n T_p) (eq 25). +0 to 2 T_p per segment (the limiting actuator's rounding).
+- ``ramps+zv``: both (a double zero too).
+
+Every method keeps eq 24's synchronization (all actuators share one segment time and one
+shaper), v_max and a_max (a shaper's output is a convex combination of time-shifted copies of a
+profile within them), and standstill at every waypoint, reached exactly. The choice is by
+measurement on the ROS-free closed loop (sim core with the rope, controller core, this core):
+bench/bench_sway.py, README 'Hanging payload'.
+
 A controlled stop (:meth:`Plan.stop_at`) decelerates every actuator from its current velocity
 at its own a_max of eq 17 (the unscaled, derated value: the shortest stop within the limit)
 to standstill, then holds the reached point. It never passes the waypoint being approached.
@@ -45,7 +70,7 @@ from typing import Any
 import numpy as np
 
 from kbcrane_base.limits import ActuatorLimits
-from kbcrane_base.param_values import ConfigError
+from kbcrane_base.param_values import ConfigError, number
 from kbcrane_path.flow import peak_flow, stretch_for_budget
 from kbcrane_path.validation import (
     PlanError,
@@ -54,10 +79,36 @@ from kbcrane_path.validation import (
     check_waypoints,
 )
 
-__all__ = ["ConfigError", "Plan", "PlanError", "PlannerConfig", "plan_waypoints"]
+__all__ = [
+    "SWAY_METHODS", "ConfigError", "Plan", "PlanError", "PlannerConfig", "pendulum_period", "plan_waypoints",
+    "zv_shaper", "zvd_shaper",
+]
 
 #: Default maximum number of waypoints per request (issue 3).
 DEFAULT_MAX_WAYPOINTS = 10_000
+
+#: Standard gravity [m/s^2] for the pendulum period (the sim's ``gravity`` default).
+GRAVITY = 9.81
+
+#: The ways sway_suppression can shape segments (module docstring); the first is the default.
+SWAY_METHODS = ("zvd", "zv", "ramps", "ramps+zv")
+
+
+def pendulum_period(rope_length: float, gravity: float = GRAVITY) -> float:
+    """Small-angle period of a pendulum of ``rope_length`` [m]: 2 pi sqrt(L / g) [s]; 0 for L = 0."""
+    return 2.0 * math.pi * math.sqrt(rope_length / gravity) if rope_length > 0.0 else 0.0
+
+
+def zv_shaper(period: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Zero-vibration input shaper of an undamped pendulum (Singer and Seering 1990): impulses
+    1/2, 1/2 at 0 and T_p / 2 ([s], [-]); a profile convolved with it leaves no residual sway."""
+    return (0.0, 0.5 * period), (0.5, 0.5)
+
+
+def zvd_shaper(period: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Zero-vibration-derivative shaper (Singer and Seering 1990): 1/4, 1/2, 1/4 at 0, T_p / 2,
+    T_p: the ZV shaper convolved with itself, a double zero at the pendulum's frequency."""
+    return (0.0, 0.5 * period, period), (0.25, 0.5, 0.25)
 
 
 def _optional_floats(params: Mapping[str, Any], key: str, n: int) -> tuple[float, ...] | None:
@@ -92,6 +143,12 @@ class PlannerConfig:
     area_out: tuple[float, ...] | None = None
     #: Effective area per actuator when retracting (negative velocity); None = unknown.
     area_in: tuple[float, ...] | None = None
+    #: Rope from the tool point to a hanging payload [m] (``/**``); 0 = none.
+    rope_length: float = 0.0
+    #: Segments that leave a pendulum of ``rope_length`` no residual sway (module docstring); off = the paper.
+    sway_suppression: bool = False
+    #: How (one of SWAY_METHODS, module docstring).
+    sway_method: str = SWAY_METHODS[0]
     # Per-direction limit vectors (N,), derived in __post_init__ so planning does no lookups.
     _v_pos: np.ndarray = field(init=False, repr=False, compare=False)
     _v_neg: np.ndarray = field(init=False, repr=False, compare=False)
@@ -142,6 +199,12 @@ class PlannerConfig:
             for name, v in zip(self.limits.names, values):
                 if not (math.isfinite(v) and v > 0):
                     return f"{key} of '{name}' must be > 0, got {v}"
+        if not (math.isfinite(self.rope_length) and self.rope_length >= 0.0):
+            return f"rope_length must be >= 0 m (0 = no rope), got {self.rope_length}"
+        if not isinstance(self.sway_suppression, bool):
+            return f"sway_suppression must be true or false, got {self.sway_suppression!r}"
+        if self.sway_method not in SWAY_METHODS:
+            return f"sway_method must be one of {', '.join(SWAY_METHODS)}, got {self.sway_method!r}"
         if self.pump_flow_max > 0 and not self.has_areas:
             return "pump_flow_max > 0 needs area_out and area_in (one value per actuator each)"
         return None
@@ -171,13 +234,25 @@ class PlannerConfig:
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"parameter 'pump_flow_max' must be a number, got {raw_flow!r}") from exc
         n = limits.n
+        rope = number(params, "rope_length", 0.0)
+        raw_sway = params.get("sway_suppression", False)
+        if not isinstance(raw_sway, bool):
+            raise ConfigError(f"parameter 'sway_suppression' must be true or false, got {raw_sway!r}")
         return cls(
             limits=limits,
             max_waypoints=int(max_wp_f),
             pump_flow_max=flow,
             area_out=_optional_floats(params, "area_out", n),
             area_in=_optional_floats(params, "area_in", n),
+            rope_length=rope,
+            sway_suppression=raw_sway,
+            sway_method=str(params.get("sway_method", SWAY_METHODS[0])),
         )
+
+    @property
+    def sway_period(self) -> float:
+        """The pendulum period the segments are timed for [s]; 0 when suppression is off or no rope."""
+        return pendulum_period(self.rope_length) if self.sway_suppression else 0.0
 
     def v_limit(self, positive: np.ndarray) -> np.ndarray:
         """Derated top speed (eq 9) for the given directions, broadcast like ``positive``."""
@@ -238,6 +313,9 @@ class Plan:
         "speed_scale",
         "start",
         "stopped_in_segment",
+        "_shaper",
+        "sway_period",
+        "unsuppressed_duration",
     )
 
     def __init__(
@@ -252,8 +330,15 @@ class Plan:
         ramp_times: np.ndarray | None = None,
         stopped_in_segment: int | None = None,
         min_times: np.ndarray | None = None,
+        sway_period: float = 0.0,
+        unsuppressed_duration: float | None = None,
+        shaper: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
     ) -> None:
         self.kind = kind
+        #: Per-segment input shaper (impulse times [s] from 0, amplitudes summing to 1), or None:
+        #: each segment's profile of the table is convolved with it, and ``segment_times``
+        #: already include its length (the last impulse time).
+        self._shaper = shaper
         self._table = _frozen(table)
         self.n = int(table.shape[1])
         self.segment_times = _frozen(np.asarray(segment_times, dtype=float))
@@ -277,6 +362,10 @@ class Plan:
         self.min_times = None if min_times is None else _frozen(min_times)
         #: For a stop: the segment of the original plan it started in.
         self.stopped_in_segment = stopped_in_segment
+        #: The pendulum period the ramps are whole multiples of [s]; 0 = the paper's ramps.
+        self.sway_period = float(sway_period)
+        #: What the paper's plan of the same goal takes [s] (= duration without sway suppression).
+        self.unsuppressed_duration = self.duration if unsuppressed_duration is None else float(unsuppressed_duration)
         self._starts_list: list[float] | None = None
         self._cache: tuple[int, list[list[float]]] = (-1, [])
         self._a_pos = a_pos
@@ -351,6 +440,46 @@ class Plan:
         self._cache = (k, rows)
         return rows
 
+    @staticmethod
+    def _row_at(r: list[float], tau: float) -> tuple[float, float]:
+        """Position and signed velocity of one table row at local time ``tau`` (held before
+        0 and after T3)."""
+        s = r[_S]
+        if tau >= r[_T3]:
+            return r[_X1], 0.0
+        if tau <= 0.0:
+            return r[_X0], s * r[_V0]
+        if tau >= r[_T2]:
+            rem = r[_T3] - tau
+            v = r[_A3] * rem
+            return r[_X1] - s * 0.5 * v * rem, s * v
+        if tau >= r[_T1]:
+            v = r[_VH]
+            return r[_X1] - s * (v * (r[_T2] - tau) + r[_D3]), s * v
+        v = r[_V0] + r[_A1] * tau
+        return r[_X0] + s * (r[_V0] + 0.5 * r[_A1] * tau) * tau, s * v
+
+    def _sample_shaped(self, t: float, pos_out: np.ndarray, vel_out: np.ndarray) -> int:
+        m = self._table.shape[0]
+        if t >= self.duration:
+            for i, r in enumerate(self._rows(m - 1)):
+                pos_out[i] = r[_X1]
+                vel_out[i] = 0.0
+            return m - 1
+        t = max(t, 0.0)
+        k = self.segment_at(t)
+        tau = t - self._starts_list[k]  # type: ignore[index]
+        times, amps = self._shaper  # type: ignore[misc]
+        for i, r in enumerate(self._rows(k)):
+            x = v = 0.0
+            for tj, aj in zip(times, amps):
+                xj, vj = self._row_at(r, tau - tj)
+                x += aj * xj
+                v += aj * vj
+            pos_out[i] = x
+            vel_out[i] = v
+        return k
+
     def sample_into(self, t: float, pos_out: np.ndarray, vel_out: np.ndarray) -> int:
         """Write position (eq 28) and velocity (eq 27) at time ``t`` into the given (N,) arrays.
 
@@ -360,6 +489,8 @@ class Plan:
 
         :returns: the segment index.
         """
+        if self._shaper is not None:
+            return self._sample_shaped(t, pos_out, vel_out)
         m = self._table.shape[0]
         if t >= self.duration:
             rows = self._rows(m - 1)
@@ -397,6 +528,8 @@ class Plan:
 
     def sample_many(self, ts: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vectorized :meth:`sample` over times (T,): positions (T, N), velocities (T, N)."""
+        if self._shaper is not None:
+            return self._sample_many_shaped(np.asarray(ts, dtype=float))
         t = np.clip(np.asarray(ts, dtype=float), 0.0, self.duration)
         starts = self.segment_start_times
         m = self._table.shape[0]
@@ -419,6 +552,34 @@ class Plan:
         pos = np.where(done, x1, pos)
         speed = np.where(done, 0.0, speed)
         return pos, s * speed
+
+    def _sample_many_shaped(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = np.clip(ts, 0.0, self.duration)
+        starts = self.segment_start_times
+        m = self._table.shape[0]
+        k = np.clip(np.searchsorted(starts[:-1], t, side="right") - 1, 0, m - 1)
+        g = self._table[k]  # (T, N, 11)
+        s = g[..., _S]
+        x0, x1, v0, vh = g[..., _X0], g[..., _X1], g[..., _V0], g[..., _VH]
+        a1, a3, t1, t2, t3, d3 = g[..., _A1], g[..., _A3], g[..., _T1], g[..., _T2], g[..., _T3], g[..., _D3]
+        end = (t >= self.duration)[:, None]
+        pos = np.zeros(g.shape[:2])
+        vel = np.zeros(g.shape[:2])
+        for tj, aj in zip(*self._shaper):  # type: ignore[misc]
+            tau = np.maximum((t - starts[k] - tj)[:, None], 0.0)
+            rem = t3 - tau
+            ph3 = tau >= t2
+            ph2 = tau >= t1
+            speed = np.where(ph3, a3 * rem, np.where(ph2, vh, v0 + a1 * tau))
+            p = np.where(
+                ph3,
+                x1 - s * 0.5 * a3 * rem * rem,
+                np.where(ph2, x1 - s * (vh * (t2 - tau) + d3), x0 + s * (v0 + 0.5 * a1 * tau) * tau),
+            )
+            done = (tau >= t3) | end
+            pos += aj * np.where(done, x1, p)
+            vel += aj * np.where(done, 0.0, s * speed)
+        return pos, vel
 
     # ------------------------------------------------------------------ stop
     def stop_at(self, t: float) -> Plan:
@@ -502,6 +663,49 @@ def segment_timing(
     return t_hat, tr_hat, t_common
 
 
+def sway_free_timing(
+    dx: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, period: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Segment times with every ramp a whole number of pendulum periods (module docstring).
+
+    :param dx: distances of eq 19 (M, N); ``v_max``, ``a_max`` the limits (eq 9, 17) (M, N).
+    :param period: pendulum period T_p [s], > 0.
+    :returns: ``(T^ (M, N), T~ (M,))``: each actuator's shortest time with its best whole
+        number of periods per ramp (0 where it stays), and the segment time (eq 24).
+    """
+    moving = dx > 0
+    t_r = v_max / a_max  # eq 20: the paper's ramp; no more than ceil(T_r / T_p) + 1 periods help
+    n_hi = int(min(1000, max(1, np.ceil((t_r / period).max(initial=1.0)) + 1)))
+    best = np.full(dx.shape, np.inf)
+    for n in range(1, n_hi + 1):
+        ramp = n * period
+        t_n = np.maximum(np.maximum(2.0 * ramp, dx / v_max + ramp), ramp + dx / (a_max * ramp))
+        np.minimum(best, t_n, out=best)
+    t_hat = np.where(moving, best, 0.0)
+    return t_hat, t_hat.max(axis=1)
+
+
+def sway_free_ramps(
+    dx: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, period: float, t_common: np.ndarray
+) -> np.ndarray:
+    """Per segment and actuator (M, N), the ramp n T_p [s] that fits the segment time
+    ``t_common`` (M,) within v_max and a_max with the least acceleration (0 where it stays)."""
+    moving = dx > 0
+    t = t_common[:, None] * (1.0 + 1e-12) + 1e-12
+    n_hi = int(min(1000, max(1, np.floor((t_common.max(initial=0.0)) / (2.0 * period)) + 1)))
+    ramp_out = np.zeros(dx.shape)
+    best_acc = np.full(dx.shape, np.inf)
+    for n in range(1, n_hi + 1):
+        ramp = n * period
+        fits = (2.0 * ramp <= t) & (dx / v_max + ramp <= t) & (ramp + dx / (a_max * ramp) <= t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            acc = dx / ((t_common[:, None] - ramp) * ramp)
+        better = moving & fits & (acc < best_acc)
+        ramp_out = np.where(better, ramp, ramp_out)
+        best_acc = np.where(better, acc, best_acc)
+    return ramp_out
+
+
 def plan_waypoints(
     start: Sequence[float] | np.ndarray,
     waypoints: Any,
@@ -530,6 +734,17 @@ def plan_waypoints(
     v = cfg.v_limit(positive) * scale  # eq 9 and the speed scale
     a = cfg.a_limit(positive) * scale  # eq 17 on the scaled speed
     t_hat, tr_hat, t_common = segment_timing(dx, v, a)
+    unsuppressed = float(t_common.sum())
+    period = cfg.sway_period
+    shaper = None
+    if period > 0.0:
+        if cfg.sway_method.startswith("ramps"):
+            t_hat, t_common = sway_free_timing(dx, v, a, period)
+            tr_hat = sway_free_ramps(dx, v, a, period, t_common)
+        if cfg.sway_method in ("zv", "ramps+zv"):
+            shaper = zv_shaper(period)
+        elif cfg.sway_method == "zvd":
+            shaper = zvd_shaper(period)
     area = cfg.areas(positive)
     if cfg.budget_enabled and area is not None:
         t_common = stretch_for_budget(t_common, dx, tr_hat, area, cfg.pump_flow_max)
@@ -555,7 +770,9 @@ def plan_waypoints(
     table[:, :, _T3] = t_common[:, None]
     table[:, :, _D3] = 0.5 * v_hat * ramp
     flow = None if area is None else peak_flow(v_hat, area)
+    seg_times = t_common if shaper is None else t_common + shaper[0][-1]
     return Plan(
-        "path", table, t_common, cfg._a_pos, cfg._a_neg, speed_scale=scale,
-        segment_peak_flow=flow, ramp_times=ramp, min_times=t_hat,
+        "path", table, seg_times, cfg._a_pos, cfg._a_neg, speed_scale=scale,
+        segment_peak_flow=flow, ramp_times=ramp, min_times=t_hat if shaper is None else t_hat + shaper[0][-1],
+        sway_period=period, unsuppressed_duration=unsuppressed if period > 0.0 else None, shaper=shaper,
     )

@@ -125,13 +125,17 @@ def rope_substep(
     (r, z its radius and height in the column plane), g = (0, 0, -g) and c = 2 zeta omega_p the
     light damping on the rope's motion relative to the tool (ASSUMPTION, crane file). The
     tension is m (u . f + |rho'|^2 / L); the booms feel it (:func:`crane_substep`).
-    Semi-implicit Euler, then rho is put back on the sphere |rho| = L and rho' made normal
-    to it (the constraint), which keeps the undamped pendulum's energy (test_plant_physics).
+
+    Integrated as SHAKE / RATTLE (the constrained Stormer-Verlet scheme): an unconstrained
+    step with f, then the rope's pull along the old direction u that puts the payload back on
+    |rho| = L, the rate from the positions, then made normal to the new rope. Symplectic, so
+    the undamped pendulum's energy stays bounded instead of drifting (test_rope_pendulum).
 
     :param r: tool radius [m]; ``rd``, ``rdd``: its rate [m/s] and acceleration [m/s^2];
         ``zdd``: the tool's vertical acceleration [m/s^2]; ``w``, ``wd``: slew rate [rad/s]
         and acceleration [rad/s^2].
     """
+    length = pc[C_ROPE_L]
     inv_l = pc[C_ROPE_INV_L]
     pr = st[0, S_ROPE]
     pt = st[1, S_ROPE]
@@ -140,35 +144,36 @@ def rope_substep(
     vt = st[1, S_ROPE_V]
     vz = st[2, S_ROPE_V]
     w2 = w * w
-    fr = r * w2 - rdd + 2.0 * w * vt + wd * pt + w2 * pr
-    ft = -(r * wd + 2.0 * rd * w) - 2.0 * w * vr - wd * pr + w2 * pt
-    fz = -pc[C_G] - zdd
-    ur = pr * inv_l
-    ut = pt * inv_l
-    uz = pz * inv_l
-    k = ur * fr + ut * ft + uz * fz + (vr * vr + vt * vt + vz * vz) * inv_l
     c = pc[C_ROPE_DAMP]
-    vr += h * (fr - k * ur - c * vr)
-    vt += h * (ft - k * ut - c * vt)
-    vz += h * (fz - k * uz - c * vz)
-    pr += h * vr
-    pt += h * vt
-    pz += h * vz
-    # Back onto |rho| = L: one Newton step of 1 / sqrt(q) about q = 1 (q = |rho|^2 / L^2 is
-    # off 1 by O(h^2) per step, so the step is exact to O(h^4); no sqrt or division per step).
-    q = (pr * pr + pt * pt + pz * pz) * inv_l * inv_l
-    s = 1.5 - 0.5 * q
-    pr *= s
-    pt *= s
-    pz *= s
-    # The rate normal to the rope (the constraint's velocity level).
-    d = (pr * vr + pt * vt + pz * vz) * inv_l * inv_l
-    st[0, S_ROPE] = pr
-    st[1, S_ROPE] = pt
-    st[2, S_ROPE] = pz
-    st[0, S_ROPE_V] = vr - d * pr
-    st[1, S_ROPE_V] = vt - d * pt
-    st[2, S_ROPE_V] = vz - d * pz
+    fr = r * w2 - rdd + 2.0 * w * vt + wd * pt + w2 * pr - c * vr
+    ft = -(r * wd + 2.0 * rd * w) - 2.0 * w * vr - wd * pr + w2 * pt - c * vt
+    fz = -pc[C_G] - zdd - c * vz
+    yr = pr + h * (vr + h * fr)
+    yt = pt + h * (vt + h * ft)
+    yz = pz + h * (vz + h * fz)
+    # |y - mu u| = L along u = rho / L: mu = b - sqrt(b^2 - d), b = y . u, d = |y|^2 - L^2,
+    # with d = O(h^2) small: the series to O(d^3) needs no sqrt.
+    b = (yr * pr + yt * pt + yz * pz) * inv_l
+    d = yr * yr + yt * yt + yz * yz - length * length
+    inv_b = 1.0 / b
+    e = d * inv_b * inv_b
+    mu = 0.5 * d * inv_b * (1.0 + 0.25 * e * (1.0 + 0.5 * e))
+    mu_l = mu * inv_l
+    nr = yr - mu_l * pr
+    nt = yt - mu_l * pt
+    nz = yz - mu_l * pz
+    inv_h = 1.0 / h
+    vr = (nr - pr) * inv_h
+    vt = (nt - pt) * inv_h
+    vz = (nz - pz) * inv_h
+    # The rate normal to the new rope (the constraint's velocity level).
+    q = (nr * vr + nt * vt + nz * vz) * inv_l * inv_l
+    st[0, S_ROPE] = nr
+    st[1, S_ROPE] = nt
+    st[2, S_ROPE] = nz
+    st[0, S_ROPE_V] = vr - q * nr
+    st[1, S_ROPE_V] = vt - q * nt
+    st[2, S_ROPE_V] = vz - q * nz
 
 
 @jit(inline=True)

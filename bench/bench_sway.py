@@ -1,0 +1,192 @@
+#!/usr/bin/env python3
+"""Residual sway of a payload on a rope in the ROS-free closed loop: the paper's segments, the
+sway-free ramps of the path generator (``sway_suppression``), and a zero-vibration (ZV) input
+shaper for comparison (issue #18).
+
+Per random waypoint list (seeded, uniform in the position box): the sim core (rope_length L,
+payload_mass m), the controller core (eq 29 + eq 34, Table 4 gains, the crane file's
+configuration) and the path core, at 1 kHz, as kbcrane_control.tuning.closed_loop runs them.
+Printed per method, over all lists:
+
+- ``sway_at_waypoints_rad``: the worst sway amplitude sqrt(phi^2 + (phi' / omega_p)^2) of
+  the rope (radial and tangential combined) at the instants the plan reaches a waypoint;
+- ``sway_after_goal_rad``: the worst |angle| in the ``--settle`` seconds after the plan's end;
+- ``plan_time_ratio``: plan duration over the paper's (eqs 18-28) for the same list;
+- ``max_abs_e``: max |x_ref - x| per actuator [rad, m, m] (the paper's bounds 0.04 / 0.01).
+
+Methods: the path generator's ``sway_method`` values (kbcrane_path.planner: zvd, zv, ramps,
+ramps+zv) as it plans them, and two it does not offer, shaped here: ``scurve`` (each segment
+through a moving average of one period: jerk-limited ramps) and ``ramps+ma``.
+
+Usage: ``.venv/bin/python bench/bench_sway.py [--lists 6] [--waypoints 3] [--rope 3] [--mass 200]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import time
+
+import numpy as np
+
+from kbcrane_base.params_file import load_node_params
+from kbcrane_control.control_step import control_step, eq34_of, feed_forward
+from kbcrane_control.controller import default_config
+from kbcrane_path.planner import Plan, PlannerConfig, pendulum_period, plan_waypoints
+from kbcrane_sim.plant import CraneSim, SimParams
+
+
+def random_lists(cfg: PlannerConfig, lists: int, waypoints: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(start, waypoints (M, 3)) drawn uniformly inside the position box (5 % margin)."""
+    rng = np.random.default_rng(seed)
+    lo = np.asarray(cfg.limits.position_min, dtype=float)
+    hi = np.asarray(cfg.limits.position_max, dtype=float)
+    span = hi - lo
+    lo, hi = lo + 0.05 * span, hi - 0.05 * span
+    return [(rng.uniform(lo, hi), rng.uniform(lo, hi, (waypoints, lo.size))) for _ in range(lists)]
+
+
+class ShapedPlan:
+    """A plan with each segment convolved with an input shaper: impulses ``amplitudes`` (summing
+    to 1) at ``times`` [s] (0 first). x(t) = sum_j A_j p(t - t_j) within the segment (p held at
+    its ends), so every segment lasts T~ + t_last and stays standstill to standstill."""
+
+    def __init__(self, base: Plan, times: list[float], amplitudes: list[float]) -> None:
+        self.base = base
+        self.times = times
+        self.amplitudes = amplitudes
+        self.segment_times = base.segment_times + times[-1]
+        self.starts = np.concatenate([[0.0], np.cumsum(self.segment_times)])
+        self.duration = float(self.starts[-1])
+
+    def sample_many(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        b = self.base
+        t = np.clip(ts, 0.0, self.duration)
+        k = np.clip(np.searchsorted(self.starts[:-1], t, side="right") - 1, 0, b.segment_count - 1)
+        tau = t - self.starts[k]
+        t0 = b.segment_start_times[k]
+        tk = b.segment_times[k]
+        pos = 0.0
+        vel = 0.0
+        for tj, aj in zip(self.times, self.amplitudes):
+            p, v = b.sample_many(t0 + np.clip(tau - tj, 0.0, tk))
+            # At a clipped end the base's velocity there is 0 (standstill at every waypoint).
+            v = np.where(((tau - tj >= 0.0) & (tau - tj <= tk))[:, None], v, 0.0)
+            pos = pos + aj * p
+            vel = vel + aj * v
+        return pos, vel
+
+
+def moving_average(base: Plan, window: float, taps: int = 24) -> ShapedPlan:
+    """A moving average of ``window`` [s] (``taps`` equal impulses): jerk-limited ramps; a
+    window of one period zeroes the residual of any ramp time."""
+    return ShapedPlan(base, [window * (j + 0.5) / taps for j in range(taps)], [1.0 / taps] * taps)
+
+
+def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: float) -> dict:
+    """One run: the plan's reference through eq 29/34 into the sim; the sway figures."""
+    ctrl = default_config()
+    coeffs = eq34_of(ctrl)
+    gains = np.asarray(ctrl.k_p, dtype=float).reshape(1, -1)
+    sim.reset(start)
+    dt = sim.dt
+    steps = math.ceil((plan.duration + settle) / dt) + 1
+    ts = np.arange(steps) * dt
+    pos, vel = plan.sample_many(ts)
+    pos = np.ascontiguousarray(pos)
+    ff = np.ascontiguousarray(feed_forward(vel, ctrl))
+    n = pos.shape[1]
+    xm, vm, fm = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
+    em, ur, u = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
+    x_true = np.empty((steps, n))
+    angle = np.empty((steps, 2))
+    rate = np.empty((steps, 2))
+    for j in range(steps):
+        sim.measure_into(xm, vm, fm)
+        x_true[j] = sim.position[0]
+        a, r = sim.sway()
+        angle[j], rate[j] = a[0], r[0]
+        control_step(pos[j], ff[j], xm, gains, coeffs, em, ur, u)
+        sim.step(u)
+    omega = 2.0 * math.pi / period
+    amp = np.sqrt((angle**2).sum(axis=1) + (rate**2).sum(axis=1) / omega**2)
+    arrive = np.minimum(np.round(np.cumsum(plan.segment_times) / dt).astype(int), steps - 1)
+    after = ts >= plan.duration
+    return {
+        "duration": float(plan.duration),
+        "sway_at_waypoints": float(amp[arrive].max()),
+        "sway_after_goal": float(np.abs(angle[after]).max()),
+        "sway_peak": float(np.abs(angle).max()),
+        "max_abs_e": np.abs(pos - x_true).max(axis=0).tolist(),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--lists", type=int, default=6)
+    ap.add_argument("--waypoints", type=int, default=3)
+    ap.add_argument("--rope", type=float, default=3.0, help="rope length [m]")
+    ap.add_argument("--mass", type=float, default=200.0, help="payload [kg]")
+    ap.add_argument("--seed", type=int, default=18)
+    ap.add_argument("--settle", type=float, default=8.0, help="time after the plan's end [s]")
+    ap.add_argument("--methods", default="paper,zvd,zv,ramps,ramps+zv",
+                    help="comma-separated, the first the reference: paper, zvd, zv, ramps, ramps+zv (the path "
+                    "generator's sway_method), scurve (moving average of one period), ramps+ma (ramps and a "
+                    "moving average of half a period)")
+    ap.add_argument("--json", help="write the figures here")
+    args = ap.parse_args()
+
+    sim_params = SimParams.from_params(load_node_params("kbcrane_sim_node"))
+    sim = CraneSim(sim_params.replace(rope_length=args.rope, payload_mass=args.mass), k=1, seed=0)
+    paper = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
+    period = pendulum_period(args.rope)
+
+    def shipped(method: str) -> PlannerConfig:
+        return dataclasses.replace(paper, rope_length=args.rope, sway_suppression=True, sway_method=method)
+
+    t0 = time.perf_counter()
+    methods = args.methods.split(",")
+    rows: dict[str, list[dict]] = {name: [] for name in methods}
+    for start, wps in random_lists(paper, args.lists, args.waypoints, args.seed):
+        base = plan_waypoints(start, wps, paper)
+        for name in methods:
+            # The path generator's methods (kbcrane_path.planner.SWAY_METHODS) as it plans them;
+            # two shapers it does not offer, for comparison, built here.
+            if name == "paper":
+                plan = base
+            elif name == "scurve":
+                plan = moving_average(base, period)
+            elif name == "ramps+ma":
+                plan = moving_average(plan_waypoints(start, wps, shipped("ramps")), 0.5 * period)
+            else:
+                plan = plan_waypoints(start, wps, shipped(name))
+            r = closed_loop(sim, plan, start, args.settle, period)
+            r["plan_time_ratio"] = r["duration"] / base.duration
+            rows[name].append(r)
+    out: dict[str, dict] = {}
+    for name, rs in rows.items():
+        out[name] = {
+            "sway_at_waypoints_rad": max(r["sway_at_waypoints"] for r in rs),
+            "sway_after_goal_rad": max(r["sway_after_goal"] for r in rs),
+            "sway_peak_rad": max(r["sway_peak"] for r in rs),
+            "plan_time_ratio_max": max(r["plan_time_ratio"] for r in rs),
+            "plan_time_ratio_mean": float(np.mean([r["plan_time_ratio"] for r in rs])),
+            "max_abs_e": np.max([r["max_abs_e"] for r in rs], axis=0).tolist(),
+            "per_list_sway_at_waypoints_rad": [round(r["sway_at_waypoints"], 5) for r in rs],
+            "per_list_sway_after_goal_rad": [round(r["sway_after_goal"], 5) for r in rs],
+        }
+    for name in methods[1:]:
+        out[name]["ratio_to_paper_at_waypoints"] = out[name]["sway_at_waypoints_rad"] / out["paper"]["sway_at_waypoints_rad"]
+        out[name]["ratio_to_paper_after_goal"] = out[name]["sway_after_goal_rad"] / out["paper"]["sway_after_goal_rad"]
+    meta = {"rope_length_m": args.rope, "payload_kg": args.mass, "period_s": period, "lists": args.lists,
+            "waypoints": args.waypoints, "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1)}
+    print(json.dumps({"meta": meta, **out}, indent=1))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, **out}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

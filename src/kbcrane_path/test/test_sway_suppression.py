@@ -1,0 +1,180 @@
+"""sway_suppression (issue #18): segment profiles that leave a pendulum of the rope's length no
+residual sway, still synchronized (eq 24), within a_max (eq 17) and the speed limits (eq 9)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from kbcrane_base.params_file import load_node_params
+from kbcrane_path.planner import SWAY_METHODS, ConfigError, PlannerConfig, pendulum_period, plan_waypoints
+from kbcrane_path.waypoints_file import load_demo_path
+
+DT = 0.001
+
+
+@pytest.fixture(scope="module")
+def paper() -> PlannerConfig:
+    return PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
+
+
+def _suppressed(cfg: PlannerConfig, rope: float = 3.0, method: str = SWAY_METHODS[0]) -> PlannerConfig:
+    return dataclasses.replace(cfg, rope_length=rope, sway_suppression=True, sway_method=method)
+
+
+def _waypoints(cfg: PlannerConfig, seed: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    lo = np.asarray(cfg.limits.position_min)
+    hi = np.asarray(cfg.limits.position_max)
+    pts = rng.uniform(lo, hi, (m + 1, lo.size))
+    # Some actuators still in some segments, and some short moves (triangle profiles).
+    still = rng.random((m, lo.size)) < 0.2
+    for k in range(m):
+        pts[k + 1] = np.where(still[k], pts[k], pts[k + 1])
+        if rng.random() < 0.3:
+            pts[k + 1] = pts[k] + 0.05 * (pts[k + 1] - pts[k])
+    return pts[0], pts[1:]
+
+
+def _residual(v: np.ndarray, omega: float) -> np.ndarray:
+    """Residual swing amplitude (per unit) of an undamped oscillator at ``omega`` driven by the
+    acceleration whose velocity is ``v`` (T, N), starting and ending at rest: |int a e^{i w t}|
+    = w |int v e^{i w t}| (by parts) [m/s or rad/s]."""
+    t = np.arange(v.shape[0]) * DT
+    return omega * np.abs((v * np.exp(1j * omega * t)[:, None]).sum(axis=0) * DT)
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 4), rope=st.floats(0.5, 10.0), scale=st.sampled_from([1.0, 0.5]),
+       method=st.sampled_from(SWAY_METHODS))
+def test_suppressed_plans_are_synchronized_and_within_the_limits(paper, seed, m, rope, scale, method) -> None:
+    cfg = _suppressed(paper, rope, method)
+    start, wps = _waypoints(paper, seed, m)
+    plan = plan_waypoints(start, wps, cfg, speed_scale=scale)
+    ref = plan_waypoints(start, wps, paper, speed_scale=scale)
+    assert plan.sway_period == pytest.approx(pendulum_period(rope))
+    assert plan.duration >= ref.duration - 1e-9
+    assert plan.unsuppressed_duration == pytest.approx(ref.duration)
+    # Each segment: every actuator starts and ends it at standstill on the waypoints (eq 24:
+    # one timing for all), exactly at the segment's end.
+    ends = plan.segment_start_times
+    for k in range(plan.segment_count):
+        for t, target in ((ends[k], start if k == 0 else wps[k - 1]), (ends[k + 1], wps[k])):
+            pos, vel, _ = plan.sample(t)
+            np.testing.assert_allclose(pos, target, atol=1e-9)
+            np.testing.assert_allclose(vel, 0.0, atol=1e-9)
+    # Speeds (eq 9) and accelerations (eq 17) over the whole plan, both directions.
+    ts = np.arange(0.0, plan.duration + DT, DT)
+    _, v = plan.sample_many(ts)
+    v_lim = np.where(v > 0, cfg.v_limit(np.ones(v.shape[1], bool)), cfg.v_limit(np.zeros(v.shape[1], bool))) * scale
+    assert np.all(np.abs(v) <= v_lim * (1 + 1e-9) + 1e-12)
+    acc = np.diff(v, axis=0) / DT
+    a_lim = np.maximum(cfg.a_limit(np.ones(v.shape[1], bool)), cfg.a_limit(np.zeros(v.shape[1], bool))) * scale
+    assert np.all(np.abs(acc) <= a_lim * (1 + 1e-6) + 1e-9)
+    # The sample_into path (the node's 500 Hz loop) and the vectorized one agree.
+    pos_many, vel_many = plan.sample_many(ts[::499])
+    for j, t in enumerate(ts[::499]):
+        p1, v1, _ = plan.sample(t)
+        np.testing.assert_allclose(p1, pos_many[j], atol=1e-12)
+        np.testing.assert_allclose(v1, vel_many[j], atol=1e-12)
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 3), rope=st.floats(1.0, 8.0), method=st.sampled_from(SWAY_METHODS))
+def test_no_residual_sway_per_actuator_and_segment(paper, seed, m, rope, method) -> None:
+    """The linear pendulum's residual after each segment, from each actuator's acceleration
+    (the tool point's acceleration is their sum through the Jacobian): nil with suppression,
+    where the paper's segments leave some."""
+    omega = 2.0 * math.pi / pendulum_period(rope)
+    start, wps = _waypoints(paper, seed, m)
+    plan = plan_waypoints(start, wps, _suppressed(paper, rope, method))
+    for k in range(plan.segment_count):
+        t0, t1 = plan.segment_start_times[k], plan.segment_start_times[k + 1]
+        _, v = plan.sample_many(np.arange(t0, t1, DT))
+        res = _residual(v, omega)
+        a = plan.segment_acceleration[k]
+        # Discretization only (1 ms samples of 1-10 s pulses): below 1 % of a / omega, the
+        # scale of what the paper's segments leave (test_paper_segments_do_leave_sway).
+        assert np.all(res <= 0.01 * a / omega + 1e-9), (k, res, a / omega)
+
+
+def test_paper_segments_do_leave_sway(paper) -> None:
+    """The property above is not trivial: on the demo path the paper's segments leave a residual
+    of the order of a / omega."""
+    demo = load_demo_path()
+    omega = 2.0 * math.pi / pendulum_period(3.0)
+    plan = plan_waypoints(demo.start, demo.waypoints, paper)
+    worst = 0.0
+    for k in range(plan.segment_count):
+        t0, t1 = plan.segment_start_times[k], plan.segment_start_times[k + 1]
+        _, v = plan.sample_many(np.arange(t0, t1, DT))
+        worst = max(worst, float((_residual(v, omega) / (plan.segment_acceleration[k] / omega + 1e-12)).max()))
+    assert worst > 0.3
+
+
+def test_off_or_no_rope_is_the_paper(paper) -> None:
+    demo = load_demo_path()
+    ref = plan_waypoints(demo.start, demo.waypoints, paper)
+    for cfg in (dataclasses.replace(paper, rope_length=3.0), dataclasses.replace(paper, sway_suppression=True)):
+        plan = plan_waypoints(demo.start, demo.waypoints, cfg)
+        assert plan.sway_period == 0.0
+        np.testing.assert_array_equal(plan.segment_times, ref.segment_times)
+        ts = np.linspace(0.0, ref.duration, 777)
+        np.testing.assert_array_equal(plan.sample_many(ts)[0], ref.sample_many(ts)[0])
+
+
+@pytest.mark.parametrize("method", SWAY_METHODS)
+def test_added_time_per_segment(paper, method) -> None:
+    """What each method adds to the paper's plan of the demo path (7 segments, L = 3 m): the
+    shapers their length per segment exactly, the ramps at most two periods per segment."""
+    demo = load_demo_path()
+    ref = plan_waypoints(demo.start, demo.waypoints, paper)
+    plan = plan_waypoints(demo.start, demo.waypoints, _suppressed(paper, 3.0, method))
+    period = pendulum_period(3.0)
+    added = plan.segment_times - ref.segment_times
+    print(f"{method}: demo path {ref.duration:.2f} s -> {plan.duration:.2f} s ({plan.duration / ref.duration:.3f}x)")
+    shaper = {"zvd": period, "zv": 0.5 * period, "ramps": 0.0, "ramps+zv": 0.5 * period}[method]
+    assert np.all(added >= shaper - 1e-9)
+    assert np.all(added <= shaper + (2.0 * period if method.startswith("ramps") else 0.0) + 1e-9)
+    assert plan.duration - plan.unsuppressed_duration == pytest.approx(added.sum())
+
+
+def test_stop_during_a_suppressed_plan(paper) -> None:
+    """A controlled stop from a suppressed plan decelerates within a_max and holds."""
+    demo = load_demo_path()
+    plan = plan_waypoints(demo.start, demo.waypoints, _suppressed(paper, 3.0))
+    t = 0.37 * plan.duration
+    pos, vel, _ = plan.sample(t)
+    stop = plan.stop_at(t)
+    p0, v0, _ = stop.sample(0.0)
+    np.testing.assert_allclose(p0, pos, atol=1e-12)
+    np.testing.assert_allclose(v0, vel, atol=1e-12)
+    _, v_end, _ = stop.sample(stop.duration)
+    assert np.all(v_end == 0.0)
+
+
+def test_config_validation(paper) -> None:
+    with pytest.raises(ConfigError, match="rope_length"):
+        dataclasses.replace(paper, rope_length=-1.0)
+    with pytest.raises(ConfigError, match="sway_suppression"):
+        dataclasses.replace(paper, sway_suppression="yes")
+    raw = dict(load_node_params("kbcrane_path_node"))
+    raw["sway_suppression"] = 1
+    with pytest.raises(ConfigError, match="sway_suppression"):
+        PlannerConfig.from_params(raw)
+    raw["sway_suppression"] = True
+    raw["rope_length"] = True
+    with pytest.raises(ConfigError, match="rope_length"):
+        PlannerConfig.from_params(raw)
+    raw["rope_length"] = 2.0
+    raw["sway_method"] = "magic"
+    with pytest.raises(ConfigError, match="sway_method"):
+        PlannerConfig.from_params(raw)
+    raw["sway_method"] = "zv"
+    cfg = PlannerConfig.from_params(raw)
+    assert cfg.sway_period == pytest.approx(2.0 * math.pi * math.sqrt(2.0 / 9.81))
