@@ -22,8 +22,8 @@ def _args(p: argparse.ArgumentParser) -> None:
                    help="the page shows Stop and E-stop and Foxglove gets stop / estop services")
     p.add_argument("--rate", type=float, default=30.0, help="frames per second (default %(default)s)")
     p.add_argument("--params", default=None, help="the crane's parameters file (default: the installed one)")
-    p.add_argument("--rope-length", type=float, default=1.0,
-                   help="drawn rope of a payload [m] (the sim models none; default %(default)s)")
+    p.add_argument("--rope-length", type=float, default=None,
+                   help="rope from the tool point to the payload [m] (default: the crane file's rope_length)")
     p.add_argument("--duration", type=float, default=0.0, help="seconds to serve (0: until Ctrl-C)")
 
 

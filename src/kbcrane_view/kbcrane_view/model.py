@@ -150,6 +150,8 @@ class ViewModel:
     status: StatusInfo | None = None
     diagnostics: dict[str, dict[str, Any]] = field(default_factory=dict)
     pose: CranePose | None = None
+    #: the rope's angles from vertical (radial, tangential) [rad] of the newest payload_state
+    sway: tuple[float, float] = (0.0, 0.0)
     frames: int = 0
 
     # -- updates (plain data in) -------------------------------------------------------------
@@ -159,8 +161,14 @@ class ViewModel:
         self.velocity = [float(v) for v in velocity] if len(velocity) else None
         self.state_time = time.monotonic() if now is None else now
         if len(self.position) >= 3 and all(math.isfinite(v) for v in self.position[:3]):
-            self.pose = crane_pose(self.geom, self.position)
+            self.pose = crane_pose(self.geom, self.position, self.sway)
             self.trail.add(self.pose.tool)
+
+    def update_sway(self, angle: Sequence[float]) -> None:
+        """The newest payload_state: the rope's angles (radial, tangential) [rad]; the payload is
+        drawn there from the next actuator_state on. Non-finite angles are ignored."""
+        if len(angle) >= 2 and all(math.isfinite(float(v)) for v in angle[:2]):
+            self.sway = (float(angle[0]), float(angle[1]))
 
     def update_command(self, u: Sequence[float], position_error: Sequence[float], state: int,
                        position_reference: Sequence[float] = ()) -> None:
@@ -225,6 +233,7 @@ class ViewModel:
             "hinge_height": self.geom.main_hinge_height,
             "commands": self.allow_commands,
             "diagnostics": list(self.diagnostics.values()),
+            "sway": [round(v, 4) for v in self.sway] if self.geom.rope_length > 0.0 else None,
         }
         if self.pose is not None:
             out["tool"] = [round(float(v), 4) for v in self.pose.tool]

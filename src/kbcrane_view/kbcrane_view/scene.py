@@ -19,23 +19,23 @@ at distances ``a`` and ``b`` from the joint, ``x^2 = a^2 + b^2 - 2ab cos(phi)``,
 So a drawn cylinder is exactly as long as the measured one (a test checks it). The real linkage
 (levers, the knuckle's link rods) is not modelled and not drawn.
 
-The simulation has the payload as a point mass at the tool point and no rope; the view hangs it
-below the tool point on a rope of :attr:`CraneGeometry.rope_length` (a drawing choice, no swing).
+The payload: with a rope (``rope_length`` > 0, the crane file's ``/**`` value) it hangs from the
+tool point at the rope's angles from vertical that ``payload_state`` carries (the sim's pendulum,
+or an inclinometer on the real hook): radial and tangential in the slew-fixed frame, each
+``atan2(horizontal offset, depth below the tool point)``, as ``kbcrane_sim.plant.CraneSim.sway``
+defines them. Without a rope a payload mass sits at the tool point.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-
-#: Default drawn rope length [m] (the sim models no rope).
-DEFAULT_ROPE_LENGTH = 1.0
-
 
 @dataclass(frozen=True)
 class CraneGeometry:
@@ -47,12 +47,12 @@ class CraneGeometry:
     knuckle_boom_length: float  #: knuckle hinge to tool point [m]
     main_linkage: tuple[float, float, float]  #: (a, b, phi0) [m, m, rad]
     knuckle_linkage: tuple[float, float, float]
-    payload_mass: float = 0.0  #: [kg]; > 0 draws the payload on its rope
-    rope_length: float = DEFAULT_ROPE_LENGTH  #: drawn rope [m]
+    payload_mass: float = 0.0  #: [kg]; > 0 draws the payload
+    rope_length: float = 0.0  #: tool point to payload [m]; 0: the payload at the tool point
 
     @classmethod
-    def from_sim_params(cls, params: Any, rope_length: float = DEFAULT_ROPE_LENGTH) -> CraneGeometry:
-        """From a ``kbcrane_sim.sim_params.SimParams``."""
+    def from_sim_params(cls, params: Any, rope_length: float | None = None) -> CraneGeometry:
+        """From a ``kbcrane_sim.sim_params.SimParams``; ``rope_length`` None: the params' own."""
         return cls(
             main_hinge_offset=float(params.main_hinge_offset),
             main_hinge_height=float(params.main_hinge_height),
@@ -61,11 +61,11 @@ class CraneGeometry:
             main_linkage=tuple(float(v) for v in params.main_linkage),  # type: ignore[arg-type]
             knuckle_linkage=tuple(float(v) for v in params.knuckle_linkage),  # type: ignore[arg-type]
             payload_mass=float(params.payload_mass),
-            rope_length=rope_length,
+            rope_length=float(params.rope_length if rope_length is None else rope_length),
         )
 
     @classmethod
-    def load(cls, params_path: str | Path | None = None, rope_length: float = DEFAULT_ROPE_LENGTH) -> CraneGeometry:
+    def load(cls, params_path: str | Path | None = None, rope_length: float | None = None) -> CraneGeometry:
         """From the crane's parameters file (the ``kbcrane_sim_node`` section, as the sim reads it).
 
         :raises kbcrane_base.param_values.ConfigError: a bad or missing value (names the key).
@@ -98,6 +98,9 @@ class CranePose:
     alpha1: float  #: main boom elevation [rad]
     alpha2: float  #: knuckle boom absolute angle [rad]
     plane: dict[str, tuple[float, float]]  #: named (r, z) points
+    #: named points' offsets out of the column's plane, in the slew's positive direction [m]
+    #: (only the payload's, when the rope swings sideways)
+    tangential: dict[str, float] = field(default_factory=dict)
 
     #: The bodies as polylines of named points, in drawing order.
     BODIES = {
@@ -112,7 +115,9 @@ class CranePose:
     def point(self, name: str) -> np.ndarray:
         """A named point in the base frame (x, y, z) [m]."""
         r, z = self.plane[name]
-        return np.array([r * math.cos(self.slew), r * math.sin(self.slew), z])
+        t = self.tangential.get(name, 0.0)
+        c, s = math.cos(self.slew), math.sin(self.slew)
+        return np.array([r * c - t * s, r * s + t * c, z])
 
     def to_base(self) -> dict[str, np.ndarray]:
         """Every named point in the base frame."""
@@ -124,8 +129,9 @@ class CranePose:
         return self.point("tool")
 
     def bodies(self) -> dict[str, tuple[str, ...]]:
-        """The bodies to draw (the rope only with a payload)."""
-        return {k: v for k, v in self.BODIES.items() if all(p in self.plane for p in v)}
+        """The bodies to draw (the rope only when there is one)."""
+        return {k: v for k, v in self.BODIES.items() if all(p in self.plane for p in v)
+                and (k != "rope" or self.plane["payload"] != self.plane["tool"])}
 
     def cylinder_length(self, which: str) -> float:
         """Drawn pin-to-pin length of ``main`` or ``knuckle`` cylinder [m]."""
@@ -134,10 +140,13 @@ class CranePose:
         return float(np.hypot(*(b - a)))
 
 
-def crane_pose(geom: CraneGeometry, x: ArrayLike) -> CranePose:
-    """The crane's points for actuator positions ``x`` = (slew [rad], main [m], knuckle [m]).
+def crane_pose(geom: CraneGeometry, x: ArrayLike, sway: Sequence[float] = (0.0, 0.0)) -> CranePose:
+    """The crane's points for actuator positions ``x`` = (slew [rad], main [m], knuckle [m]) and
+    the rope's angles ``sway`` = (radial, tangential) [rad] (``payload_state``'s positions).
 
-    The tool point is kbcrane_sim.kinematics.tool_point's (a test checks it).
+    The tool point is kbcrane_sim.kinematics.tool_point's (a test checks it). The payload hangs
+    at ``depth (tan a_r, tan a_t, -1)`` from the tool point, ``depth = L / sqrt(1 + tan^2 a_r +
+    tan^2 a_t)``: the rope vector whose angles are ``sway`` (kbcrane_sim's ``set_sway``).
     """
     slew, x_main, x_knuckle = (float(v) for v in np.asarray(x, dtype=float).reshape(-1)[:3])
     am, bm, pm = geom.main_linkage
@@ -159,9 +168,15 @@ def crane_pose(geom: CraneGeometry, x: ArrayLike) -> CranePose:
         "knuckle_cyl_base": (kr + ak * math.cos(a1 - pk), kz + ak * math.sin(a1 - pk)),
         "knuckle_cyl_rod": (kr + bk * math.cos(a2), kz + bk * math.sin(a2)),
     }
-    if geom.payload_mass > 0.0:
-        plane["payload"] = (tr, tz - geom.rope_length)
-    return CranePose(slew=slew, alpha1=a1, alpha2=a2, plane=plane)
+    tangential: dict[str, float] = {}
+    if geom.rope_length > 0.0:
+        tan_r, tan_t = math.tan(float(sway[0])), math.tan(float(sway[1]))
+        depth = geom.rope_length / math.sqrt(1.0 + tan_r * tan_r + tan_t * tan_t)
+        plane["payload"] = (tr + depth * tan_r, tz - depth)
+        tangential["payload"] = depth * tan_t
+    elif geom.payload_mass > 0.0:
+        plane["payload"] = (tr, tz)
+    return CranePose(slew=slew, alpha1=a1, alpha2=a2, plane=plane, tangential=tangential)
 
 
 def side_view(pose: CranePose) -> dict[str, list[list[float]]]:

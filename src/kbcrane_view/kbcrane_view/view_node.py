@@ -85,6 +85,7 @@ class ViewNode:
             "setpoint": join_name(ns, "setpoint"),
             "command": join_name(ns, "valve_command"),
             "status": join_name(ns, "path_status"),
+            "payload": join_name(ns, "payload_state"),
             "diagnostics": "/diagnostics",
         }
         self._newest_qos = newest
@@ -96,10 +97,14 @@ class ViewNode:
             self.topic_names["setpoint"]: "kbcrane_msgs/msg/ActuatorSetpoint",
             self.topic_names["command"]: "kbcrane_msgs/msg/ValveCommand",
             self.topic_names["status"]: "kbcrane_msgs/msg/PathStatus",
+            self.topic_names["payload"]: "sensor_msgs/msg/JointState",
             "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
         }
         self._state = PolledSubscription(node, JointState, self.topic_names["state"], newest, raw=True)
         self._command = PolledSubscription(node, ValveCommand, self.topic_names["command"], newest, raw=True)
+        # the rope's angles (100 Hz from the sim with a rope; optional on the hw): where the
+        # payload hangs
+        self._payload = PolledSubscription(node, JointState, self.topic_names["payload"], newest, raw=True)
         # setpoint (500 Hz) only while a client watches its channel: the page and the planned path
         # take x_ref from valve_command, and every stream received costs the middleware CPU
         self._setpoint: Any = None
@@ -173,6 +178,15 @@ class ViewNode:
         if self._frames % self.slow_every == 0:
             self._take_slow()
         self._frames += 1
+        got = self._payload.take_latest(max_drain=1)
+        if got is not None:
+            buf = got[0]
+            try:
+                self.model.update_sway(decode_joint_state(buf)[2])
+            except CdrError:
+                self.malformed += 1
+            if watched(names["payload"]):
+                self._fresh[names["payload"]] = buf
         got = self._state.take_latest(max_drain=1)
         if got is not None:
             buf = got[0]

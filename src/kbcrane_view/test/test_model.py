@@ -79,3 +79,18 @@ def test_page_state_is_json_with_the_positions_status_and_views(geom):
     assert s["tool"] == pytest.approx(list(m.pose.tool), abs=1e-4)
     assert set(s["side"]) == {"column", "main_boom", "knuckle_boom", "main_cylinder", "knuckle_cylinder"}
     assert len(s["trail"]["top"]) == 1
+
+
+def test_the_payload_swings_with_payload_state(geom):
+    """update_sway moves the drawn payload sideways (top view), the page carries the angles."""
+    roped = geom.__class__(**{**geom.__dict__, "payload_mass": 200.0, "rope_length": 3.0})
+    m = ViewModel(roped)
+    m.update_state((0.0, 1.5, 1.4), now=1.0)
+    still = m.page_state(now=1.0)
+    m.update_sway((0.0, 0.2))
+    m.update_sway((float("nan"), 0.0))  # ignored
+    m.update_state((0.0, 1.5, 1.4), now=1.1)
+    swung = m.page_state(now=1.1)
+    assert still["top"]["rope"][1][1] == pytest.approx(still["top"]["rope"][0][1], abs=1e-4)  # straight down
+    assert swung["top"]["rope"][1][1] - swung["top"]["rope"][0][1] == pytest.approx(3.0 * math.sin(0.2), abs=1e-3)
+    assert swung["sway"] == [0.0, 0.2]

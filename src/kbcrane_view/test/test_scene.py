@@ -68,3 +68,26 @@ def test_quaternion_turns_z_onto_the_direction(d):
     t = 2.0 * np.cross(u, v)
     rotated = v + qw * t + np.cross(u, t)
     np.testing.assert_allclose(rotated, np.asarray(d, float) / np.linalg.norm(d), atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(slew=st.floats(-3.0, 3.0), a_r=st.floats(-0.6, 0.6), a_t=st.floats(-0.6, 0.6))
+def test_payload_hangs_on_its_rope_at_the_payload_state_angles(geom, slew, a_r, a_t):
+    """The payload is a rope length from the tool point, at atan2(radial / tangential offset,
+    depth) = payload_state's angles in the slew-fixed frame (kbcrane_sim's CraneSim.sway)."""
+    roped = geom.__class__(**{**geom.__dict__, "payload_mass": 200.0, "rope_length": 3.0})
+    pose = crane_pose(roped, (slew, 1.5, 1.4), (a_r, a_t))
+    d = pose.point("payload") - pose.tool
+    radial = d[0] * math.cos(slew) + d[1] * math.sin(slew)
+    tangential = -d[0] * math.sin(slew) + d[1] * math.cos(slew)
+    assert float(np.linalg.norm(d)) == pytest.approx(3.0)
+    assert math.atan2(radial, -d[2]) == pytest.approx(a_r, abs=1e-9)
+    assert math.atan2(tangential, -d[2]) == pytest.approx(a_t, abs=1e-9)
+    assert "rope" in side_view(pose) and "rope" in top_view(pose)
+
+
+def test_without_a_rope_the_payload_sits_at_the_tool_point(geom):
+    loaded = geom.__class__(**{**geom.__dict__, "payload_mass": 250.0, "rope_length": 0.0})
+    pose = crane_pose(loaded, (0.2, 1.5, 1.4), (0.3, 0.3))
+    assert pose.point("payload") == pytest.approx(pose.tool)
+    assert "rope" not in side_view(pose)

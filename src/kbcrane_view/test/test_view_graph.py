@@ -40,8 +40,9 @@ def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_n
     from kbcrane_base.qos import LISTEN_QOS
 
     ns = "/view_ws"
-    launch("kbcrane_sim_node", ns=ns)
-    view, port, _ = _start_view(tmp_path, ns)
+    # a payload on a 3 m rope: the view hangs it where payload_state says
+    launch("kbcrane_sim_node", ns=ns, overrides={"rope_length": 3.0, "payload_mass": 200.0})
+    view, port, _ = _start_view(tmp_path, ns, "--rope-length", "3")
     try:
         states: list[np.ndarray] = []
         node = test_node  # a RosTestNode in the test's namespace? subscribe by absolute name
@@ -49,10 +50,10 @@ def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_n
                                       lambda m: states.append(np.array(m.position)), LISTEN_QOS)
         assert node.spin_until(lambda: len(states) > 50, 30.0), "no actuator_state from the sim"
         topics = [SCENE_TOPIC, PAGE_TOPIC, f"{ns}/actuator_state", f"{ns}/setpoint", f"{ns}/valve_command",
-                  f"{ns}/path_status", "/diagnostics", "/tf"]
+                  f"{ns}/path_status", f"{ns}/payload_state", "/diagnostics", "/tf"]
         with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
             assert client.wait_channels(topics, 10.0), client.topics()
-            client.subscribe([SCENE_TOPIC, PAGE_TOPIC, f"{ns}/actuator_state"])
+            client.subscribe([SCENE_TOPIC, PAGE_TOPIC, f"{ns}/actuator_state", f"{ns}/payload_state"])
             got = list(client.messages(2.0))
         node.spin_for(0.2)
         pages = [m.json() for m in got if m.topic == PAGE_TOPIC and m.json()["position"] is not None]
@@ -67,8 +68,15 @@ def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_n
         assert state_msgs and state_msgs[-1][1] == ["slew", "main", "knuckle"]
         np.testing.assert_allclose(state_msgs[-1][2], rest, atol=2e-3)
         scene = next(m for m in reversed(got) if m.topic == SCENE_TOPIC)
-        tool = next(e for e in decode_protobuf(scene.channel, scene.payload).entities if e.id == "tool")
-        assert tool.spheres[0].pose.position.z > 1.0
+        entities = {e.id: e for e in decode_protobuf(scene.channel, scene.payload).entities}
+        tool = entities["tool"].spheres[0].pose.position
+        assert tool.z > 1.0
+        sway = [decode_joint_state(m.payload) for m in got if m.topic == f"{ns}/payload_state"]
+        assert sway and sway[-1][1] == ["sway_radial", "sway_tangential"]
+        payload = entities["crane"].cubes[-1].pose.position  # the payload's box, its centre 0.2 m below the hook
+        hook = np.array([payload.x, payload.y, payload.z + 0.2])
+        assert np.linalg.norm(hook - [tool.x, tool.y, tool.z]) == pytest.approx(3.0, abs=1e-6)
+        assert pages[-1]["sway"] == pytest.approx(list(sway[-1][2]), abs=2e-3)
     finally:
         view.stop()
     assert view.proc.returncode == 0, view.log_text()
