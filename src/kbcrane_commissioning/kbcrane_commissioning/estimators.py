@@ -125,23 +125,27 @@ def free_basis(tt: NDArray[np.float64], w: NDArray[np.float64], z: NDArray[np.fl
     ``exp(-w t) (1, w t)`` at zeta = 1, so the family is continuous across critical damping.
     :returns: (P, N) arrays for P pairs and N times.
     """
-    s = (z * w)[:, None]
-    g2 = w**2 * (1.0 - z**2)
-    g = np.sqrt(np.abs(g2))[:, None]
     T = tt[None, :]
-    gt = g * T
-    small = gt < 1e-6
-    gsafe = np.where(g > 0, g, 1.0)
-    wcol = w[:, None]
-    under = (g2 > 0)[:, None]
-    env = np.exp(-s * T)
-    # exp(-s t) cosh(g t) = (exp((g - s) t) + exp(-(g + s) t)) / 2, finite since g < s.
-    go = np.where(under, 0.0, g)  # the underdamped rows do not use these (and g > s there)
-    ep = np.exp((go - s) * T)
-    em = np.exp(-(go + s) * T)
-    b1 = np.where(under, env * np.cos(gt), 0.5 * (ep + em))
-    b2 = np.where(under, env * np.sin(gt), 0.5 * (ep - em)) * wcol / gsafe
-    b2 = np.where(small, env * wcol * T, b2)
+    b1 = np.empty((w.size, tt.size))
+    b2 = np.empty((w.size, tt.size))
+    g2 = w**2 * (1.0 - z**2)
+    g = np.sqrt(np.abs(g2))
+    # Each row needs only its own functions (the transcendental calls are the fit's cost).
+    under = g2 > 0
+    if under.any():
+        s, gu, wu = (z * w)[under][:, None], g[under][:, None], w[under][:, None]
+        env = np.exp(-s * T)
+        b1[under] = env * np.cos(gu * T)
+        b2[under] = env * np.sin(gu * T) * wu / gu
+    over = ~under
+    if over.any():
+        s, go, wo = (z * w)[over][:, None], g[over][:, None], w[over][:, None]
+        # exp(-s t) cosh(g t) = (exp((g - s) t) + exp(-(g + s) t)) / 2, finite since g < s.
+        ep = np.exp((go - s) * T)
+        em = np.exp(-(go + s) * T)
+        b1[over] = 0.5 * (ep + em)
+        gt = go * T
+        b2[over] = np.where(gt < 1e-6, np.exp(-s * T) * wo * T, 0.5 * (ep - em) * wo / np.where(go > 0, go, 1.0))
     return b1, b2
 
 
@@ -245,8 +249,10 @@ def _vp_fit(tt: NDArray[np.float64], xx: NDArray[np.float64], w_lo: float, turns
     (``points`` frequencies from ``w_lo`` to ``w_hi``, every :data:`ZETA_GRID` damping), refined."""
     w_grid = np.geomspace(w_lo, w_hi, points)
     W, Z = np.meshgrid(w_grid, ZETA_GRID, indexing="ij")
-    # The coarse grid on every other sample (8 ms): its job is only the basin.
-    rss, _ = _vp_residuals(tt[::2], xx[::2], W.ravel(), Z.ravel(), turns)
+    # The coarse grid on every 2nd or 3rd sample (8-12 ms, at most 400 of them, 4 or more per
+    # period at the top frequency): its job is only the basin.
+    k = int(min(3, max(2, math.ceil(tt.size / 400))))
+    rss, _ = _vp_residuals(tt[::k], xx[::k], W.ravel(), Z.ravel(), turns)
     best = int(np.argmin(rss))
     w0, z0 = float(W.ravel()[best]), float(Z.ravel()[best])
     # Refine on a finer local grid (four times, halving the span; zeta in ratio, as the grid).

@@ -442,6 +442,15 @@ class Identifier:
             self.io.command(self._zero)
         return np.asarray(ts), np.asarray(xs), why
 
+    def _catch_up(self) -> None:
+        """After a fit (valves neutral, up to a second of computing): forget the samples that
+        queued meanwhile, so the next motion starts from where the actuator is now, not from a
+        backlog (a plant that queues them has ``drain``; the sim core steps on demand)."""
+        drain = getattr(self.io, "drain", None)
+        if callable(drain):
+            drain()
+        self._recent.clear()
+
     def rest(self, duration: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Every valve neutral for ``duration`` [s]: times and all positions (K, N)."""
         ts, xs = [], []
@@ -584,5 +593,6 @@ class Identifier:
                                    f"({cfg.names[j]} strokes {stroke:.2f} x as far)")
                 ax.rings.append(RingRecord(float(self.x[i]), d, t, x, t_stop, k, fit,
                                            tuple(float(v) for v in xs2[-1]), share))
+                self._catch_up()
                 what = f"omega_n {fit.omega_n:.2f} rad/s, zeta {fit.zeta:.2f}" if fit.ok else f"no fit: {fit.reason}"
                 self.progress(f"{ax.name}: ring-down at {self.x[i]:.3f} ({'out' if d > 0 else 'in'}): {what}")

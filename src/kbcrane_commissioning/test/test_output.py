@@ -103,3 +103,16 @@ def test_kbcrane_tune_loads_its_settings_from_it(identified: tuple[Path, Identif
     assert problem.sim_params.valve_deadband_out[:2] == pytest.approx((0.21, 0.26))
     assert problem.controller.deadband_out[2] == cfg.deadband_out[2]  # the knuckle: the source's
     assert yaml.safe_load(out.read_text())["/**"]["ros__parameters"]["actuator_names"] == list(cfg.names)
+
+
+def test_identify_refuses_to_write_over_its_crane_file(tmp_path: Path) -> None:
+    """--out is the --params file: refused before anything moves (no ROS needed to say so)."""
+    from kbcrane_base.command import UsageError
+    from kbcrane_commissioning.identify_command import cmd_identify
+
+    crane = tmp_path / "crane.yaml"
+    crane.write_text(default_crane_file().read_text())
+    args = argparse.Namespace(axes=None, params=str(crane), speed_cap=1.0, dry_run=False, out=str(crane))
+    with pytest.raises(UsageError, match="is the crane file identify reads"):
+        cmd_identify(args, threading.Event())
+    assert crane.read_text() == default_crane_file().read_text()
