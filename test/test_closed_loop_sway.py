@@ -1,0 +1,177 @@
+"""ROS-free closed loop with a payload on a rope (issue #18): path core + controller core + sim
+core at 1 kHz (kbcrane_control.tuning.closed_loop), on waypoint lists drawn at random (seeded).
+
+With L = 3 m and 200 kg, sway_suppression against the paper's segments: the worst sway at
+the waypoints and after the goal at most a quarter; the plan at most 1.2 times as long; the
+tracking within the paper's bounds (Fig 15: 0.04 rad slew, 0.01 m cylinders). And the
+reaction: a swinging load changes the tracking error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("kbcrane_sim.plant")
+
+from kbcrane_base.params_file import load_node_params
+from kbcrane_control.tuning.closed_loop import run_closed_loop
+from kbcrane_path.planner import PlannerConfig, pendulum_period, plan_waypoints
+from kbcrane_sim.plant import CraneSim, SimParams
+
+ROPE = 3.0  #: [m]
+PAYLOAD = 200.0  #: [kg]
+SETTLE = 8.0  #: [s] after the plan's end, > 2 pendulum periods
+
+
+class SwayRecorder:
+    """A CraneSim for run_closed_loop that also keeps the rope's sway every ``every`` steps (and
+    may start with a swing: ``initial_sway`` is applied after each reset)."""
+
+    def __init__(self, sim: CraneSim, every: int = 10, initial_sway: tuple[float, float] | None = None) -> None:
+        self.sim = sim
+        self.every = every
+        self.initial_sway = initial_sway
+        self.steps = 0
+        self.t: list[float] = []
+        self.angle: list[np.ndarray] = []
+        self.rate: list[np.ndarray] = []
+
+    def reset(self, x0=None) -> None:
+        self.sim.reset(x0)
+        if self.initial_sway is not None:
+            self.sim.set_sway(self.initial_sway)
+        self.steps = 0
+        self.t.clear()
+        self.angle.clear()
+        self.rate.clear()
+
+    def step(self, u) -> None:
+        self.sim.step(u)
+        self.steps += 1
+        if self.steps % self.every == 0:
+            a, r = self.sim.sway()
+            self.t.append(self.steps * self.sim.dt)
+            self.angle.append(a[0])
+            self.rate.append(r[0])
+
+    def measure(self):
+        return self.sim.measure()
+
+    def measure_into(self, position, velocity, effort) -> None:
+        self.sim.measure_into(position, velocity, effort)
+
+    @property
+    def position(self):
+        return self.sim.position
+
+
+def sway_figures(rec: SwayRecorder, plan_times: np.ndarray, duration: float) -> tuple[float, float]:
+    """Worst sway amplitude sqrt(phi^2 + (phi'/omega)^2) at the waypoints (the instants the plan
+    reaches them) and worst |angle| after the plan's end [rad]."""
+    t = np.array(rec.t)
+    angle = np.array(rec.angle)
+    rate = np.array(rec.rate)
+    omega = 2.0 * math.pi / pendulum_period(ROPE)
+    amp = np.sqrt((angle**2).sum(axis=1) + (rate**2).sum(axis=1) / omega**2)
+    idx = np.clip(np.searchsorted(t, np.cumsum(plan_times)), 0, t.size - 1)
+    return float(amp[idx].max()), float(np.abs(angle[t >= duration]).max())
+
+
+def random_lists(cfg: PlannerConfig, count: int, waypoints: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(start, waypoints) uniform in the position box with a 5 % margin."""
+    rng = np.random.default_rng(seed)
+    lo = np.asarray(cfg.limits.position_min, dtype=float)
+    hi = np.asarray(cfg.limits.position_max, dtype=float)
+    lo, hi = lo + 0.05 * (hi - lo), hi - 0.05 * (hi - lo)
+    return [(rng.uniform(lo, hi), rng.uniform(lo, hi, (waypoints, lo.size))) for _ in range(count)]
+
+
+@pytest.fixture(scope="module")
+def setup():
+    sim_params = SimParams.from_params(load_node_params("kbcrane_sim_node"))
+    paper = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
+    return sim_params.replace(rope_length=ROPE, payload_mass=PAYLOAD), paper
+
+
+LISTS = 6  #: random waypoint lists, 3 waypoints each (seed 18; bench/bench_sway.py draws the same)
+
+
+@pytest.fixture(scope="module")
+def runs(setup) -> list[dict]:
+    """Per list: the paper's plan and the suppressed one (the crane file's sway_method), each
+    through the closed loop: plan time, sway at the waypoints and after the goal, max |e|."""
+    sim_params, paper = setup
+    suppressed = dataclasses.replace(paper, rope_length=ROPE, sway_suppression=True)
+    out = []
+    for start, wps in random_lists(paper, LISTS, 3, 18):
+        row = {}
+        for name, cfg in (("paper", paper), ("suppressed", suppressed)):
+            plan = plan_waypoints(start, wps, cfg)
+            rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
+            r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE)
+            at_wp, after = sway_figures(rec, plan.segment_times, plan.duration)
+            row[name] = {"duration": plan.duration, "at_waypoints": at_wp, "after_goal": after,
+                         "max_abs_e": r.max_abs_e[0].copy()}
+            print(f"{name}: plan {plan.duration:.2f} s, sway at waypoints {at_wp:.4f} rad, after the goal "
+                  f"{after:.4f} rad, max|e| {r.max_abs_e[0].round(4).tolist()}")
+        out.append(row)
+    return out
+
+
+def _worst(runs: list[dict], name: str, key: str) -> float:
+    return max(r[name][key] for r in runs)
+
+
+@pytest.mark.slow  # 6 lists x 2 plans of 40-90 s each at 1 kHz: about 20 s
+def test_tracking_within_the_papers_bounds_with_a_hanging_load(runs) -> None:
+    for r in runs:
+        for name in ("paper", "suppressed"):
+            e = r[name]["max_abs_e"]
+            assert e[0] < 0.04, f"{name}: slew (paper Fig 15 bound)"
+            assert np.all(e[1:] < 0.01), f"{name}: cylinders (paper Fig 15 bound)"
+
+
+@pytest.mark.slow
+def test_sway_suppression_reduces_the_residual_sway(runs) -> None:
+    """Measured (zvd, these 6 lists): 0.28 of the paper's worst at the waypoints, 0.24 after the
+    goal; the bound here is the regression guard, the issue's target is the xfail below."""
+    for key in ("at_waypoints", "after_goal"):
+        assert _worst(runs, "suppressed", key) <= 0.4 * _worst(runs, "paper", key), key
+    for r in runs:
+        assert r["suppressed"]["after_goal"] < r["paper"]["after_goal"] or r["paper"]["after_goal"] < 0.01
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "known: issue #18's targets not met together on these lists (zvd: worst sway 0.28 / 0.24 of the "
+    "paper's at the waypoints / after the goal, plan time up to 1.68x on a list of short segments; "
+    "the residual floor is the slew's tracking: its counterbalance valves hold it ~0.8 s at each "
+    "segment's start, then it catches up; README 'Hanging payload')"))
+def test_issue_targets_quarter_sway_within_1_2x_time(runs) -> None:
+    for key in ("at_waypoints", "after_goal"):
+        assert _worst(runs, "suppressed", key) <= 0.25 * _worst(runs, "paper", key), key
+    for r in runs:
+        assert r["suppressed"]["duration"] <= 1.2 * r["paper"]["duration"]
+
+
+def test_swinging_load_moves_the_tracking_error(setup) -> None:
+    """The rope's pull acts on the booms: on the same short move the tracking error with a
+    swinging load differs from the one with the load hanging still (and from a rigid one)."""
+    sim_params, paper = setup
+    start = np.array([0.0, 1.45, 1.35])
+    wps = np.array([[0.15, 1.52, 1.42]])
+    errors = {}
+    for name, params, sway in (("rigid", sim_params.replace(rope_length=0.0), None),
+                               ("still", sim_params, None), ("swinging", sim_params, (0.12, 0.08))):
+        rec = SwayRecorder(CraneSim(params, k=1, seed=0), every=50, initial_sway=sway)
+        r = run_closed_loop(start=start, waypoints=wps, planner=paper, plant=rec, settle=1.0, record_every=10)
+        errors[name] = r.trace.e[:, 0, :]
+    for other in ("still", "rigid"):
+        diff = np.abs(errors["swinging"] - errors[other]).max(axis=0)
+        print(other, diff)
+        # Slew [rad], main and knuckle [m]: far above the sensors' resolution (0.1 mrad, 0.01 mm).
+        assert diff[0] > 1e-3 and diff[1] > 5e-5 and diff[2] > 5e-5, (other, diff)
