@@ -6,6 +6,8 @@
 - ``fig17_velocity.png``: measured velocity (JointState velocity, else d x / dt) and v_ref.
 - ``tool_point_path.png``: tool-point path (reference and measured) through a forward-kinematics
   function, when one is available (see :func:`resolve_tool_point`).
+- ``payload_sway.png``: the rope's sway (``payload_state``: radial and tangential angle from
+  vertical, slew-fixed frame) when the recording has it (a payload on a rope, issue #18).
 
 One subplot per actuator with its own unit: slew [rad] and cylinders [m] differ by two orders
 of magnitude, so the paper's single-axes plots would hide the cylinders.
@@ -192,7 +194,25 @@ def plot_run(
 
     if tool_point is not None:
         written.append(plot_tool_point(run, out / "tool_point_path.png", tool_point, max_gap))
+    if len(run.payload_t):
+        written.append(plot_sway(run, out / "payload_sway.png"))
     return written
+
+
+def plot_sway(run: RunData, path: Path, title: str = "Payload sway (payload_state)") -> Path:
+    """The rope's angle from vertical, radial and tangential [deg] over time; the plan's
+    moving spans (setpoints with ``moving``) shaded, so sway left at a waypoint shows."""
+    fig, axes = _axes(2, title)
+    for j, (ax, name) in enumerate(zip(axes, ("radial", "tangential"))):
+        ax.plot(run.payload_t, np.degrees(run.payload_x[:, j]), lw=0.8)
+        ax.set_ylabel(f"sway {name} [deg]")
+        ax.grid(True, alpha=0.3)
+        if len(run.sp_t):
+            ax.fill_between(run.sp_t, 0, 1, where=run.sp_moving, transform=ax.get_xaxis_transform(),
+                            color="0.9", step="post", label="moving")
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("time [s]")
+    return _save(fig, path)
 
 
 def plot_tool_point(run: RunData, path: Path, fn: ToolPointFn, max_gap: float = DEFAULT_MAX_GAP) -> Path:

@@ -32,6 +32,8 @@ def record_topics(namespace: str) -> list[Any]:
         RecordTopic(join_name(namespace, "setpoint"), ActuatorSetpoint, LISTEN_QOS),
         RecordTopic(join_name(namespace, "valve_command"), ValveCommand, LISTEN_QOS),
         RecordTopic(join_name(namespace, "path_status"), PathStatus, STATUS_QOS),
+        # The payload's sway (the sim with a rope, or a hook sensor): in the file when published.
+        RecordTopic(join_name(namespace, "payload_state"), JointState, LISTEN_QOS),
         RecordTopic("/diagnostics", DiagnosticArray, LISTEN_QOS),
     ]
 

@@ -31,7 +31,11 @@ TOPICS = {
     "setpoint": "setpoint",
     "command": "valve_command",
     "status": "path_status",
+    "payload": "payload_state",
 }
+
+#: payload_state's entries: the rope's angle from vertical, slew-fixed frame [rad].
+SWAY_NAMES = ("sway_radial", "sway_tangential")
 
 
 class RecordingError(ValueError):
@@ -68,6 +72,11 @@ class RunData:
     counts: dict[str, int] = field(default_factory=dict)
     #: messages skipped because their arrays did not have one value per actuator.
     malformed: int = 0
+    #: payload_state when recorded (a payload on a rope): times [s], angles and rates (S, 2)
+    #: [rad, rad/s] in SWAY_NAMES order; empty otherwise.
+    payload_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    payload_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    payload_v: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def n(self) -> int:
@@ -106,7 +115,7 @@ def _stamp_ns(msg: object) -> int:
 def _generic_values(role: str, msg: Any) -> tuple[Any, ...]:
     """The values load_run keeps, from a message object: the same tuple the fast decoders give."""
     stamp = _stamp_ns(msg)
-    if role == "state":
+    if role in ("state", "payload"):
         return stamp, list(msg.name), tuple(msg.position), tuple(msg.velocity)
     if role == "setpoint":
         return stamp, tuple(msg.position), tuple(msg.velocity), bool(msg.moving), int(msg.goal_id)
@@ -207,6 +216,8 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
                     if not names and values[1]:
                         names = tuple(values[1])
                     rows["state"].append((t, values[2], values[3]))
+                elif dec.role == "payload":
+                    rows["payload"].append((t, values[2], values[3]))
                 else:
                     rows[dec.role].append((t, *values[1:]))
         except McapError as exc:
@@ -250,6 +261,9 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
     keep("state", (1,), (2,))
     keep("setpoint", (1,), (2,))
     keep("command", (1,), (2,))
+    payload = sorted((r for r in rows["payload"] if len(r[1]) == 2 and len(r[2]) in (0, 2)), key=lambda r: r[0])
+    malformed += len(rows["payload"]) - len(payload)
+    rows["payload"] = [(r[0], r[1], r[2] if len(r[2]) == 2 else (math.nan, math.nan)) for r in payload]
 
     def times(role: str) -> np.ndarray:
         return (np.array([r[0] for r in rows[role]], dtype=np.int64) - t0) / 1e9
@@ -274,4 +288,7 @@ def load_run(path: str | Path, ns: str | None = None) -> RunData:
         status=[((r[0] - t0) / 1e9, r[1], r[2], r[3]) for r in sorted(rows["status"], key=lambda r: r[0])],
         counts=counts,
         malformed=malformed,
+        payload_t=times("payload"),
+        payload_x=np.array([r[1] for r in rows["payload"]], dtype=float).reshape(-1, 2),
+        payload_v=np.array([r[2] for r in rows["payload"]], dtype=float).reshape(-1, 2),
     )

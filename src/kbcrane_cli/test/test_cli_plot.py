@@ -39,8 +39,9 @@ def _stamp(msg, t: float) -> None:
     msg.header.stamp.sec, msg.header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
 
 
-def write_synthetic(path: Path, ns: str = "/kbcrane") -> dict:
-    """The hand-computable run of test_cli_summary as an MCAP recording."""
+def write_synthetic(path: Path, ns: str = "/kbcrane", payload: bool = False) -> dict:
+    """The hand-computable run of test_cli_summary as an MCAP recording (``payload``: with a
+    payload_state channel, sway = (0.01 sin t, -0.02 sin t) rad every second sample)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
@@ -57,6 +58,8 @@ def write_synthetic(path: Path, ns: str = "/kbcrane") -> dict:
         "status": sink.add_channel(f"{ns}/path_status", "kbcrane_msgs/msg/PathStatus"),
         "diag": sink.add_channel("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
     }
+    if payload:
+        ch["payload"] = sink.add_channel(f"{ns}/payload_state", "sensor_msgs/msg/JointState")
     for i, t in enumerate(d["t"]):
         log = T0_NS + round(t * 1e9) + 300_000  # received 0.3 ms after the stamp
         sp = ActuatorSetpoint(
@@ -67,6 +70,11 @@ def write_synthetic(path: Path, ns: str = "/kbcrane") -> dict:
         js = JointState(name=["slew", "main", "knuckle"], position=d["x"][i].tolist())
         _stamp(js, t)
         sink.put(ch["state"], log, log, serialize_message(js))
+        if payload and i % 2 == 0:
+            ps = JointState(name=["sway_radial", "sway_tangential"], position=[0.01 * np.sin(t), -0.02 * np.sin(t)],
+                            velocity=[0.01 * np.cos(t), -0.02 * np.cos(t)])
+            _stamp(ps, t)
+            sink.put(ch["payload"], log, log, serialize_message(ps))
         vc = ValveCommand(u=d["u"][i].tolist(), u_raw=d["u_raw"][i].tolist())
         _stamp(vc, t)
         sink.put(ch["cmd"], log, log, serialize_message(vc))
@@ -206,3 +214,22 @@ def test_schemas_decode_what_rclpy_serialized() -> None:
         )
     assert (decoded.state, decoded.goal_id, decoded.segment, decoded.segment_count) == (3, 7, 2, 3)
     assert (decoded.elapsed, decoded.planned, decoded.message, decoded.header.stamp.sec) == (1.5, 1.25, "fine", 12)
+
+
+def test_payload_sway_recorded_and_plotted(tmp_path: Path) -> None:
+    """payload_state (issue #18) when the recording has it: arrays and payload_sway.png; a
+    recording without it has empty arrays and no sway figure (test_plot_cli_* above)."""
+    from kbcrane_cli.plots import plot_sway
+    from kbcrane_cli.recording import load_run
+
+    path = tmp_path / "rope.mcap"
+    d = write_synthetic(path, payload=True)
+    run = load_run(path)
+    t = d["t"][::2]
+    np.testing.assert_allclose(run.payload_t, t, atol=1e-9)
+    np.testing.assert_allclose(run.payload_x, np.c_[0.01 * np.sin(t), -0.02 * np.sin(t)], atol=1e-12)
+    np.testing.assert_allclose(run.payload_v[:, 1], -0.02 * np.cos(t), atol=1e-12)
+    out = plot_sway(run, tmp_path / "payload_sway.png")  # what plot_run adds when run.payload_t has samples
+    assert out.stat().st_size > 1000
+    plain = load_run(write_synthetic(tmp_path / "plain.mcap") and tmp_path / "plain.mcap")
+    assert plain.payload_t.size == 0 and plain.payload_x.shape == (0, 2)
