@@ -27,7 +27,10 @@ array, per-step fast path in CraneSim): rtf_single_per_step 77 -> 145x; batch64 
 (0.55 -> 0.26 us per crane-step); trajectories bit-identical (test_reference_trajectory.py).
 First call after a source change compiles ~25 s (cached afterwards: ~0.3 s, kernel_load_s).
 
-Usage: ``.venv/bin/python bench/bench_sim.py [--quick] [--json PATH]``.
+``--rope L --payload M``: the same with the payload M [kg] on a rope of L [m] (issue #18, the
+rope pendulum's extra states and its coupling into the slew and booms).
+
+Usage: ``.venv/bin/python bench/bench_sim.py [--quick] [--json PATH] [--rope 3 --payload 200]``.
 """
 
 from __future__ import annotations
@@ -143,12 +146,14 @@ def numpy_floor(params: SimParams, k: int, seconds: float) -> float:
     return k * seconds / wall
 
 
-def pure_python_rtf(seconds: float) -> float:
+def pure_python_rtf(seconds: float, rope: float = 0.0, payload: float = 0.0) -> float:
     """Real-time factor of the kernel without numba, one crane (subprocess)."""
     code = (
         "import time; from kbcrane_base.params_file import load_node_params;"
         "from kbcrane_sim.plant import CraneSim, SimParams;"
-        "p = SimParams.from_params(load_node_params('kbcrane_sim_node')); s = CraneSim(p);"
+        "p = SimParams.from_params(load_node_params('kbcrane_sim_node'));"
+        + (f"p = p.replace(rope_length={rope}, payload_mass={payload});" if rope > 0 else "")
+        + "s = CraneSim(p);"
         f"n = int({seconds} / p.dt); t = time.perf_counter(); s.step([0.5, -0.5, 0.5], n);"
         f"print({seconds} / (time.perf_counter() - t))"
     )
@@ -182,8 +187,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs (CI smoke)")
     ap.add_argument("--json", type=Path, help="write the figures to this file")
+    ap.add_argument("--rope", type=float, default=0.0, help="rope length [m]: the payload hangs on a rope (issue #18)")
+    ap.add_argument("--payload", type=float, default=None, help="payload mass [kg] (default: the crane file's)")
     args = ap.parse_args()
     params = _params()
+    if args.rope > 0.0 or args.payload is not None:
+        params = params.replace(rope_length=args.rope,
+                                payload_mass=params.payload_mass if args.payload is None else args.payload)
+        print(f"payload {params.payload_mass:g} kg on a rope of {params.rope_length:g} m")
     t0 = time.perf_counter()
     CraneSim(params).step([0.0, 0.0, 0.0])
     load = time.perf_counter() - t0
@@ -198,7 +209,7 @@ def main() -> int:
     figures["load_average_1min"] = os.getloadavg()[0]
     figures["numpy_floor_single_rtf"] = numpy_floor(params, 1, span / 5)
     figures["numpy_floor_batch64_crane_s_per_s"] = numpy_floor(params, 64, span / 5)
-    figures["pure_python_rtf"] = pure_python_rtf(0.2 if args.quick else 0.5)
+    figures["pure_python_rtf"] = pure_python_rtf(0.2 if args.quick else 0.5, params.rope_length, params.payload_mass)
     figures.update(accuracy(params))
     width = max(len(k) for k in figures)
     for key, value in figures.items():

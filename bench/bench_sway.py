@@ -85,7 +85,8 @@ def moving_average(base: Plan, window: float, taps: int = 24) -> ShapedPlan:
     return ShapedPlan(base, [window * (j + 0.5) / taps for j in range(taps)], [1.0 / taps] * taps)
 
 
-def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: float) -> dict:
+def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: float,
+                trace: dict | None = None) -> dict:
     """One run: the plan's reference through eq 29/34 into the sim; the sway figures."""
     ctrl = default_config()
     coeffs = eq34_of(ctrl)
@@ -110,6 +111,8 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         angle[j], rate[j] = a[0], r[0]
         control_step(pos[j], ff[j], xm, gains, coeffs, em, ur, u)
         sim.step(u)
+    if trace is not None:
+        trace.update(t=ts, angle=angle, moving=np.abs(vel).max(axis=1) > 0)
     omega = 2.0 * math.pi / period
     amp = np.sqrt((angle**2).sum(axis=1) + (rate**2).sum(axis=1) / omega**2)
     arrive = np.minimum(np.round(np.cumsum(plan.segment_times) / dt).astype(int), steps - 1)
@@ -121,6 +124,39 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         "sway_peak": float(np.abs(angle).max()),
         "max_abs_e": np.abs(pos - x_true).max(axis=0).tolist(),
     }
+
+
+def plot_demo(sim: CraneSim, paper: PlannerConfig, suppressed: PlannerConfig, name: str, period: float,
+              settle: float, path: str) -> None:
+    """The demo path through the closed loop with the paper's segments and with ``suppressed``:
+    the rope's radial and tangential angle over time, the moving spans shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from kbcrane_path.waypoints_file import load_demo_path
+
+    demo = load_demo_path()
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 5.5))
+    for label, cfg, color in (("paper (eqs 18-28)", paper, "tab:red"), (f"sway_suppression ({name})", suppressed, "tab:blue")):
+        plan = plan_waypoints(demo.start, demo.waypoints, cfg)
+        tr: dict = {}
+        r = closed_loop(sim, plan, np.asarray(demo.start, dtype=float), settle, period, tr)
+        for j, ax in enumerate(axes):
+            ax.plot(tr["t"], np.degrees(tr["angle"][:, j]), color=color, lw=0.8,
+                    label=f"{label}: {plan.duration:.0f} s, at waypoints <= {np.degrees(r['sway_at_waypoints']):.2f} deg")
+            ends = np.cumsum(plan.segment_times)
+            ax.plot(ends, np.zeros_like(ends), "|", color=color, ms=10)
+    for j, ax in enumerate(axes):
+        ax.set_ylabel(f"sway {('radial', 'tangential')[j]} [deg]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time [s] (ticks: waypoints reached)")
+    fig.suptitle(f"Demo path, {sim.params.payload_mass:g} kg on a {sim.params.rope_length:g} m rope, closed loop (sim core)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    print(f"wrote {path}")
 
 
 def main() -> None:
@@ -136,6 +172,7 @@ def main() -> None:
                     "generator's sway_method), scurve (moving average of one period), ramps+ma (ramps and a "
                     "moving average of half a period)")
     ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--plot", help="also run the demo path (paper and the first method after it) and plot its sway here (PNG)")
     args = ap.parse_args()
 
     sim_params = SimParams.from_params(load_node_params("kbcrane_sim_node"))
@@ -183,6 +220,9 @@ def main() -> None:
     meta = {"rope_length_m": args.rope, "payload_kg": args.mass, "period_s": period, "lists": args.lists,
             "waypoints": args.waypoints, "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1)}
     print(json.dumps({"meta": meta, **out}, indent=1))
+    if args.plot:
+        plot_demo(sim, paper, shipped(methods[1]) if methods[1] not in ("scurve", "ramps+ma") else paper,
+                  methods[1], period, args.settle, args.plot)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"meta": meta, **out}, f, indent=1)

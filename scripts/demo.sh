@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job: run the simulated HMF 2020K4 through the demo path and report.
 #   scripts/demo.sh [--short] [--run-dir DIR] [--speed-scale S] [--override FILE ...] [--beyond-paper]
+#                   [--payload-on-rope L [--payload-mass M] [--sway-suppression]]
 # Sets up when needed, starts the sim graph (path + control + sim nodes) inside a private
 # network namespace, records every kbcrane topic to MCAP, sends the demo waypoint list through
 # move_waypoints, waits, prints the summary table (per actuator: max |e|, RMS e, max |u|,
@@ -9,9 +10,12 @@
 # --override FILE (repeatable): a parameters file read after the crane file by every node, e.g. a
 # variant of the crane beside it in kbcrane_bringup/config/ (a bare name is looked up there).
 # --beyond-paper: the controller's options beyond the paper (--override beyond_paper.yaml).
+# --payload-on-rope L: the payload (--payload-mass M [kg], default 200) hangs on a rope of L [m]
+# (rope_length, issue #18); the sim publishes payload_state, the plots add payload_sway.png.
+# --sway-suppression: the path generator's sway_suppression on (for the rope's length).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-short=0; run_dir=""; speed=""; overrides=()
+short=0; run_dir=""; speed=""; overrides=(); rope=""; payload="200"; sway=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --short) short=1; shift ;;
@@ -19,14 +23,18 @@ while [ $# -gt 0 ]; do
     --speed-scale) speed="$2"; shift 2 ;;
     --override) if [ -e "$2" ]; then overrides+=(--override "$(realpath "$2")"); else overrides+=(--override "$2"); fi; shift 2 ;;
     --beyond-paper) overrides+=(--override beyond_paper.yaml); shift ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    --payload-on-rope) rope="$2"; shift 2 ;;
+    --payload-mass) payload="$2"; shift 2 ;;
+    --sway-suppression) sway=1; shift ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
 "$here/scripts/setup.sh"
 if [ -z "${KBCRANE_NETNS:-}" ]; then
   exec "$here/scripts/isolated.sh" "$0" $([ "$short" = 1 ] && echo --short) \
-    ${run_dir:+--run-dir "$run_dir"} ${speed:+--speed-scale "$speed"} ${overrides[@]+"${overrides[@]}"}
+    ${run_dir:+--run-dir "$run_dir"} ${speed:+--speed-scale "$speed"} ${overrides[@]+"${overrides[@]}"} \
+    ${rope:+--payload-on-rope "$rope" --payload-mass "$payload"} $([ "$sway" = 1 ] && echo --sway-suppression)
 fi
 export MPLBACKEND=Agg
 [ -n "$run_dir" ] || run_dir="$here/runs/$(date +%Y%m%d-%H%M%S)-demo"
@@ -34,6 +42,17 @@ mkdir -p "$run_dir"
 run_dir="$(realpath "$run_dir")"
 bin="$here/.venv/bin"
 say() { printf '[demo] %s\n' "$*" >&2; }
+if [ -n "$rope" ] || [ "$sway" = 1 ]; then
+  # The hanging payload as one more override, read after the others (later files win).
+  {
+    printf '/**:\n  ros__parameters:\n    rope_length: %s\n' "${rope:-0.0}"
+    [ -n "$rope" ] && printf '/**/kbcrane_sim_node:\n  ros__parameters:\n    payload_mass: %s\n' "$payload"
+    [ "$sway" = 1 ] && printf '/**/kbcrane_path_node:\n  ros__parameters:\n    sway_suppression: true\n'
+    true
+  } > "$run_dir/payload_on_rope.yaml"
+  overrides+=(--override "$run_dir/payload_on_rope.yaml")
+  say "payload ${payload} kg on a ${rope:-0} m rope, sway_suppression $([ "$sway" = 1 ] && echo on || echo off)"
+fi
 
 "$bin/python" - "$run_dir/waypoints.yaml" "$short" <<'PY'
 import sys, yaml

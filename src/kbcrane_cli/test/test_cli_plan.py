@@ -125,6 +125,23 @@ def test_cli_another_crane_file(tmp_path: Path, capsys) -> None:
     assert "budget_l_min=12.0" in out.splitlines()[0] and "set by pump budget" in out
 
 
+def test_cli_shows_the_time_sway_suppression_adds(tmp_path: Path, capsys) -> None:
+    """Issue #18: with a rope and sway_suppression in the crane file, the added time (zvd: one
+    pendulum period per segment, 2 pi sqrt(3 / 9.81) = 3.475 s here) on the first line and its own."""
+    doc = yaml.safe_load(default_crane_file().read_text())
+    doc["/**"]["ros__parameters"]["rope_length"] = 3.0
+    doc["/**/kbcrane_path_node"]["ros__parameters"]["sway_suppression"] = True
+    crane = tmp_path / "crane.yaml"
+    crane.write_text(yaml.safe_dump(doc))
+    assert main(["plan", "--from", "0,1.5,1.4", "--params", str(crane), "0.4,1.56,1.34", "0.1,1.5,1.4"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "sway_added_s=6.949" in out[0], out[0]
+    assert out[1].startswith("  sway suppression for a pendulum period of 3.475 s: +6.949 s over the paper's"), out[1]
+    assert main(["plan", "--from", "0,1.5,1.4", "--params", str(crane), "--json", "0.4,1.56,1.34"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["sway_added_time"] == pytest.approx(report["sway_period"], rel=1e-12)
+
+
 @pytest.mark.parametrize(
     ("argv", "rc", "where", "message"),
     [

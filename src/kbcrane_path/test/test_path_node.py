@@ -22,7 +22,7 @@ import yaml
 
 from kbcrane_base.params_file import load_node_params
 from kbcrane_base.share import default_crane_file
-from kbcrane_path.planner import PlannerConfig, plan_waypoints
+from kbcrane_path.planner import PlannerConfig, pendulum_period, plan_waypoints
 
 CFG = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
 NAMES = list(CFG.limits.names)
@@ -191,6 +191,16 @@ def test_goals_over_the_service(crane_node, capsys) -> None:
     # parameters are read at start: a change is refused by name, not accepted and ignored
     res = crane.tn.set_parameter("/kbcrane/kbcrane_path_node", "publish_rate_hz", 250.0)
     assert not res.successful and res.reason == "'publish_rate_hz' is read at start only; restart the node to change it"
+    # ... but for the rope's (issue #18: a winch), which the next goal plans with.
+    node = "/kbcrane/kbcrane_path_node"
+    res = crane.tn.set_parameter(node, "rope_length", -1.0)
+    assert not res.successful and "rope_length" in res.reason
+    assert crane.tn.set_parameter(node, "rope_length", 3.0).successful
+    assert crane.tn.set_parameter(node, "sway_suppression", True).successful
+    resp = crane.request([[0.12, 1.50, 1.40]])  # preempts goal 2: planned from where its stop ends
+    # zvd (the crane file's sway_method) adds one pendulum period per segment, whatever the start.
+    period = pendulum_period(3.0)
+    assert resp.accepted and f"{period:.3f} s of it for sway suppression" in resp.message, resp.message
     assert proc.alive
 
 
