@@ -559,6 +559,9 @@ class Identifier:
         i = ax.index
         lo, hi = cfg.guard(i)
         j = cfg.names.index(COUPLED[ax.name]) if COUPLED.get(ax.name) in cfg.names else None
+        if j is not None and cfg.geometry is None:
+            self.progress(f"{ax.name}: no cylinder geometry in the crane file (sim section): whose coupled mode "
+                          "a ring is by the strokes alone (stiffness ratio 1)")
         partner = cfg.partner(i)
         if partner is not None:
             plo, phi = cfg.guard(partner)
