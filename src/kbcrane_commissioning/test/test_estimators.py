@@ -116,17 +116,18 @@ def _dry_friction_ring(w: float, zeta: float, delta: float, stick: float, x0: fl
     return np.asarray(ts), np.asarray(xs)
 
 
+@pytest.mark.slow  # two fits of a 3 s record: 1-2 s on the shared machine
 def test_fit_ringdown_sees_through_dry_friction() -> None:
     """A slew-like ring whose Coulomb band is a tenth of its amplitude and which sticks at a turn
     (2.7 s): the viscous-only model is biased, the fit with the friction term is not."""
     rng = np.random.default_rng(7)
-    t, x = _dry_friction_ring(w=3.5, zeta=0.1, delta=3e-3, stick=4e-3, x0=0.03, t_end=4.0)
-    assert np.ptp(x[t > 3.0]) == 0.0  # it stuck before the record ends
+    t, x = _dry_friction_ring(w=3.5, zeta=0.1, delta=3e-3, stick=4e-3, x0=0.03, t_end=3.2)
+    assert np.ptp(x[t > 2.8]) == 0.0  # it stuck before the record ends
     x = 0.5 + x + rng.normal(0, 1e-4, t.size)
     viscous = fit_ringdown(t, x, 1e-4, coulomb=False)
     fit = fit_ringdown(t, x, 1e-4)
     assert fit.ok, fit.reason
-    assert len(fit.turns) >= 1 and fit.t_end < 3.0  # the still tail left out
+    assert len(fit.turns) >= 1 and fit.t_end < 2.8  # the still tail left out
     assert fit.omega_n == pytest.approx(3.5, rel=0.01)
     assert fit.zeta == pytest.approx(0.1, abs=0.02)
     assert abs(viscous.omega_n / 3.5 - 1) > 0.03, viscous  # what the friction term is for
