@@ -39,12 +39,39 @@ from kbcrane_base.params_file import load_node_params
 from kbcrane_base.share import config_file
 from kbcrane_control.control_step import Beyond, Eq34, beyond, control_step_beyond, eq34_of, feed_forward_lead
 from kbcrane_control.controller import NODE_NAME, ControllerConfig
+from kbcrane_control.tuning.closed_loop import plan_acceleration
 from kbcrane_path.planner import PlannerConfig, plan_waypoints
 from kbcrane_path.waypoints_file import load_demo_path
 from kbcrane_sim import batch
 from kbcrane_sim.plant import CraneSim, SimParams
 
 PRESET = "beyond_paper.yaml"
+
+
+def _drop_stale_cache() -> None:
+    """Delete this file's numba cache when the sources it inlines changed: numba's cache of
+    :func:`_run` does not notice a change in the sim kernel or the controller step it inlines
+    from other files (scripts/setup.sh drops the packages' caches for the same reason)."""
+    import hashlib
+
+    import kbcrane_control
+    import kbcrane_sim
+
+    h = hashlib.sha256()
+    for pkg in (kbcrane_sim, kbcrane_control):
+        for f in sorted(Path(pkg.__file__).parent.rglob("*.py")):
+            h.update(f.read_bytes())
+    cache = Path(__file__).resolve().parent / "__pycache__"
+    stamp = cache / "compare_methods.sources"
+    if stamp.exists() and stamp.read_text() == h.hexdigest():
+        return
+    for f in cache.glob("compare_methods._run-*"):
+        f.unlink()
+    cache.mkdir(exist_ok=True)
+    stamp.write_text(h.hexdigest())
+
+
+_drop_stale_cache()
 #: Valve chatter thresholds of issue 17: closed below, open at or above.
 CLOSED, OPEN = 0.05, 0.1
 
@@ -190,8 +217,7 @@ def run(cfg: ControllerConfig, sim_params: SimParams, planner: PlannerConfig, pa
     steps = t_plan + math.ceil(goal_time / dt) + 1
     ts = np.arange(steps) * dt
     pos, vel = plan.sample_many(ts)
-    _, v0 = plan.sample_many(np.maximum(ts - dt, 0.0))
-    ff = feed_forward_lead(vel, (vel - v0) / dt, cfg)
+    ff = feed_forward_lead(vel, plan_acceleration(plan, ts), cfg)
     seg = np.minimum(np.searchsorted(plan.segment_start_times, ts, side="right") - 1, plan.segment_count - 1)
     sim = CraneSim(sim_params, k=1, seed=seed, threads=1)
     sim.reset(x0=start)

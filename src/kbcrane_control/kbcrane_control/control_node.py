@@ -56,8 +56,8 @@ from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
 from .controller import (
     NODE_NAME,
-    Controller,
     OPTION_PARAMS,
+    Controller,
     ControllerConfig,
     ControlOutput,
     Reason,

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
@@ -57,6 +58,10 @@ from .deadband import U_TILDE, compensate, compensate_beyond, validate_deadband
 
 #: Node name whose section of the parameters file configures the controller.
 NODE_NAME = "kbcrane_control_node"
+
+#: Time base of the acceleration reference a_ref of the acceleration feed-forward [s]: v_ref's
+#: difference over this span (the node from its setpoints, the ROS-free loops from the plan).
+ACCEL_BASELINE = 0.02
 
 #: The options' defaults (off; the adaptation bound is only used when the rate is on).
 _OPTION_DEFAULTS = (("deadband_band", 0.0), ("deadband_adapt_rate", 0.0), ("deadband_adapt_max", 0.05), ("ff_lead", 0.0))
@@ -389,6 +394,7 @@ class Controller:
         # acceleration reference was formed from, and that reference a_ref [rad/s^2, m/s^2].
         self._d = np.zeros((self._a.n, 2))
         self._sp_prev: SetpointSample | None = None
+        self._sp_hist: deque[tuple[float, NDArray[np.float64]]] = deque()
         self._a_ref = np.zeros(self._a.n)
         self._t_prev = math.nan
 
@@ -520,22 +526,28 @@ class Controller:
 
     # -- helpers -------------------------------------------------------------------------------
     def _acceleration(self, sp: SetpointSample | None) -> NDArray[np.float64]:
-        """a_ref from the newest two setpoints [rad/s^2, m/s^2], held between new setpoints."""
+        """a_ref [rad/s^2, m/s^2]: the difference of the setpoints' velocities over the newest
+        setpoint and the newest one at least :data:`ACCEL_BASELINE` older, held between new
+        setpoints. Over a single 2 ms setpoint period the stamps' jitter shows in a_ref and,
+        times ff_lead, in the valve command; over 20 ms it is a tenth. Exact on eq 28's
+        constant-acceleration phases; a corner is spread over the baseline."""
         if sp is None or sp is self._sp_prev:
             return self._a_ref
-        prev = self._sp_prev
-        if prev is None:
-            self._sp_prev = sp
-            return self._a_ref
-        t0 = prev.stamp if math.isfinite(prev.stamp) else prev.received
         t1 = sp.stamp if math.isfinite(sp.stamp) else sp.received
-        if t1 - t0 <= 0.0:  # a repeat of the same instant: keep a_ref and the older setpoint
+        hist = self._sp_hist
+        if hist and t1 <= hist[-1][0]:  # a repeat of the same instant: keep a_ref
             return self._a_ref
         self._sp_prev = sp
-        if t1 - t0 <= self._a.cfg.setpoint_timeout:
-            self._a_ref = (sp.velocity - prev.velocity) / (t1 - t0)
-        else:  # a gap in the stream: no acceleration estimate across it
+        hist.append((t1, sp.velocity))
+        while len(hist) > 1 and t1 - hist[1][0] >= ACCEL_BASELINE:
+            hist.popleft()
+        t0, v0 = hist[0]
+        if t1 - t0 > self._a.cfg.setpoint_timeout:  # a gap in the stream: no estimate across it
+            hist.clear()
+            hist.append((t1, sp.velocity))
             self._a_ref = np.zeros(self._a.n)
+        elif t1 - t0 >= ACCEL_BASELINE:
+            self._a_ref = (sp.velocity - v0) / (t1 - t0)
         return self._a_ref
 
     def _neutral(self, out: ControlOutput, reason: Reason) -> ControlOutput:

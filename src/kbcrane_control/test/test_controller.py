@@ -395,17 +395,27 @@ def test_options_step_smooth_band_adaptation_and_hold() -> None:
 
 
 def test_acceleration_feed_forward_from_the_setpoints() -> None:
-    """ff_lead: eq 29's v_ref becomes v_ref + tau * a_ref, a_ref from consecutive setpoints."""
+    """ff_lead: eq 29's v_ref becomes v_ref + tau * a_ref, a_ref the setpoints' velocity
+    difference over ACCEL_BASELINE (20 ms), held between setpoints; none before 20 ms of them."""
+    from kbcrane_control.controller import ACCEL_BASELINE
+
     cfg = CFG.replace(ff_lead=(0.01, 0.0, 0.0))
     c = running(cfg)
-    c.step(0.002, state(0.002), sp(0.002, v=(0.01, 0.0, 0.0), stamp=0.002))
-    out = c.step(0.004, state(0.004), sp(0.004, v=(0.011, 0.0, 0.0), stamp=0.004))  # a_ref = 0.5 rad/s^2
-    assert out.u_raw[0] == pytest.approx((0.011 + 0.01 * 0.5) * cfg.v_ff_out[0], rel=1e-9)
-    held = sp(0.004, v=(0.011, 0.0, 0.0), stamp=0.004)
-    out = c.step(0.005, state(0.005), held)  # the same instant again: a_ref held; x_ref extrapolated 1 ms
-    e = 0.011 * 0.001
-    assert out.u_raw[0] == pytest.approx(e * cfg.k_p[0] + (0.011 + 0.005) * cfg.v_ff_out[0], rel=1e-9)
+    a = 0.5  # rad/s^2, setpoints every 2 ms
+    out = None
+    for k in range(1, 13):
+        t = 0.002 * k
+        out = c.step(t, state(t), sp(t, v=(0.01 + a * (t - 0.002), 0.0, 0.0), stamp=t))
+        if k == 2:  # 2 ms of setpoints: no a_ref yet (the paper's eq 29)
+            assert out.u_raw[0] == pytest.approx((0.01 + a * 0.002) * cfg.v_ff_out[0], rel=1e-9)
+    assert ACCEL_BASELINE == 0.02
+    v = 0.01 + a * 0.022
+    assert out.u_raw[0] == pytest.approx((v + 0.01 * a) * cfg.v_ff_out[0], rel=1e-9)
+    held = sp(0.024, v=(v, 0.0, 0.0), stamp=0.024)
+    out = c.step(0.025, state(0.025), held)  # the same instant again: a_ref held; x_ref extrapolated 1 ms
+    assert out.u_raw[0] == pytest.approx(v * 0.001 * cfg.k_p[0] + (v + 0.01 * a) * cfg.v_ff_out[0], rel=1e-9)
     paper = running(CFG)
-    paper.step(0.002, state(0.002), sp(0.002, v=(0.01, 0.0, 0.0), stamp=0.002))
-    out = paper.step(0.004, state(0.004), sp(0.004, v=(0.011, 0.0, 0.0), stamp=0.004))
-    assert out.u_raw[0] == pytest.approx(0.011 * CFG.v_ff_out[0], rel=1e-12)  # the paper's eq 29
+    for k in range(1, 13):
+        t = 0.002 * k
+        out = paper.step(t, state(t), sp(t, v=(0.01 + a * (t - 0.002), 0.0, 0.0), stamp=t))
+    assert out.u_raw[0] == pytest.approx(v * CFG.v_ff_out[0], rel=1e-12)  # the paper's eq 29

@@ -340,12 +340,15 @@ def run_closed_loop(
     )
 
 
-def plan_acceleration(plan: Plan, ts: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+def plan_acceleration(plan: Plan, ts: NDArray[np.float64], dt: float | None = None) -> NDArray[np.float64]:
     """a_ref at the times ``ts`` (S,) [rad/s^2, m/s^2], (S, N): the backward difference of
-    v_ref over one control period, as the controller node forms it from its setpoints."""
-    _, v0 = plan.sample_many(np.maximum(ts - dt, 0.0))
+    v_ref over :data:`~kbcrane_control.controller.ACCEL_BASELINE`, as the controller node forms
+    it from its setpoints (``dt`` is unused, kept for callers)."""
+    from ..controller import ACCEL_BASELINE
+
+    _, v0 = plan.sample_many(np.maximum(ts - ACCEL_BASELINE, 0.0))
     _, v1 = plan.sample_many(ts)
-    return (v1 - v0) / dt
+    return (v1 - v0) / ACCEL_BASELINE
 
 
 def _plan(start: ArrayLike | None, waypoints: ArrayLike | None,

@@ -147,10 +147,11 @@ def make_problem(
     steps = math.ceil((plan.duration + settle) / dt) + 1
     ts = np.arange(steps) * dt
     pos, vel = plan.sample_many(ts)
-    # a_ref for the acceleration feed-forward (off in the paper's method): the backward
-    # difference of v_ref, as the closed loop and the controller node form it.
-    _, v_prev = plan.sample_many(np.maximum(ts - dt, 0.0))
-    ff = feed_forward_lead(vel, (vel - v_prev) / dt, controller)
+    # a_ref for the acceleration feed-forward (off in the paper's method), as the closed loop
+    # and the controller node form it.
+    from .closed_loop import plan_acceleration
+
+    ff = feed_forward_lead(vel, plan_acceleration(plan, ts), controller)
     limits = planner.limits
     return TuningProblem(
         names=tuple(controller.names), units=tuple(limits.units), controller=controller,
