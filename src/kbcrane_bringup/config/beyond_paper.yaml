@@ -18,7 +18,7 @@
     # the coupled main/knuckle mode at 16-22 rad/s); with the smooth band the higher gains no
     # longer throw the valves across the deadband on every small error, and they shrink the
     # error a mismatched deadband leaves while the adaptation catches up.
-    k_p: [6.0, 15.0, 25.0]
+    k_p: [6.0, 16.0, 25.0]
     # Smooth band of the deadband inverse [-]: for u~ < |u| < w the valve input ramps from 0 to
     # eq 34's line at w instead of jumping from 0 to the deadband edge at u~.
     deadband_band: [0.1, 0.05, 0.05]

@@ -116,6 +116,9 @@
     u_tilde: 0.01
     # Per actuator: false where the valve driver compensates its own deadband.
     deadband_compensation: [true, true, true]
+    # Options beyond the paper (issue 17: deadband_band, deadband_adapt_rate, deadband_adapt_max,
+    # ff_lead) are absent here, i.e. off: this file is the paper's method. beyond_paper.yaml beside
+    # it turns them on (--override beyond_paper.yaml; README "Compared with the paper's method").
     # Extrapolate the setpoint with its velocity at most this far [s]; beyond it x_ref is held
     # with v_ref = 0. Measured on the sim demo (500 Hz setpoints): 16 setpoint gaps over 5 ms in
     # 115 s, none over 10 ms; with a 5 ms horizon each dropped the feed-forward for a cycle and
