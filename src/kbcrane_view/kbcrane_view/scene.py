@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+
 @dataclass(frozen=True)
 class CraneGeometry:
     """What the drawing needs of the crane, in m and rad (kbcrane_sim's SimParams names)."""
