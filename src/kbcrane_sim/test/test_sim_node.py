@@ -116,6 +116,23 @@ def test_stream_motion_watchdog_and_reset(sim: Probe) -> None:
     sim.states.clear()
     sim.t.spin_until(lambda: len(sim.states) > 20, 5.0)
     assert sim.last_position() == pytest.approx([0.5, 1.4, 1.3], abs=1e-3)
+    # A winch (issue #18): rope_length changes at run time; with a rope, payload_state flows at
+    # ~100 Hz (the payload hangs plumb after the reset, the crane holds: no sway).
+    payload: list[JointState] = []
+    sim.t.node.create_subscription(JointState, f"{NS}/payload_state", payload.append, STREAM_QOS)
+    sim.t.spin_for(0.5)
+    assert payload == []  # rope_length 0 in the crane file: nothing hangs
+    node = f"{NS}/kbcrane_sim_node"
+    assert not sim.t.set_parameter(node, "rope_length", 0.01).successful
+    assert sim.t.set_parameter(node, "rope_length", 2.0).successful
+    sim.t.spin_until(lambda: len(payload) > 5, 5.0)
+    t0 = len(payload)
+    sim.t.spin_for(1.0)
+    assert 50 <= len(payload) - t0 <= 150
+    last = payload[-1]
+    assert list(last.name) == ["sway_radial", "sway_tangential"]
+    assert len(last.position) == 2 and len(last.velocity) == 2
+    assert max(abs(v) for v in last.position) < 1e-3
 
 
 def kbcrane(*args: str) -> subprocess.CompletedProcess:
