@@ -18,7 +18,13 @@ Methods: the path generator's ``sway_method`` values (kbcrane_path.planner: zvd,
 ramps+zv) as it plans them, and two it does not offer, shaped here: ``scurve`` (each segment
 through a moving average of one period: jerk-limited ramps) and ``ramps+ma``.
 
-Usage: ``.venv/bin/python bench/bench_sway.py [--lists 6] [--waypoints 3] [--rope 3] [--mass 200]``.
+The controller is the crane file's (Table 4, eq 29 + eq 34) unless ``--override FILE`` gives
+settings of its own (e.g. ``beyond_paper.yaml``, or ``bench/sway_ff_lead.yaml``: the acceleration
+feed-forward lead only) for the suppressed methods; the reference ``paper`` keeps the paper's
+controller (the paper's method) unless ``--override-paper``.
+
+Usage: ``.venv/bin/python bench/bench_sway.py [--lists 6] [--waypoints 3] [--rope 3] [--mass 200]
+[--override FILE] [--override-paper]``.
 """
 
 from __future__ import annotations
@@ -31,9 +37,17 @@ import time
 
 import numpy as np
 
-from kbcrane_base.params_file import load_node_params
-from kbcrane_control.control_step import control_step, eq34_of, feed_forward
-from kbcrane_control.controller import default_config
+from kbcrane_base.params_file import load_node_params, load_with_overrides
+from kbcrane_control.control_step import (
+    beyond,
+    control_step,
+    control_step_beyond,
+    eq34_of,
+    feed_forward,
+    feed_forward_lead,
+)
+from kbcrane_control.controller import ControllerConfig, default_config
+from kbcrane_control.tuning.closed_loop import plan_acceleration
 from kbcrane_path.planner import Plan, PlannerConfig, pendulum_period, plan_waypoints
 from kbcrane_sim.plant import CraneSim, SimParams
 
@@ -86,9 +100,11 @@ def moving_average(base: Plan, window: float, taps: int = 24) -> ShapedPlan:
 
 
 def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: float,
-                trace: dict | None = None) -> dict:
-    """One run: the plan's reference through eq 29/34 into the sim; the sway figures."""
-    ctrl = default_config()
+                trace: dict | None = None, ctrl: ControllerConfig | None = None) -> dict:
+    """One run: the plan's reference through eq 29/34 into the sim; the sway figures. ``ctrl``:
+    the controller's configuration (default the crane file's: Table 4, eq 29 + eq 34); with
+    options beyond the paper (issue 17) the step kbcrane_control's loops use for them."""
+    ctrl = ctrl if ctrl is not None else default_config()
     coeffs = eq34_of(ctrl)
     gains = np.asarray(ctrl.k_p, dtype=float).reshape(1, -1)
     sim.reset(start)
@@ -97,7 +113,12 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
     ts = np.arange(steps) * dt
     pos, vel = plan.sample_many(ts)
     pos = np.ascontiguousarray(pos)
-    ff = np.ascontiguousarray(feed_forward(vel, ctrl))
+    opts = beyond(ctrl, dt) if ctrl.beyond_paper else None
+    if opts is None:
+        ff = np.ascontiguousarray(feed_forward(vel, ctrl))
+    else:
+        ff = np.ascontiguousarray(feed_forward_lead(vel, plan_acceleration(plan, ts, dt), ctrl))
+    adapted = np.zeros((1, pos.shape[1], 2))  # control_step_beyond's adapted deadband offsets
     n = pos.shape[1]
     xm, vm, fm = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
     em, ur, u = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
@@ -109,7 +130,10 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         x_true[j] = sim.position[0]
         a, r = sim.sway()
         angle[j], rate[j] = a[0], r[0]
-        control_step(pos[j], ff[j], xm, gains, coeffs, em, ur, u)
+        if opts is None:
+            control_step(pos[j], ff[j], xm, gains, coeffs, em, ur, u)
+        else:
+            control_step_beyond(pos[j], ff[j], xm, gains, coeffs, opts, adapted, em, ur, u)
         sim.step(u)
     if trace is not None:
         trace.update(t=ts, angle=angle, moving=np.abs(vel).max(axis=1) > 0)
@@ -171,6 +195,11 @@ def main() -> None:
                     help="comma-separated, the first the reference: paper, zvd, zv, ramps, ramps+zv (the path "
                     "generator's sway_method), scurve (moving average of one period), ramps+ma (ramps and a "
                     "moving average of half a period)")
+    ap.add_argument("--override", action="append", default=[], metavar="FILE",
+                    help="controller settings from this override file over the crane file's (repeatable; a name "
+                    "beside the crane file, e.g. beyond_paper.yaml, or a path, e.g. bench/sway_ff_lead.yaml); "
+                    "the paper's segments (the reference) keep the crane file's controller unless --override-paper")
+    ap.add_argument("--override-paper", action="store_true", help="run the paper's segments with the override too")
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--plot", help="also run the demo path (paper and the first method after it) and plot its sway here (PNG)")
     args = ap.parse_args()
@@ -179,6 +208,8 @@ def main() -> None:
     sim = CraneSim(sim_params.replace(rope_length=args.rope, payload_mass=args.mass), k=1, seed=0)
     paper = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
     period = pendulum_period(args.rope)
+    ctrl = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, args.override))
+    ref_ctrl = ctrl if args.override_paper else default_config()
 
     def shipped(method: str) -> PlannerConfig:
         return dataclasses.replace(paper, rope_length=args.rope, sway_suppression=True, sway_method=method)
@@ -199,7 +230,7 @@ def main() -> None:
                 plan = moving_average(plan_waypoints(start, wps, shipped("ramps")), 0.5 * period)
             else:
                 plan = plan_waypoints(start, wps, shipped(name))
-            r = closed_loop(sim, plan, start, args.settle, period)
+            r = closed_loop(sim, plan, start, args.settle, period, ctrl=ref_ctrl if name == "paper" else ctrl)
             r["plan_time_ratio"] = r["duration"] / base.duration
             rows[name].append(r)
     out: dict[str, dict] = {}
@@ -218,7 +249,8 @@ def main() -> None:
         out[name]["ratio_to_paper_at_waypoints"] = out[name]["sway_at_waypoints_rad"] / out["paper"]["sway_at_waypoints_rad"]
         out[name]["ratio_to_paper_after_goal"] = out[name]["sway_after_goal_rad"] / out["paper"]["sway_after_goal_rad"]
     meta = {"rope_length_m": args.rope, "payload_kg": args.mass, "period_s": period, "lists": args.lists,
-            "waypoints": args.waypoints, "seed": args.seed, "wall_s": round(time.perf_counter() - t0, 1)}
+            "waypoints": args.waypoints, "seed": args.seed, "override": args.override,
+            "override_paper": args.override_paper, "wall_s": round(time.perf_counter() - t0, 1)}
     print(json.dumps({"meta": meta, **out}, indent=1))
     if args.plot:
         plot_demo(sim, paper, shipped(methods[1]) if methods[1] not in ("scurve", "ramps+ma") else paper,

@@ -17,7 +17,10 @@ import pytest
 
 pytest.importorskip("kbcrane_sim.plant")
 
-from kbcrane_base.params_file import load_node_params
+from pathlib import Path
+
+from kbcrane_base.params_file import load_node_params, load_with_overrides
+from kbcrane_control.controller import ControllerConfig
 from kbcrane_control.tuning.closed_loop import run_closed_loop
 from kbcrane_path.planner import PlannerConfig, pendulum_period, plan_waypoints
 from kbcrane_sim.plant import CraneSim, SimParams
@@ -25,6 +28,8 @@ from kbcrane_sim.plant import CraneSim, SimParams
 ROPE = 3.0  #: [m]
 PAYLOAD = 200.0  #: [kg]
 SETTLE = 8.0  #: [s] after the plan's end, > 2 pendulum periods
+#: The controller's acceleration feed-forward lead only (issue 17's ff_lead, off by default).
+FF_LEAD_FILE = Path(__file__).resolve().parents[1] / "bench" / "sway_ff_lead.yaml"
 
 
 class SwayRecorder:
@@ -103,16 +108,18 @@ LISTS = 6  #: random waypoint lists, 3 waypoints each (seed 18; bench/bench_sway
 @pytest.fixture(scope="module")
 def runs(setup) -> list[dict]:
     """Per list: the paper's plan and the suppressed one (the crane file's sway_method), each
-    through the closed loop: plan time, sway at the waypoints and after the goal, max |e|."""
+    through the closed loop with the paper's controller, and the suppressed one with the
+    controller's ff_lead (``lead``): plan time, sway at the waypoints and after the goal, max |e|."""
     sim_params, paper = setup
     suppressed = dataclasses.replace(paper, rope_length=ROPE, sway_suppression=True)
+    lead = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [FF_LEAD_FILE]))
     out = []
     for start, wps in random_lists(paper, LISTS, 3, 18):
         row = {}
-        for name, cfg in (("paper", paper), ("suppressed", suppressed)):
+        for name, cfg, ctrl in (("paper", paper, None), ("suppressed", suppressed, None), ("lead", suppressed, lead)):
             plan = plan_waypoints(start, wps, cfg)
             rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
-            r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE)
+            r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
             at_wp, after = sway_figures(rec, plan.segment_times, plan.duration)
             row[name] = {"duration": plan.duration, "at_waypoints": at_wp, "after_goal": after,
                          "max_abs_e": r.max_abs_e[0].copy()}
@@ -126,10 +133,10 @@ def _worst(runs: list[dict], name: str, key: str) -> float:
     return max(r[name][key] for r in runs)
 
 
-@pytest.mark.slow  # 6 lists x 2 plans of 40-90 s each at 1 kHz: about 20 s
+@pytest.mark.slow  # 6 lists x 3 runs of 15-90 s each at 1 kHz: about 35 s
 def test_tracking_within_the_papers_bounds_with_a_hanging_load(runs) -> None:
     for r in runs:
-        for name in ("paper", "suppressed"):
+        for name in ("paper", "suppressed", "lead"):
             e = r[name]["max_abs_e"]
             assert e[0] < 0.04, f"{name}: slew (paper Fig 15 bound)"
             assert np.all(e[1:] < 0.01), f"{name}: cylinders (paper Fig 15 bound)"
@@ -146,14 +153,22 @@ def test_sway_suppression_reduces_the_residual_sway(runs) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "known: issue #18's targets not met together on these lists (zvd: worst sway 0.28 / 0.24 of the "
-    "paper's at the waypoints / after the goal, plan time up to 1.68x on a list of short segments; "
-    "the residual floor is the slew's tracking: its counterbalance valves hold it ~0.8 s at each "
-    "segment's start, then it catches up; README 'Hanging payload')"))
-def test_issue_targets_quarter_sway_within_1_2x_time(runs) -> None:
+def test_issue_target_quarter_sway_with_the_ff_lead(runs) -> None:
+    """Issue #18's sway target against the paper's method (its segments and controller): zvd
+    with the controller's ff_lead (bench/sway_ff_lead.yaml). Measured on these lists: 0.24 of
+    the paper's worst at the waypoints, 0.19 after the goal (the lead makes the slew follow the
+    shaped start its counterbalance valves otherwise hold back ~0.8 s)."""
     for key in ("at_waypoints", "after_goal"):
-        assert _worst(runs, "suppressed", key) <= 0.25 * _worst(runs, "paper", key), key
+        assert _worst(runs, "lead", key) <= 0.25 * _worst(runs, "paper", key), key
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "known: issue #18's plan-time target not met with its sway target: zvd adds one pendulum "
+    "period (3.47 s) per segment, 1.25x mean and 1.68x on a list of short segments (15.3 s by "
+    "the paper's plan); zv (+T_p / 2, 1.13x / 1.34x) leaves 0.40 of the paper's sway even with "
+    "the ff_lead; README 'Hanging payload'"))
+def test_issue_target_plan_within_1_2x_time(runs) -> None:
     for r in runs:
         assert r["suppressed"]["duration"] <= 1.2 * r["paper"]["duration"]
 
