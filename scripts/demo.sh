@@ -89,7 +89,14 @@ if [ "$ready" != 1 ]; then
 fi
 "$bin/kbcrane" record "$run_dir/demo.mcap" --force > "$run_dir/record.log" 2>&1 &
 rec_pid=$!
-sleep 1.0
+# The goal goes out once the recorder receives the streams (a loaded machine can take seconds to
+# start it; a fixed wait lost the goal's first second).
+for _ in $(seq 60); do
+  if grep -q "receiving .*setpoint" "$run_dir/record.log" 2>/dev/null \
+     && grep -q "receiving .*actuator_state" "$run_dir/record.log" 2>/dev/null; then break; fi
+  kill -0 "$rec_pid" 2>/dev/null || { say "the recorder stopped; its log:"; cat "$run_dir/record.log" >&2; cleanup; exit 1; }
+  sleep 0.5
+done
 say "moving through $(grep -c '^- ' "$run_dir/waypoints.yaml") waypoints"
 set +e
 "$bin/kbcrane" move --file "$run_dir/waypoints.yaml" ${speed:+--speed-scale "$speed"} --wait-timeout 400

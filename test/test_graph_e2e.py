@@ -263,7 +263,11 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     assert (run_dir / "demo.mcap").stat().st_size > 10_000
     assert "max abs e" in result.stdout, result.stdout[-2000:] + result.stderr[-2000:]
     run = load_run(run_dir / "demo.mcap")
-    assert len(run.payload_t) > 0.9 * 100 * (run.payload_t[-1] - run.payload_t[0])  # ~100 Hz
+    # payload_state comes with every 10th actuator_state (100 Hz at the sim's 1 kHz; slower when a
+    # loaded machine slows the sim's loop, as the state then is)
+    span = run.payload_t[-1] - run.payload_t[0]
+    states = np.count_nonzero((run.state_t >= run.payload_t[0]) & (run.state_t <= run.payload_t[-1]))
+    assert 0.9 * states / 10 <= len(run.payload_t) <= 1.1 * 100 * span, (len(run.payload_t), states, span)
     # The rope moved: the booms' accelerations swing the payload (the paper's segments would leave
     # up to ~0.07 rad here; the closed-loop figures are test_closed_loop_sway's).
     assert 0.002 < np.abs(run.payload_x).max() < 0.1
