@@ -12,11 +12,15 @@ Examples::
     kbcrane tune                                   # 50 x 30 on the demo path, seed 0
     kbcrane tune --segments 1 --population 20 --generations 5 --out runs/quick
     kbcrane tune --bounds 1,10 1,50 1,80 --mutation-factor 0.05 --seed 3
+    kbcrane tune --override beyond_paper.yaml      # k_p and the options' gains, from the preset
     python -m kbcrane_control.tuning.cli --help    # the same, standalone
 
 Progress on stderr: a plain-text bar and one log line per generation (best, mean, gains).
 The last stdout line is ``tuned k_p=[...] objective=... table4=... lower_by=...%
-[within_max_error=true|false] gains_file=... report=...`` for scripts. Exit codes: 0 done, 2 usage or bad input file, 130 interrupted.
+[within_max_error=true|false] gains_file=... report=...`` for scripts; with the options' gains as
+genes (``--override beyond_paper.yaml``, ``--tune-options``) ``deadband_band=[...]
+deadband_adapt_rate=[...] ff_lead=[...]`` follow k_p and ``start=`` (the starting file's eq 30)
+stands for ``table4=``. Exit codes: 0 done, 2 usage or bad input file, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -65,6 +69,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="beyond the paper: minimize eq 30 only over gain sets whose max |x_ref - x| stays within E "
         "per actuator [rad, m, m]; with no value, the paper's simulated limits (0.04 rad, 0.01 m, Fig 15)",
     )
+    ga.add_argument(
+        "--tune-options", action=argparse.BooleanOptionalAction, default=None,
+        help="beyond the paper: the options' own gains (deadband_band, deadband_adapt_rate, ff_lead per "
+        "actuator) are genes too, bounds in docs/tuning.md, starting from the file's values; default: on "
+        "when the files turn an option on (e.g. --override beyond_paper.yaml), off for the paper's method. "
+        "--no-tune-options tunes k_p alone with the options as the files give them",
+    )
     sim = parser.add_argument_group("closed loop")
     sim.add_argument("--params", metavar="FILE", default=None,
                      help="crane parameters file (default: the installed kbcrane_bringup config/hmf2020k4.yaml)")
@@ -110,7 +121,7 @@ class Progress:
 
     def generation(
         self, g: int, total: int, best: float, mean: float, gains: Sequence[float], elapsed: float,
-        feasible: int | None = None, population: int | None = None,
+        feasible: int | None = None, population: int | None = None, label: str = "k_p",
     ) -> None:
         if self.quiet:
             return
@@ -119,7 +130,7 @@ class Progress:
         best_text = f"{best:.6g}" if best < INFEASIBLE else f"none within --max-error (closest {best - INFEASIBLE:.3g} beyond)"
         within = "" if feasible is None else f" within --max-error {feasible}/{population}"
         line = (f"generation {g + 1}/{total}: best {best_text} mean {mean:.6g}{within} "
-                f"k_p [{', '.join(f'{v:.4g}' for v in gains)}] ({elapsed:.1f} s)")
+                f"{label} [{', '.join(f'{v:.4g}' for v in gains)}] ({elapsed:.1f} s)")
         bar = self.bar(g + 1, total, elapsed)
         if self.tty:
             self.stream.write("\r\x1b[K" + line + "\n" + bar)
@@ -148,7 +159,7 @@ def run(args: argparse.Namespace, interrupt: threading.Event | None = None) -> i
     from kbcrane_base.params_file import ParamsFileError
 
     from .ga import GaConfig
-    from .tuner import ERROR_LIMIT, check_max_error, default_bounds, make_problem, tune, write_run
+    from .tuner import ERROR_LIMIT, check_max_error, default_bounds, default_genome, make_problem, tune, write_run
 
     if args.population < 2:
         _err(f"--population must be >= 2, got {args.population}")
@@ -203,6 +214,9 @@ def run(args: argparse.Namespace, interrupt: threading.Event | None = None) -> i
         except ValueError as exc:
             _err(f"--max-error: {exc} ({', '.join(problem.names)})")
             return EXIT_USAGE
+    genome = default_genome(problem, args.tune_options, (lower, upper))
+    if genome.options:
+        lower, upper = genome.lower, genome.upper
     cfg = GaConfig(lower=lower, upper=upper, population=args.population, mutation_factor=args.mutation_factor)
     reason = cfg.validate()
     if reason is not None:
@@ -214,14 +228,17 @@ def run(args: argparse.Namespace, interrupt: threading.Event | None = None) -> i
         print(f"kbcrane tune: {problem.path_label}, {problem.duration:.1f} s simulated per individual, "
               f"population {cfg.population} x {args.generations} generations, seed {args.seed}, "
               f"bounds {[list(b) for b in zip(lower, upper)]}, k_m {cfg.mutation_factor}"
-              + (f", max |e| within {list(max_error)}" if max_error else "") + f" -> {run_dir}",
+              + (f", max |e| within {list(max_error)}" if max_error else "")
+              + (f", genes k_p + {', '.join(g.label(problem.names) for g in genome.genes[problem.n:])}"
+                 if genome.options else "") + f" -> {run_dir}",
               file=sys.stderr, flush=True)
     try:
         result = tune(
             problem, cfg, args.generations, seed=args.seed, threads=args.threads, max_error=max_error,
+            genome=genome if genome.options else None,
             on_generation=lambda line, total: progress.generation(
                 line.generation, total, line.best, line.mean, line.best_gains.tolist(), line.elapsed,
-                line.feasible, cfg.population),
+                line.feasible, cfg.population, "genes" if genome.options else "k_p"),
         )
         progress.close()
         summary = write_run(run_dir, problem, result, threads=args.threads)
@@ -231,13 +248,18 @@ def run(args: argparse.Namespace, interrupt: threading.Event | None = None) -> i
         return EXIT_INTERRUPTED
     if summary["reduction"] < 0.0:
         print(f"kbcrane tune: warning: the tuned gains score {-100 * summary['reduction']:.1f} % worse than "
-              "Table 4's on this path: too small a run to find better ones", file=sys.stderr, flush=True)
+              f"{summary['baseline']}'s on this path: too small a run to find better ones", file=sys.stderr, flush=True)
     if summary["within_max_error"] is False:
         print("kbcrane tune: warning: no gain set within --max-error was found; the tuned gains are the closest "
               "(see the report)", file=sys.stderr, flush=True)
     gains = ", ".join(f"{v:.6g}" for v in summary["tuned_k_p"])
-    print(f"tuned k_p=[{gains}] objective={summary['objective_tuned']:.6g} "
-          f"table4={summary['objective_table4']:.6g} lower_by={100 * summary['reduction']:.1f}% "
+    opts = summary["tuned_options"]
+    print(f"tuned k_p=[{gains}] "
+          + "".join(f"{key}=[{', '.join(f'{v:.6g}' for v in opts[key])}] "
+                    for key in ("deadband_band", "deadband_adapt_rate", "ff_lead") if opts)
+          + f"objective={summary['objective_tuned']:.6g} "
+          + (f"table4={summary['objective_table4']:.6g} " if not opts else f"start={summary['objective_table4']:.6g} ")
+          + f"lower_by={100 * summary['reduction']:.1f}% "
           + (f"within_max_error={str(summary['within_max_error']).lower()} " if summary["max_error"] else "")
           + f"gains_file={summary['gains_file']} report={summary['report']}", flush=True)
     return EXIT_OK

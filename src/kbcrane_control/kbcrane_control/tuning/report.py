@@ -39,11 +39,24 @@ FIG14_PNG = "fig14_valve_input.png"
 FIG15_PNG = "fig15_position_error.png"
 
 
-def gains_fragment(k_p: Sequence[float], header: Sequence[str] = ()) -> str:
+#: The options beyond the paper a fragment may carry, in file order, with their comments.
+OPTION_COMMENTS = {
+    "deadband_band": "smooth band w of the deadband inverse [-], tuned (GA gene)",
+    "deadband_adapt_rate": "deadband adaptation rate [1/(rad s), 1/(m s), 1/(m s)], tuned (GA gene)",
+    "ff_lead": "acceleration feed-forward lead [s], tuned (GA gene)",
+    "deadband_adapt_max": "bound of the adapted deadband offsets [-]: not a gene, the starting file's",
+}
+
+
+def gains_fragment(k_p: Sequence[float], header: Sequence[str] = (),
+                   options: dict[str, Sequence[float]] | None = None) -> str:
     """The ROS 2 parameters YAML fragment setting ``k_p`` of the controller node.
 
-    Keyed ``/**/kbcrane_control_node`` so it matches the node in any namespace. Gains are
-    written with 6 significant digits (far finer than the objective can tell apart).
+    Keyed ``/**/kbcrane_control_node`` (the crane file's layout) so it matches the node in any
+    namespace. Gains are written with 6 significant digits (far finer than the objective can
+    tell apart). ``options``: the options beyond the paper, {parameter: value per actuator}
+    (keys of :data:`OPTION_COMMENTS`), written after ``k_p`` so the file works alone as an
+    ``--override`` of the crane file; None: ``k_p`` only (the paper's tuning).
     """
     lines = [f"# {h}" if h else "#" for h in header]
     values = ", ".join(f"{float(k):.6g}" for k in k_p)
@@ -52,16 +65,21 @@ def gains_fragment(k_p: Sequence[float], header: Sequence[str] = ()) -> str:
         "  ros__parameters:",
         "    # eq 29 proportional gains [1/rad, 1/m, 1/m], tuned by the GA of Section 5.1 (eq 30).",
         f"    k_p: [{values}]",
-        "",
     ]
+    for key, comment in OPTION_COMMENTS.items():
+        if options and key in options:
+            lines += [f"    # beyond the paper: {comment}.",
+                      f"    {key}: [{', '.join(f'{float(v):.6g}' for v in options[key])}]"]
+    lines.append("")
     return "\n".join(lines)
 
 
-def write_gains_fragment(path: str | Path, k_p: Sequence[float], header: Sequence[str] = ()) -> Path:
+def write_gains_fragment(path: str | Path, k_p: Sequence[float], header: Sequence[str] = (),
+                         options: dict[str, Sequence[float]] | None = None) -> Path:
     """Write :func:`gains_fragment` to ``path`` (parents created); returns the path."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(gains_fragment(k_p, header))
+    p.write_text(gains_fragment(k_p, header, options))
     return p
 
 
@@ -112,6 +130,9 @@ class ReportData:
     u_tilde: float = 0.01  #: eq 34 small deadband, for the closed-valve band u~ / k_p
     #: True when the GA ran with ``--max-error``; ``error_limits`` then holds those limits.
     constrained: bool = False
+    #: The option genes (beyond the paper), one dict each: gene, param, actuator, unit, lower,
+    #: upper, start, tuned; empty: k_p alone (the paper's tuning).
+    option_genes: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def reduction(self) -> float:
@@ -217,8 +238,8 @@ def report_markdown(data: ReportData) -> str:
         "",
         "## Gains",
         "",
-        _row(["gain", "unit", "lower bound", "upper bound", "Table 4", "tuned",
-              "closed-valve band u~/k_p, Table 4 / tuned"]),
+        _row(["gain", "unit", "lower bound", "upper bound", bl.label, "tuned",
+              f"closed-valve band u~/k_p, {bl.label} / tuned"]),
         _row(["---"] * 7),
     ]
     for i, name in enumerate(data.names):
@@ -227,13 +248,27 @@ def report_markdown(data: ReportData) -> str:
         hi = _fmt(data.upper[i]) if data.upper else ""
         band = f"{data.u_tilde / bl.k_p[i]:.3g} / {data.u_tilde / tu.k_p[i]:.3g} {unit}"
         out.append(_row([f"k_p,{i + 1} ({name})", f"1/{unit}", lo, hi, _fmt(bl.k_p[i]), _fmt(tu.k_p[i]), band]))
+    if data.option_genes:
+        out += [
+            "",
+            "## Option genes (beyond the paper)",
+            "",
+            "The options' own gains, tuned with k_p (bounds: docs/tuning.md, 'Tuning the options beyond the "
+            "paper'); generation 0 starts from the starting file's values. deadband_adapt_max is not a gene.",
+            "",
+            _row(["gene", "unit", "lower bound", "upper bound", "start", "tuned"]),
+            _row(["---"] * 6),
+        ]
+        for g in data.option_genes:
+            out.append(_row([g["gene"], g["unit"], _fmt(g["lower"]), _fmt(g["upper"]), _fmt(g["start"]),
+                             _fmt(g["tuned"])]))
     pct = 100.0 * data.reduction
     word = "lower" if pct >= 0 else "higher"
     out += [
         "",
         f"## Objective (eq 30) on the {s.get('path', 'path')}, measured",
         "",
-        (f"Tuned f = **{tu.objective:.6g}**, Table 4 f = **{bl.objective:.6g}**: the tuned gains are "
+        (f"Tuned f = **{tu.objective:.6g}**, {bl.label} f = **{bl.objective:.6g}**: the tuned gains are "
         f"**{abs(pct):.1f} % {word}** ({bl.objective - tu.objective:+.4g}), both simulated over the same run "
         "with the same sensor-noise seed."),
         "",
@@ -261,7 +296,7 @@ def report_markdown(data: ReportData) -> str:
         p2 = 100.0 * (1.0 - ft / fb)
         out += [
             (f"On the full demo path (the GA ran on the {s.get('path', 'path')}): tuned f = **{ft:.6g}**, "
-            f"Table 4 f = **{fb:.6g}**, the tuned gains **{abs(p2):.1f} % {'lower' if p2 >= 0 else 'higher'}**."),
+            f"{bl.label} f = **{fb:.6g}**, the tuned gains **{abs(p2):.1f} % {'lower' if p2 >= 0 else 'higher'}**."),
             "",
         ]
     out += [
@@ -277,7 +312,7 @@ def report_markdown(data: ReportData) -> str:
         out.append(_row([g, best, f"{m:.6g}", ", ".join(f"{v:.4g}" for v in genes)]))
     out += [
         "",
-        "## Figures 13-15 analogs (tuned and Table 4 gains)",
+        f"## Figures 13-15 analogs (tuned and {bl.label} gains)",
         "",
         f"Fig 13, position reference: ![fig13]({FIG13_PNG})",
         "",
@@ -308,9 +343,9 @@ def findings(data: ReportData) -> list[str]:
                          "limits. More generations, other bounds or looser limits may find one.")
         elif not data.constrained and data.error_limits and tu.max_abs_e[i] > data.error_limits[i]:
             notes.append(f"- With the tuned gains max |e| of {name} is {tu.max_abs_e[i]:.4g}, beyond the paper's "
-                         f"{data.error_limits[i]:g} (Table 4: {bl.max_abs_e[i]:.4g}); eq 30 does not constrain it.")
+                         f"{data.error_limits[i]:g} ({bl.label}: {bl.max_abs_e[i]:.4g}); eq 30 does not constrain it.")
     share_du = float(np.sum(bl.rms_du) / bl.objective) if bl.objective > 0 else 0.0
-    notes.append(f"- The du/dt terms are {100 * share_du:.1f} % of Table 4's objective (the e terms the rest): "
+    notes.append(f"- The du/dt terms are {100 * share_du:.1f} % of {bl.label}'s objective (the e terms the rest): "
                  "with C1 = 1/m a millimetre of RMS error weighs as much as 0.001 /s of RMS du/dt, so eq 30 "
                  "here mostly measures how much sensor noise and oscillation the gains put into u_raw.")
     return ["## Findings (measured)", "", *notes, ""]
@@ -344,6 +379,7 @@ def write_report(run_dir: str | Path, data: ReportData) -> Path:
         "history_best": data.history_best,
         "history_mean": data.history_mean,
         "history_best_genes": data.history_best_genes,
+        **({"option_genes": data.option_genes} if data.option_genes else {}),
         "wall_time": data.wall_time,
         "evaluations": data.evaluations,
     }

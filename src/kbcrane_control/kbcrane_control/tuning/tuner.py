@@ -53,8 +53,9 @@ from kbcrane_sim.plant import CraneSim, SimParams
 from ..control_law import TABLE4_K_P
 from ..control_step import Beyond, Eq34, beyond, control_step_beyond, eq34_of, feed_forward_lead
 from ..controller import NODE_NAME, ControllerConfig
-from .ga import GaConfig, GaResult, run_ga
+from .ga import GaConfig, GaResult, initial_population, run_ga
 from .objective import C1, C2, ObjectiveTerms
+from .options import Genome, OptionValues, make_genome, option_bounds
 from .report import Trace
 
 #: Time after the plan ends, holding the last waypoint [s] (as closed_loop).
@@ -83,6 +84,9 @@ class TuningProblem:
     params_file: str | None = None
     #: override files read after ``params_file`` (``--override``; e.g. beyond_paper.yaml)
     overrides: tuple[str, ...] = ()
+    #: (T, N) a_ref of the acceleration feed-forward [rad/s^2, m/s^2], for a per-copy ``ff_lead``
+    #: (the option genes, :mod:`kbcrane_control.tuning.options`); ``ff`` already holds the file's.
+    a_ref: NDArray[np.float64] | None = None
 
     @property
     def steps(self) -> int:
@@ -151,14 +155,15 @@ def make_problem(
     # and the controller node form it.
     from .closed_loop import plan_acceleration
 
-    ff = feed_forward_lead(vel, plan_acceleration(plan, ts), controller)
+    acc = plan_acceleration(plan, ts)
+    ff = feed_forward_lead(vel, acc, controller)
     limits = planner.limits
     return TuningProblem(
         names=tuple(controller.names), units=tuple(limits.units), controller=controller,
         sim_params=sim_params, start=x0, waypoints=wps, plan_duration=float(plan.duration),
         settle=float(settle), dt=dt, x_ref=np.ascontiguousarray(pos), v_ref=np.ascontiguousarray(vel),
         ff=np.ascontiguousarray(ff), seed=int(getattr(sim_params, "seed", 0)), path_label=label,
-        params_file=pf, overrides=ov,
+        params_file=pf, overrides=ov, a_ref=np.ascontiguousarray(acc),
     )
 
 
@@ -229,6 +234,56 @@ def _kernel_impl(
 _kernel = jit(_kernel_impl)
 
 
+def _kernel_options_impl(
+    x_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray, v_ff_out: np.ndarray, v_ff_in: np.ndarray,
+    gains: np.ndarray, band: np.ndarray, adapt: np.ndarray, lead: np.ndarray, c: Eq34, o: Beyond,
+    sim: BatchState, se: np.ndarray, sdu: np.ndarray, max_e: np.ndarray, max_u: np.ndarray,
+    stride: int, rec_x: np.ndarray, rec_u: np.ndarray,
+) -> int:
+    """:func:`_kernel_impl` with the options' gains per copy (K, N): the smooth band w, the
+    adaptation rate gamma and the feed-forward lead tau (the option genes). The feed-forward is
+    formed here per copy, v_FF (v_ref + tau a_ref) as :func:`feed_forward_lead` forms it for one
+    configuration; each copy then runs :func:`control_step_beyond` with its own options.
+    """
+    n_t = x_ref.shape[0]
+    n_k, n = gains.shape
+    em = np.empty((n_k, n))
+    ur = np.empty((n_k, n))
+    u = np.zeros((n_k, n))
+    last = np.zeros((n_k, n))
+    adapted = np.zeros((n_k, n, 2))
+    ff = np.empty(n)
+    head = sim.head
+    for t in range(n_t):
+        rec = stride > 0 and t % stride == 0
+        x_true = batch.true_positions(sim)
+        x_meas = batch.measured_positions(sim)
+        for k in range(n_k):
+            for i in range(n):
+                v = v_ref[t, i] + lead[k, i] * a_ref[t, i]
+                ff[i] = v * (v_ff_out[i] if v >= 0.0 else v_ff_in[i])
+            ok = Beyond(band[k], adapt[k], o.adapt_max, o.dt)
+            control_step_beyond(x_ref[t], ff, x_meas[k:k + 1], gains[k:k + 1], c, ok, adapted[k:k + 1],
+                                em[k:k + 1], ur[k:k + 1], u[k:k + 1])
+        for k in range(n_k):
+            for i in range(n):
+                se[k, i] += em[k, i] * em[k, i]
+                if t > 0:
+                    d = ur[k, i] - last[k, i]
+                    sdu[k, i] += d * d
+                last[k, i] = ur[k, i]
+                max_u[k, i] = max(max_u[k, i], abs(ur[k, i]))
+                max_e[k, i] = max(max_e[k, i], abs(x_ref[t, i] - x_true[k, i]))
+                if rec:
+                    rec_x[t // stride, k, i] = x_true[k, i]
+                    rec_u[t // stride, k, i] = ur[k, i]
+        head = batch.advance(u, sim, head)
+    return head
+
+
+_kernel_options = jit(_kernel_options_impl)
+
+
 def default_threads(k: int) -> int:
     """One thread per CPU this process may use, at most one per copy."""
     try:
@@ -243,11 +298,14 @@ def evaluate_population(
     k_p: ArrayLike,
     threads: int | None = None,
     stride: int = 0,
+    options: OptionValues | None = None,
 ) -> PopulationResult:
     """Run the closed loop for every gain set of ``k_p`` (K, N) at once; eq 30 per copy.
 
     :param threads: slices of the batch run in parallel (default one per CPU).
     :param stride: record the true position and u_raw every ``stride`` steps (0: none).
+    :param options: per-copy values (K, N) of the options' gains (the option genes) instead of
+        the controller's; None: the controller's for every copy (the paper's tuning).
     """
     gains = np.ascontiguousarray(np.atleast_2d(np.asarray(k_p, dtype=float)))
     k, n = gains.shape
@@ -276,14 +334,33 @@ def evaluate_population(
     # Each slice records into its own arrays (rec[:, lo:hi] would not be contiguous).
     parts: list[tuple[slice, np.ndarray, np.ndarray]] = []
 
+    if options is not None:
+        if problem.a_ref is None:
+            raise ValueError("the option genes need the problem's a_ref (make_problem)")
+        per_copy = [np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (k, n)))
+                    for a in (options.band, options.adapt, options.lead)]
+        # As beyond(): the deadband options are off where eq 34 is off.
+        comp = np.asarray(problem.controller.deadband_compensation, dtype=bool)
+        per_copy[0] = np.ascontiguousarray(np.where(comp, per_copy[0], 0.0))
+        per_copy[1] = np.ascontiguousarray(np.where(comp, per_copy[1], 0.0))
+        v_ff_out = np.asarray(problem.controller.v_ff_out, dtype=float)
+        v_ff_in = np.asarray(problem.controller.v_ff_in, dtype=float)
+
     def run_part(lo: int, hi: int) -> None:
         s = slice(lo, hi)
         rx = np.zeros((n_rec, hi - lo, n))
         ru = np.zeros((n_rec, hi - lo, n))
-        _kernel(
-            problem.x_ref, problem.ff, gains[s], coeffs, opts, state.part(lo, hi),
-            se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
-        )
+        if options is None:
+            _kernel(
+                problem.x_ref, problem.ff, gains[s], coeffs, opts, state.part(lo, hi),
+                se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
+            )
+        else:
+            _kernel_options(
+                problem.x_ref, problem.v_ref, problem.a_ref, v_ff_out, v_ff_in, gains[s],
+                *(np.ascontiguousarray(a[s]) for a in per_copy), coeffs, opts, state.part(lo, hi),
+                se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
+            )
         parts.append((s, rx, ru))
 
     slices = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(edges) if hi > lo]
@@ -349,6 +426,31 @@ def default_bounds(problem: TuningProblem) -> tuple[tuple[float, ...], tuple[flo
     return lower, upper
 
 
+def default_genome(
+    problem: TuningProblem, options: bool | None = None,
+    k_p_bounds: tuple[Sequence[float], Sequence[float]] | None = None,
+) -> Genome:
+    """The genome of ``problem``: k_p (bounds ``k_p_bounds``, default :func:`default_bounds`)
+    and, with ``options``, the options' gains with :func:`~kbcrane_control.tuning.options.option_bounds`.
+
+    :param options: None: the option genes when the controller has an option on (e.g. the
+        ``beyond_paper.yaml`` override), none for the paper's method.
+    """
+    from kbcrane_base.limits import ActuatorLimits
+    from kbcrane_base.params_file import load_with_overrides
+
+    lower, upper = default_bounds(problem) if k_p_bounds is None else k_p_bounds
+    cfg = problem.controller
+    on = cfg.beyond_paper if options is None else bool(options)
+    bounds = None
+    if on:
+        limits = ActuatorLimits.from_params(load_with_overrides(NODE_NAME, problem.params_file, problem.overrides))
+        goal = load_with_overrides("kbcrane_path_node", problem.params_file, problem.overrides).get("goal_tolerance")
+        tol = [float(g) for g in goal] if goal else [0.0] * problem.n
+        bounds = option_bounds(cfg, limits.omega_n, tol, problem.units)
+    return make_genome(cfg, problem.units, lower, upper, options=on, bounds=bounds)
+
+
 # -- an optional tracking constraint (beyond the paper) -------------------------------------------
 #: Fitness of a gain set beyond a ``max_error`` limit, plus its violation. Eq 30 never gets near
 #: it: u_raw is clamped to [-1, 1], so |du| <= 2 per 1 ms step and RMS(du/dt) <= 2000 1/s per
@@ -406,6 +508,8 @@ class TuneResult:
     log: list[GenerationLog] = field(default_factory=list)
     #: The tracking constraint [rad, m] per actuator the GA ran with, () for eq 30 alone.
     max_error: tuple[float, ...] = ()
+    #: The genome with the options' gains (None: k_p alone, the paper's).
+    genome: Genome | None = None
 
     @property
     def best(self) -> NDArray[np.float64]:
@@ -421,6 +525,7 @@ def tune(
     on_generation: Callable[[GenerationLog, int], None] | None = None,
     initial: ArrayLike | None = None,
     max_error: ArrayLike | None = None,
+    genome: Genome | None = None,
 ) -> TuneResult:
     """Run the GA of Section 5.1 on the closed loop of ``problem``.
 
@@ -430,17 +535,30 @@ def tune(
     :param max_error: optional limits on max |x_ref - x| per actuator [rad, m] (beyond the
         paper, whose eq 30 has no such constraint): the GA minimizes eq 30 over the gain sets
         within them (:func:`constrained_objective`). None: eq 30 alone, as the paper.
+    :param genome: with the options' gains as genes (:func:`default_genome`), ``cfg``'s bounds
+        are the genome's; generation 0 then holds the controller's own values (e.g. the
+        preset's) as its first individual, so the GA starts from them. None (or a genome of
+        k_p alone): the paper's tuning, unchanged.
     """
     cfg.checked()
-    if len(cfg.lower) != problem.n:
-        raise ValueError(f"{len(cfg.lower)} bounds for {problem.n} actuators")
+    if genome is not None and not genome.options:
+        genome = None
+    n_genes = problem.n if genome is None else len(genome.genes)
+    if len(cfg.lower) != n_genes:
+        raise ValueError(f"{len(cfg.lower)} bounds for {n_genes} genes ({problem.n} actuators)")
     limits = () if max_error is None else check_max_error(max_error, problem.n)
     rng = np.random.default_rng(seed)
     log: list[GenerationLog] = []
     t0 = time.perf_counter()
+    if genome is not None and initial is None:
+        initial = initial_population(cfg, rng)
+        initial[0] = genome.start(problem.controller)
 
     def evaluate(pop: NDArray[np.float64]) -> NDArray[np.float64]:
-        res = evaluate_population(problem, pop, threads=threads)
+        if genome is None:
+            res = evaluate_population(problem, pop, threads=threads)
+        else:
+            res = evaluate_population(problem, genome.k_p(pop), threads=threads, options=genome.option_values(pop))
         if not limits:
             return res.objective
         return constrained_objective(res.objective, error_violation(res.max_abs_e, limits))
@@ -455,14 +573,21 @@ def tune(
 
     res = run_ga(evaluate, cfg, generations, rng, on_generation=record, initial=initial)
     return TuneResult(ga=res, config=cfg, generations=generations, seed=seed,
-                      wall_time=time.perf_counter() - t0, log=log, max_error=limits)
+                      wall_time=time.perf_counter() - t0, log=log, max_error=limits, genome=genome)
 
 
 def compare_gains(
-    problem: TuningProblem, gains: Sequence[ArrayLike], stride: int = 10, threads: int | None = None
+    problem: TuningProblem, gains: Sequence[ArrayLike], stride: int = 10, threads: int | None = None,
+    genome: Genome | None = None,
 ) -> PopulationResult:
-    """Run the given gain sets side by side on identical noise, recording every ``stride`` steps."""
-    return evaluate_population(problem, np.asarray(gains, dtype=float), threads=threads, stride=stride)
+    """Run the given gain sets side by side on identical noise, recording every ``stride`` steps.
+
+    With a ``genome`` of option genes each set is a whole individual (k_p and the options)."""
+    pop = np.asarray(gains, dtype=float)
+    if genome is None or not genome.options:
+        return evaluate_population(problem, pop, threads=threads, stride=stride)
+    return evaluate_population(problem, genome.k_p(pop), threads=threads, stride=stride,
+                               options=genome.option_values(pop))
 
 
 def table4_gains() -> NDArray[np.float64]:
@@ -498,23 +623,38 @@ def write_run(
 
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
-    base = table4_gains()
-    both = compare_gains(problem, [result.best, base], stride=stride, threads=threads)
+    genome = result.genome if result.genome is not None and result.genome.options else None
+    # With the options' gains as genes the tuned set is compared with the starting file's
+    # (e.g. the preset's), both with their options; else with Table 4, as the paper.
+    base = table4_gains() if genome is None else genome.start(problem.controller)
+    base_label = "Table 4" if genome is None else "start"
+    both = compare_gains(problem, [result.best, base], stride=stride, threads=threads, genome=genome)
     tuned_tr = _trace("tuned", both, 0, problem)
-    base_tr = _trace("Table 4", both, 1, problem)
+    base_tr = _trace(base_label, both, 1, problem)
+    if genome is not None:
+        tuned_tr.k_p = genome.k_p(result.best)[0]
+        base_tr.k_p = genome.k_p(base)[0]
     cfg = result.config
+    tuned_params = genome.params(result.best) if genome is not None else {"k_p": result.best.tolist()}
     header = [
         "kbcrane tune: controller gains from the GA of Jensen et al. 2020, Section 5.1 (eq 30).",
         f"path: {problem.path_label}; params: {problem.params_file or 'config/hmf2020k4.yaml'}",
         (f"population {cfg.population}, generations {result.generations}, seed {result.seed}, "
         f"k_m {cfg.mutation_factor}, bounds {list(zip(cfg.lower, cfg.upper))}"),
-        (f"eq 30 objective: tuned {tuned_tr.objective:.6g}, Table 4 {base_tr.objective:.6g} "
+        (f"eq 30 objective: tuned {tuned_tr.objective:.6g}, {base_label} {base_tr.objective:.6g} "
         f"({100 * (1 - tuned_tr.objective / base_tr.objective):.1f} % lower)"),
+        *([f"genes: k_p and the options beyond the paper ({', '.join(g.label(problem.names) for g in genome.genes[problem.n:])}); "
+           f"start: {', '.join(problem.overrides) or 'the crane file'}"] if genome is not None else []),
         *([f"constrained: max |e| within {list(result.max_error)} [rad, m] (--max-error), "
            f"tuned max |e| {[float(f'{v:.4g}') for v in tuned_tr.max_abs_e]}"] if result.max_error else []),
         "Load after the crane file: --params-file config/hmf2020k4.yaml --params-file THIS_FILE",
     ]
-    gains_path = write_gains_fragment(d / GAINS_FILE, result.best.tolist(), header)
+    options = None
+    if genome is not None:
+        options = {key: tuned_params[key] for key in ("deadband_band", "deadband_adapt_rate", "ff_lead")}
+        # Not a gene, written so the file carries every option value it was tuned with.
+        options["deadband_adapt_max"] = [float(v) for v in problem.controller.deadband_adapt_max]
+    gains_path = write_gains_fragment(d / GAINS_FILE, tuned_params["k_p"], header, options=options)
     info = {
         "path": problem.path_label,
         "params file": problem.params_file or "config/hmf2020k4.yaml (default)",
@@ -545,17 +685,23 @@ def write_run(
         evaluations=result.ga.evaluations, u_tilde=problem.controller.u_tilde,
         error_limits=result.max_error or tuple(ERROR_LIMIT.get(unit, math.nan) for unit in problem.units),
         constrained=bool(result.max_error),
+        option_genes=[] if genome is None else [
+            {"gene": g.label(problem.names), "param": g.param, "actuator": problem.names[g.actuator], "unit": g.unit,
+             "lower": g.lower, "upper": g.upper, "start": float(base[j]), "tuned": float(result.best[j])}
+            for j, g in enumerate(genome.genes) if j >= problem.n],
     )
     if problem.path_label != "demo path":
         demo = make_problem(problem.params_file, settle=problem.settle, overrides=problem.overrides)
-        check = evaluate_population(demo, [result.best, base], threads=threads).objective
+        check = compare_gains(demo, [result.best, base], stride=0, threads=threads, genome=genome).objective
         data.demo_check = {"tuned": float(check[0]), "table4": float(check[1])}
     report = write_report(d, data)
     return {
         "gains_file": str(gains_path),
         "report": str(report),
-        "tuned_k_p": result.best.tolist(),
-        "table4_k_p": base.tolist(),
+        "tuned_k_p": tuned_params["k_p"],
+        "tuned_options": options,
+        "table4_k_p": base_tr.k_p.tolist(),  # with option genes: the starting file's k_p
+        "baseline": base_label,
         "objective_tuned": tuned_tr.objective,
         "objective_table4": base_tr.objective,
         "reduction": data.reduction,
