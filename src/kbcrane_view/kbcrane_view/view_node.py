@@ -18,8 +18,8 @@ the frame. Why it costs little:
 - a frame is built only for what a client watches, and ``setpoint`` (500 Hz) is subscribed only
   while a client watches its channel (the page and the planned path take x_ref from
   valve_command);
-- the process lowers its own priority (``os.nice(10)``), so on a loaded machine it waits, not the
-  1 kHz loops.
+- the process lowers its own priority to the lowest (``os.nice(19)``), so on a loaded machine it
+  waits, not the 1 kHz loops.
 
 Commands (``--allow-commands``): the HTTP and Foxglove threads queue ``stop`` / ``estop``; this
 thread calls the service (rclpy entities are used from this one thread only) and hands the reply
@@ -42,8 +42,8 @@ from kbcrane_view.model import StatusInfo, ViewModel
 from kbcrane_view.scene import CraneGeometry
 from kbcrane_view.server import ViewServer
 
-#: Niceness the view gives itself (the README's advice for observers on a PC with few cores).
-NICE = 10
+#: Niceness the view gives itself: the lowest priority, an observer waits for everything else.
+NICE = 19
 
 
 def diagnostic_statuses(msg: Any) -> list[dict[str, Any]]:
