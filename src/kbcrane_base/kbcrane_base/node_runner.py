@@ -22,7 +22,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     the spin like Ctrl-C. A bad configuration ends the process with exit code 2 and one clear
     line naming the problem.
 
-    :returns: process exit code (0 clean, 2 configuration error).
+    :returns: process exit code (0 clean, also when the stop races a callback; 2 configuration
+        error).
     """
     use_udp_user_traffic_by_default()
     rclpy.init(args=args)
@@ -43,6 +44,14 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # noqa: BLE001 - re-raised unless it is the shutdown's own race
+        # Ctrl-C / SIGINT shuts rclpy's context down from its signal handler, possibly while the
+        # executor runs a callback (a diagnostics timer publishing): that callback then fails
+        # with "context is invalid" and the error ends spin(). It is the stop we were asked for,
+        # not a fault; anything raised while the context is still valid is.
+        if rclpy.ok():
+            raise
+        print(f"[INFO] stopped while a callback ran ({type(exc).__name__}: {exc})", file=sys.stderr, flush=True)
     finally:
         if node is not None:
             close = getattr(node, "close", None)
