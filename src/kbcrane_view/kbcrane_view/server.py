@@ -16,7 +16,8 @@ topic                          schema (encoding)          carries (about 30 Hz)
 ``<ns>/actuator_state`` ...    the ROS type (cdr,         the newest sample of each kbcrane topic as
                                ``ros2msg`` schema)        the middleware delivered it (state,
                                                           setpoint, valve_command, path_status,
-                                                          /diagnostics), as foxglove_bridge sends
+                                                          payload_state, /diagnostics), as
+                                                          foxglove_bridge sends a ROS topic
 =============================  =========================  ==========================================
 
 HTTP (the page): ``/`` the page, ``/view.js``, ``/view.css``, ``/layout.json`` (the Foxglove
