@@ -180,8 +180,12 @@ def _scenario(g: dict) -> None:
     assert list(st.name) == ["slew", "main", "knuckle"]
     x0 = st.position[1]
     tn.spin_for(0.5)
-    assert g["states"][-1].position[1] > x0 + 0.004  # 0.5 * 32 mm/s for 0.5 s = 8 mm
-    v = (g["states"][-1].position[1] - x0) / 0.5
+    end = g["states"][-1]
+    assert end.position[1] > x0 + 0.004  # 0.5 * 32 mm/s for 0.5 s = 8 mm
+    # the speed over the samples' own stamps: this process's executor may lag the 1 kHz stream
+    # on a loaded machine, so 0.5 s of waiting here is not 0.5 s of motion in the newest sample
+    dt = (end.header.stamp.sec - st.header.stamp.sec) + (end.header.stamp.nanosec - st.header.stamp.nanosec) * 1e-9
+    v = (end.position[1] - x0) / dt
     assert v == pytest.approx(0.016, rel=0.35)  # eq 8: 0.5 * v_max_out
     age = time.time() - (st.header.stamp.sec + st.header.stamp.nanosec * 1e-9)
     assert -0.01 < age < 2.0  # stamped at receive time on the system clock
