@@ -13,6 +13,8 @@ import json
 import numpy as np
 import pytest
 
+from kbcrane_cli.summary import valve_entries_per_segment
+
 pytest.importorskip("kbcrane_sim.plant")
 
 from kbcrane_control.control_law import TABLE4_K_P
@@ -70,20 +72,6 @@ def _mismatched_crane(rng: np.random.Generator):
     )
 
 
-def _entries_per_segment(t: np.ndarray, u: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(edges) - 2)
-    out = np.zeros((len(edges) - 1, u.shape[1]), dtype=int)
-    for i in range(u.shape[1]):
-        closed = True
-        for s, v in zip(seg, np.abs(u[:, i])):
-            if closed and v >= 0.1:
-                out[s, i] += 1
-                closed = False
-            elif not closed and v < 0.05:
-                closed = True
-    return out
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [5, 11])
 def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
@@ -113,10 +101,10 @@ def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
     edges = plan_waypoints(start, wps, planner).segment_start_times
     for name, r in runs.items():
         print(name, "max |e|", r.max_abs_e[0], "RMS du/dt", r.rms_du_dt[0], "final |e|", r.final_abs_e[0],
-              "entries", _entries_per_segment(r.trace.t, r.trace.u[:, 0], edges).max(axis=0))
+              "entries", valve_entries_per_segment(r.trace.t, r.trace.u[:, 0], edges).max(axis=0))
     p, b = runs["paper"], runs["preset"]
     assert b.max_abs_e[0, 0] <= 0.02 and np.all(b.max_abs_e[0, 1:] <= 0.005), b.max_abs_e[0]
-    assert _entries_per_segment(b.trace.t, b.trace.u[:, 0], edges).max() <= 2
+    assert valve_entries_per_segment(b.trace.t, b.trace.u[:, 0], edges).max() <= 2
     assert np.all(b.rms_du_dt[0] <= 0.5 * p.rms_du_dt[0]), (b.rms_du_dt[0], p.rms_du_dt[0])
     # DONE as the path node decides it: within goal_tolerance of the last waypoint at some
     # instant of the goal_time after the plan's end.

@@ -20,6 +20,7 @@ import pytest
 from kbcrane_base.testing.processes import Graph, NodeProcess, graph_cmd, wait_until
 from kbcrane_cli.client import CraneClient
 from kbcrane_cli.recording import load_run
+from kbcrane_cli.summary import valve_entries_per_segment
 from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
 
 pytestmark = [pytest.mark.e2e]
@@ -282,22 +283,6 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     assert moving[-1] - moving[0] == pytest.approx(paper.duration + 2 * pendulum_period(3.0), abs=0.3)
 
 
-def _valve_entries(t: np.ndarray, u: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Entries of each valve into open (|u| >= 0.1 after |u| < 0.05) per segment (S, N); a
-    segment runs from edges[k] to edges[k + 1] (the last to the end of the recording)."""
-    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(edges) - 2)
-    out = np.zeros((len(edges) - 1, u.shape[1]), dtype=int)
-    for i in range(u.shape[1]):
-        closed = True
-        for s, v in zip(seg, np.abs(u[:, i])):
-            if closed and v >= 0.1:
-                out[s, i] += 1
-                closed = False
-            elif not closed and v < 0.05:
-                closed = True
-    return out
-
-
 def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
     """max |e| (moving + 1 s) and the valve entries per segment of one goal of a recording."""
     from kbcrane_base.params_file import load_node_params
@@ -321,8 +306,8 @@ def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
     near = np.zeros(run.cmd_t.shape, dtype=bool)
     for g in gaps:
         near |= (run.cmd_t >= g - 0.005) & (run.cmd_t <= g + 0.05)
-    raw = _valve_entries(run.cmd_t[keep], run.cmd_u[keep], edges)
-    entries = _valve_entries(run.cmd_t[keep & ~near], run.cmd_u[keep & ~near], edges)
+    raw = valve_entries_per_segment(run.cmd_t[keep], run.cmd_u[keep], edges)
+    entries = valve_entries_per_segment(run.cmd_t[keep & ~near], run.cmd_u[keep & ~near], edges)
     print(f"valve entries per segment {raw.tolist()}, without the {int(np.sum((gaps >= t0) & (gaps <= t_end)))} "
           f"setpoint-stream gaps >= 15 ms: {entries.tolist()}")
     return np.array([s.max_abs_e for s in summary.actuators]), entries

@@ -127,6 +127,29 @@ def rate(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (t[:-1][keep] + dt[keep] / 2), du / dt[keep][:, None]
 
 
+def valve_entries_per_segment(t: np.ndarray, u: np.ndarray, edges: np.ndarray,
+                              open_at: float = 0.1, closed_below: float = 0.05) -> np.ndarray:
+    """Valve chatter (issue #17): entries of each valve into open (|u| >= ``open_at``) after being
+    closed (|u| < ``closed_below``), counted per segment; a valve that opens once and closes once
+    counts 1. A segment runs from ``edges[k]`` to ``edges[k + 1]`` (the last to the end).
+
+    :param t: sample times (T,) [s]; :param u: valve inputs (T, N); :param edges: segment start
+        times (S + 1,) [s].
+    :returns: (S, N) counts.
+    """
+    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(edges) - 2)
+    out = np.zeros((len(edges) - 1, u.shape[1]), dtype=int)
+    for i in range(u.shape[1]):
+        closed = True
+        for s, v in zip(seg, np.abs(u[:, i])):
+            if closed and v >= open_at:
+                out[s, i] += 1
+                closed = False
+            elif not closed and v < closed_below:
+                closed = True
+    return out
+
+
 def reference_at(t_ref: np.ndarray, x_ref: np.ndarray, t: np.ndarray, max_gap: float = DEFAULT_MAX_GAP) -> np.ndarray:
     """Position reference at the times ``t``: linear between setpoints at most ``max_gap`` apart,
     otherwise the earlier setpoint held; NaN before the first setpoint; held after the last.

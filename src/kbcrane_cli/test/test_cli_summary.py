@@ -113,3 +113,15 @@ def test_summarize_without_commands_gives_nan_and_json_null() -> None:
     assert math.isnan(s.actuators[0].max_abs_u) and math.isnan(s.actuators[0].rms_du_dt)
     assert s.to_dict()["actuators"][0]["max_abs_u"] is None
     assert "n/a" in s.to_markdown()
+
+
+def test_valve_entries_count_openings_after_closing_per_segment() -> None:
+    from kbcrane_cli.summary import valve_entries_per_segment
+
+    t = np.arange(10.0)
+    # valve 0: opens, closes, opens again in segment 0, once in segment 1; the dip to 0.07 is
+    # not a close (hysteresis between 0.05 and 0.1); valve 1 never opens
+    u0 = [0.0, 0.2, 0.0, 0.3, 0.07, 0.3, 0.0, 0.5, 0.5, 0.0]
+    u = np.stack([u0, [0.09] * 10], axis=1)
+    got = valve_entries_per_segment(t, u, np.array([0.0, 6.0, 10.0]))
+    assert got.tolist() == [[2, 0], [1, 0]]

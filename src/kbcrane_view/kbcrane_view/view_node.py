@@ -167,6 +167,34 @@ class ViewNode:
             except Exception as exc:  # noqa: BLE001 - the page shows why
                 fut.set_exception(exc)
 
+    # -- the streams (raw CDR, this thread, on the frame) ----------------------------------------
+    def _take_stream(self, sub: Any, topic: str, into_model: Callable[[bytes], None] | None) -> None:
+        """Take the newest sample of one keep-last-1 stream (one take: at most one waits), hand
+        its fields to the model, keep its bytes for a client that watches the topic. A sample
+        that does not decode leaves the model as it was and is counted in :attr:`malformed`."""
+        got = sub.take_latest(max_drain=1)
+        if got is None:
+            return
+        buf = got[0]
+        if into_model is not None:
+            try:
+                into_model(buf)
+            except CdrError:
+                self.malformed += 1
+        if self.watched(topic):
+            self._fresh[topic] = buf
+
+    def _on_payload(self, buf: bytes) -> None:
+        self.model.update_sway(decode_joint_state(buf)[2])
+
+    def _on_state(self, buf: bytes) -> None:
+        _stamp, _names, position, velocity = decode_joint_state(buf)
+        self.model.update_state(position, velocity)
+
+    def _on_command(self, buf: bytes) -> None:
+        _stamp, u, _u_raw, state, x_ref, _v_ref, error = decode_valve_command_all(buf)
+        self.model.update_command(u, error, state, x_ref)
+
     # -- the frame ----------------------------------------------------------------------------
     def take_frame(self) -> dict[str, bytes]:
         """Take the newest sample of each stream into the model; returns the serialized (CDR)
@@ -178,35 +206,9 @@ class ViewNode:
         if self._frames % self.slow_every == 0:
             self._take_slow()
         self._frames += 1
-        got = self._payload.take_latest(max_drain=1)
-        if got is not None:
-            buf = got[0]
-            try:
-                self.model.update_sway(decode_joint_state(buf)[2])
-            except CdrError:
-                self.malformed += 1
-            if watched(names["payload"]):
-                self._fresh[names["payload"]] = buf
-        got = self._state.take_latest(max_drain=1)
-        if got is not None:
-            buf = got[0]
-            try:
-                _stamp, _names, position, velocity = decode_joint_state(buf)
-                self.model.update_state(position, velocity)
-            except CdrError:
-                self.malformed += 1
-            if watched(names["state"]):
-                self._fresh[names["state"]] = buf
-        got = self._command.take_latest(max_drain=1)
-        if got is not None:
-            buf = got[0]
-            try:
-                _stamp, u, _u_raw, state, x_ref, _v_ref, error = decode_valve_command_all(buf)
-                self.model.update_command(u, error, state, x_ref)
-            except CdrError:
-                self.malformed += 1
-            if watched(names["command"]):
-                self._fresh[names["command"]] = buf
+        self._take_stream(self._payload, names["payload"], self._on_payload)
+        self._take_stream(self._state, names["state"], self._on_state)
+        self._take_stream(self._command, names["command"], self._on_command)
         if watched(names["setpoint"]) != (self._setpoint is not None):
             if self._setpoint is None:
                 self._setpoint = self._polled_cls(self.crane.node, self._setpoint_type, names["setpoint"],
@@ -215,9 +217,7 @@ class ViewNode:
                 self._setpoint.destroy()
                 self._setpoint = None
         if self._setpoint is not None:
-            got = self._setpoint.take_latest(max_drain=1)
-            if got is not None:
-                self._fresh[names["setpoint"]] = got[0]
+            self._take_stream(self._setpoint, names["setpoint"], None)
         fresh, self._fresh = self._fresh, {}
         return fresh
 
