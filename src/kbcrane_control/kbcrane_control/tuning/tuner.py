@@ -188,6 +188,30 @@ class PopulationResult:
         return self.terms.total
 
 
+def _accumulate_impl(t: int, stride: int, x_ref_t: np.ndarray, x_true: np.ndarray, em: np.ndarray, ur: np.ndarray,
+                     last: np.ndarray, se: np.ndarray, sdu: np.ndarray, max_e: np.ndarray, max_u: np.ndarray,
+                     rec_x: np.ndarray, rec_u: np.ndarray) -> None:
+    """One step's share of eq 30's sums (e^2, (du/dt)^2 as squared differences) and of the
+    max |e| / max |u| per copy and actuator; every ``stride``-th step recorded (0: none)."""
+    n_k, n = em.shape
+    rec = stride > 0 and t % stride == 0
+    for k in range(n_k):
+        for i in range(n):
+            se[k, i] += em[k, i] * em[k, i]
+            if t > 0:
+                d = ur[k, i] - last[k, i]
+                sdu[k, i] += d * d
+            last[k, i] = ur[k, i]
+            max_u[k, i] = max(max_u[k, i], abs(ur[k, i]))
+            max_e[k, i] = max(max_e[k, i], abs(x_ref_t[i] - x_true[k, i]))
+            if rec:
+                rec_x[t // stride, k, i] = x_true[k, i]
+                rec_u[t // stride, k, i] = ur[k, i]
+
+
+_accumulate = jit(_accumulate_impl, inline=True)  # a helper of the two kernels: inlined, as the sim kernel's are
+
+
 def _kernel_impl(
     x_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray, c: Eq34, o: Beyond, sim: BatchState,
     se: np.ndarray, sdu: np.ndarray, max_e: np.ndarray, max_u: np.ndarray,
@@ -208,22 +232,10 @@ def _kernel_impl(
     adapted = np.zeros((n_k, n, 2))  # the adapted deadband offsets (options beyond the paper)
     head = sim.head
     for t in range(n_t):
-        rec = stride > 0 and t % stride == 0
         x_true = batch.true_positions(sim)
         # With every option off (the paper's method) this is control_step bit for bit.
         control_step_beyond(x_ref[t], ff[t], batch.measured_positions(sim), gains, c, o, adapted, em, ur, u)
-        for k in range(n_k):
-            for i in range(n):
-                se[k, i] += em[k, i] * em[k, i]
-                if t > 0:
-                    d = ur[k, i] - last[k, i]
-                    sdu[k, i] += d * d
-                last[k, i] = ur[k, i]
-                max_u[k, i] = max(max_u[k, i], abs(ur[k, i]))
-                max_e[k, i] = max(max_e[k, i], abs(x_ref[t, i] - x_true[k, i]))
-                if rec:
-                    rec_x[t // stride, k, i] = x_true[k, i]
-                    rec_u[t // stride, k, i] = ur[k, i]
+        _accumulate(t, stride, x_ref[t], x_true, em, ur, last, se, sdu, max_e, max_u, rec_x, rec_u)
         head = batch.advance(u, sim, head)
     return head
 
@@ -255,7 +267,6 @@ def _kernel_options_impl(
     ff = np.empty(n)
     head = sim.head
     for t in range(n_t):
-        rec = stride > 0 and t % stride == 0
         x_true = batch.true_positions(sim)
         x_meas = batch.measured_positions(sim)
         for k in range(n_k):
@@ -265,18 +276,7 @@ def _kernel_options_impl(
             ok = Beyond(band[k], adapt[k], o.adapt_max, o.dt)
             control_step_beyond(x_ref[t], ff, x_meas[k:k + 1], gains[k:k + 1], c, ok, adapted[k:k + 1],
                                 em[k:k + 1], ur[k:k + 1], u[k:k + 1])
-        for k in range(n_k):
-            for i in range(n):
-                se[k, i] += em[k, i] * em[k, i]
-                if t > 0:
-                    d = ur[k, i] - last[k, i]
-                    sdu[k, i] += d * d
-                last[k, i] = ur[k, i]
-                max_u[k, i] = max(max_u[k, i], abs(ur[k, i]))
-                max_e[k, i] = max(max_e[k, i], abs(x_ref[t, i] - x_true[k, i]))
-                if rec:
-                    rec_x[t // stride, k, i] = x_true[k, i]
-                    rec_u[t // stride, k, i] = ur[k, i]
+        _accumulate(t, stride, x_ref[t], x_true, em, ur, last, se, sdu, max_e, max_u, rec_x, rec_u)
         head = batch.advance(u, sim, head)
     return head
 
