@@ -15,7 +15,7 @@ Printed per method, over all lists:
 - ``max_abs_e``: max |x_ref - x| per actuator [rad, m, m] (the paper's bounds 0.04 / 0.01).
 
 Methods: the path generator's ``sway_method`` values (kbcrane_path.planner: zvd, zv, ramps,
-ramps+zv) as it plans them, and two it does not offer, shaped here: ``scurve`` (each segment
+ramps+zv, spacing, spacing+zv) as it plans them, and two it does not offer, shaped here: ``scurve`` (each segment
 through a moving average of one period: jerk-limited ramps) and ``ramps+ma``.
 
 The controller is the crane file's (Table 4, eq 29 + eq 34) unless ``--override FILE`` gives
@@ -192,7 +192,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=18)
     ap.add_argument("--settle", type=float, default=8.0, help="time after the plan's end [s]")
     ap.add_argument("--methods", default="paper,zvd,zv,ramps,ramps+zv",
-                    help="comma-separated, the first the reference: paper, zvd, zv, ramps, ramps+zv (the path "
+                    help="comma-separated, the first the reference: paper, zvd, zv, ramps, ramps+zv, spacing, spacing+zv (the path "
                     "generator's sway_method), scurve (moving average of one period), ramps+ma (ramps and a "
                     "moving average of half a period)")
     ap.add_argument("--override", action="append", default=[], metavar="FILE",

@@ -167,7 +167,8 @@ def test_issue_target_quarter_sway_with_the_ff_lead(runs) -> None:
     "known: issue #18's plan-time target not met with its sway target: zvd adds one pendulum "
     "period (3.47 s) per segment, 1.25x mean and 1.68x on a list of short segments (15.3 s by "
     "the paper's plan); zv (+T_p / 2, 1.13x / 1.34x) leaves 0.40 of the paper's sway even with "
-    "the ff_lead; README 'Hanging payload'"))
+    "the ff_lead; spacing+zv 1.18x mean, 1.48x on that list, 0.26-0.28 of the sway; README "
+    "'Hanging payload'"))
 def test_issue_target_plan_within_1_2x_time(runs) -> None:
     for r in runs:
         assert r["suppressed"]["duration"] <= 1.2 * r["paper"]["duration"]

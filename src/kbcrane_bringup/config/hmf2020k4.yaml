@@ -95,7 +95,9 @@
     # changed while running (with rope_length), taking effect at the next goal. README 'Hanging payload'.
     sway_suppression: false
     # How: zvd (default: ZVD shaper, +1 pendulum period per segment), zv (+1/2 period), ramps
-    # (ramps of whole periods), ramps+zv; measured in the closed loop: README 'Hanging payload'.
+    # (ramps of whole periods), ramps+zv, spacing (each actuator's ramps whole periods apart: the
+    # least added time, the most sway left), spacing+zv; measured in the closed loop: README
+    # 'Hanging payload'.
     sway_method: zvd
     # Optional pump-flow budget (beyond the paper): 0 disables it.
     # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.

@@ -45,6 +45,14 @@ pendulum no residual swing leaves none in sum. ``sway_method`` picks how:
   segment); T~ = max_i T^_i(n_i) (eq 24); each actuator then takes the gentlest n that fits T~,
   v^_i = dx_i / (T~ - n T_p) (eq 25). +0 to 2 T_p per segment (the limiting actuator's rounding).
 - ``ramps+zv``: both (a double zero too).
+- ``spacing``: each moving actuator's slow-down starts a whole number k of periods after its
+  speed-up, T~ - T^_r,i = k T_p: the swings its two ramps leave cancel, whatever the ramp. The
+  plateau speed dx_i / (k T_p) stays within v_i,max and the ramp dx_i / (a_i,max k T_p) within
+  a_i,max; an actuator no spacing fits takes ``ramps``' option (:func:`sway_free_spacing`). Adds
+  less time than any other method (the first spacing past the paper's plateau start), but it
+  cancels between the segment's two ends, so whatever changes between them (the slew turns the
+  tangential direction, the Jacobian changes, the valves' deadbands) is left over.
+- ``spacing+zv``: both (a double zero).
 
 Every method keeps eq 24's synchronization (all actuators share one segment time and one
 shaper), v_max and a_max (a shaper's output is a convex combination of time-shifted copies of a
@@ -91,7 +99,7 @@ DEFAULT_MAX_WAYPOINTS = 10_000
 GRAVITY = 9.81
 
 #: The ways sway_suppression can shape segments (module docstring); the first is the default.
-SWAY_METHODS = ("zvd", "zv", "ramps", "ramps+zv")
+SWAY_METHODS = ("zvd", "zv", "ramps", "ramps+zv", "spacing", "spacing+zv")
 
 
 def pendulum_period(rope_length: float, gravity: float = GRAVITY) -> float:
@@ -706,6 +714,75 @@ def sway_free_ramps(
     return ramp_out
 
 
+def _spacing_least_times(
+    dx: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, spacing: np.ndarray
+) -> np.ndarray:
+    """Per segment, actuator and ramp spacing c ((K,) [s]), the least segment time with the
+    slow-down starting c after the speed-up (M, N, K) [s]: c + dx / (a_max c) (eq 17 on the
+    ramp T - c); inf where c < dx / v_max (eq 9 on the plateau speed dx / c) or c < sqrt(dx /
+    a_max) (the ramp would outlast the spacing)."""
+    c = spacing[None, None, :]
+    d, v, a = dx[..., None], v_max[..., None], a_max[..., None]
+    ok = (c * v >= d * (1.0 - 1e-12)) & (c * c * a >= d * (1.0 - 1e-12))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(ok, c + d / (a * c), np.inf)
+
+
+def _spacing_fits(least: np.ndarray, spacing: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Which spacings c (K,) fit a segment time ``t`` (broadcast against ``least`` (..., K)):
+    least time <= t <= 2 c (a ramp t - c no longer than the spacing)."""
+    tol = 1e-9
+    return (least <= t * (1.0 + tol) + tol) & (t <= 2.0 * spacing * (1.0 + tol) + tol)
+
+
+def sway_free_spacing(
+    dx: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, period: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Segment times and ramps for ``spacing`` (module docstring): each moving actuator's
+    slow-down starts a whole number k of pendulum periods after its speed-up, or, where no
+    spacing fits the common time, its ramps last whole periods (``ramps``).
+
+    A trapezoid's acceleration is +a on [0, T_r] and -a on [T - T_r, T]; the swings the two
+    pulses leave cancel exactly when T - T_r = k T_p, whatever T_r is. With spacing c = k T_p
+    an actuator fits any segment time T in [c + dx / (a_max c), 2 c] with c >= dx / v_max (eq 9,
+    17); with ramps n T_p any T from the least time of :func:`sway_free_timing` on. T~ (eq 24)
+    is the least time at which every moving actuator has an option; each then takes the one with
+    the least acceleration dx / (T_r (T~ - T_r)).
+
+    :param dx: distances of eq 19 (M, N); ``v_max``, ``a_max`` the limits (eq 9, 17) (M, N).
+    :param period: pendulum period T_p [s], > 0.
+    :returns: ``(T^ (M, N), T~ (M,), T^_r (M, N))``: each actuator's own least time, the segment
+        time, each actuator's ramp at T~ (0 where it stays).
+    """
+    moving = dx > 0
+    t_ramps = np.where(moving, sway_free_timing(dx, v_max, a_max, period)[0], 0.0)
+    # Past the ramps' least time every actuator fits anyway: no larger spacing is needed.
+    k_hi = int(min(1000, max(1, np.ceil(t_ramps.max(initial=0.0) / period))))
+    spacing = period * np.arange(1, k_hi + 1, dtype=float)
+    least = _spacing_least_times(dx, v_max, a_max, spacing)  # (M, N, K)
+    t_hat = np.where(moving, np.minimum(t_ramps, least.min(axis=2)), 0.0)
+    m = dx.shape[0]
+    # T~ is one of the options' least times (the least point of an intersection of unions of
+    # intervals is a left end): try them all, keep the least that every actuator fits.
+    cand = np.concatenate([t_ramps, least.reshape(m, -1)], axis=1)  # (M, C)
+    cand = np.where(moving.any(axis=1, keepdims=True) & (cand >= t_hat.max(axis=1, keepdims=True)), cand, np.inf)
+    t = cand[:, :, None, None]  # (M, C, 1, 1)
+    fits = (
+        ~moving[:, None]
+        | (t_ramps[:, None] <= t[..., 0] * (1.0 + 1e-9) + 1e-9)
+        | _spacing_fits(least[:, None], spacing, t).any(axis=3)
+    ).all(axis=2) & np.isfinite(cand)
+    t_common = np.where(moving.any(axis=1), np.where(fits, cand, np.inf).min(axis=1), 0.0)
+    tc = t_common[:, None, None]
+    r_spacing = np.where(_spacing_fits(least, spacing, tc), tc - spacing, np.nan)  # (M, N, K)
+    r_ramps = sway_free_ramps(dx, v_max, a_max, period, t_common)
+    options = np.concatenate([r_spacing, np.where(r_ramps > 0, r_ramps, np.nan)[..., None]], axis=2)
+    gentleness = np.where(np.isnan(options), -np.inf, options * (tc - options))
+    best = np.take_along_axis(options, gentleness.argmax(axis=2)[..., None], axis=2)[..., 0]
+    tr_hat = np.where(moving, np.minimum(best, 0.5 * t_common[:, None]), 0.0)
+    return t_hat, t_common, tr_hat
+
+
 def plan_waypoints(
     start: Sequence[float] | np.ndarray,
     waypoints: Any,
@@ -741,7 +818,9 @@ def plan_waypoints(
         if cfg.sway_method.startswith("ramps"):
             t_hat, t_common = sway_free_timing(dx, v, a, period)
             tr_hat = sway_free_ramps(dx, v, a, period, t_common)
-        if cfg.sway_method in ("zv", "ramps+zv"):
+        elif cfg.sway_method.startswith("spacing"):
+            t_hat, t_common, tr_hat = sway_free_spacing(dx, v, a, period)
+        if cfg.sway_method in ("zv", "ramps+zv", "spacing+zv"):
             shaper = zv_shaper(period)
         elif cfg.sway_method == "zvd":
             shaper = zvd_shaper(period)

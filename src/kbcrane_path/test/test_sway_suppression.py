@@ -138,9 +138,11 @@ def test_added_time_per_segment(paper, method) -> None:
     period = pendulum_period(3.0)
     added = plan.segment_times - ref.segment_times
     print(f"{method}: demo path {ref.duration:.2f} s -> {plan.duration:.2f} s ({plan.duration / ref.duration:.3f}x)")
-    shaper = {"zvd": period, "zv": 0.5 * period, "ramps": 0.0, "ramps+zv": 0.5 * period}[method]
+    shaper = {"zvd": period, "zv": 0.5 * period, "ramps": 0.0, "ramps+zv": 0.5 * period, "spacing": 0.0,
+              "spacing+zv": 0.5 * period}[method]
+    timed = method.startswith(("ramps", "spacing"))
     assert np.all(added >= shaper - 1e-9)
-    assert np.all(added <= shaper + (2.0 * period if method.startswith("ramps") else 0.0) + 1e-9)
+    assert np.all(added <= shaper + (2.0 * period if timed else 0.0) + 1e-9)
     assert plan.duration - plan.unsuppressed_duration == pytest.approx(added.sum())
 
 
@@ -178,3 +180,29 @@ def test_config_validation(paper) -> None:
     raw["sway_method"] = "zv"
     cfg = PlannerConfig.from_params(raw)
     assert cfg.sway_period == pytest.approx(2.0 * math.pi * math.sqrt(2.0 / 9.81))
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 4), rope=st.floats(0.5, 10.0))
+def test_spacing_is_never_slower_than_ramps(paper, seed, m, rope) -> None:
+    """spacing offers every actuator the ramps' option too, so no segment of it is longer; where
+    its own spacing fits, it is shorter (the random lists of bench_sway: 1.05x of the paper's
+    time mean against 1.11x for ramps)."""
+    start, wps = _waypoints(paper, seed, m)
+    ramps = plan_waypoints(start, wps, _suppressed(paper, rope, "ramps"))
+    spacing = plan_waypoints(start, wps, _suppressed(paper, rope, "spacing"))
+    assert np.all(spacing.segment_times <= ramps.segment_times * (1 + 1e-9) + 1e-9)
+
+
+def test_spacing_on_a_short_slew_segment(paper) -> None:
+    """A slew-only move too short for its ramps (a triangle, eq 22) takes the first spacing
+    that fits: the slow-down starts one period after the speed-up, the ramp dx / (a T_p)."""
+    period = pendulum_period(3.0)
+    a = float(paper.a_limit(np.ones(3, bool))[0])
+    dx = 0.8 * a * period**2  # sqrt(dx / a) < T_p: the paper's triangle has ramps under a period
+    start = np.asarray(paper.limits.position_min) + 0.1
+    plan = plan_waypoints(start, [start + np.array([dx, 0.0, 0.0])], _suppressed(paper, 3.0, "spacing"))
+    ramp = dx / (a * period)
+    assert plan.ramp_times[0, 0] == pytest.approx(ramp)
+    assert plan.duration == pytest.approx(period + ramp)
+    assert plan.unsuppressed_duration == pytest.approx(2.0 * math.sqrt(dx / a))
