@@ -14,7 +14,8 @@ measures ``--pairs`` pairs of windows of ``--duration`` s on the same moving gra
   (``--without paused``: SIGSTOP, no CPU, but its readers stay matched, so the writers still send
   it every sample);
 - **with**: the view running and the client receiving every channel; the client is a process of
-  its own at nice 10 (an observer like the view), started after the pause and stopped at the
+  its own, an observer like the view (``--client idle``, the default: SCHED_IDLE and nice 19;
+  ``--client nice10``: nice 10 only), started after the pause and stopped at the
   window's end; its CPU is shown beside the view's.
 
 Alternating windows see the same goal, the same machine and the same load from other work, so
@@ -48,10 +49,18 @@ NS = "/benchview"
 bench_control.NS = NS  # its node commands and listener use this namespace
 
 
-def run_client(port: int, out: Path) -> int:
-    """The measuring client (its own process, niced like the view): subscribe to every channel,
-    count frames per channel; SIGINT writes the counts to ``out`` as JSON and ends it."""
+def run_client(port: int, out: Path, priority: str) -> int:
+    """The measuring client (its own process): subscribe to every channel, count frames per
+    channel; SIGINT writes the counts to ``out`` as JSON and ends it. ``priority``: ``idle`` (a
+    background observer like the view, :func:`kbcrane_base.background.apply_background`) or
+    ``nice10`` (nice 10 only: in a session of its own that weighs like any node, sched(7))."""
+    from kbcrane_base.background import apply_background
     from kbcrane_view.ws_client import FoxgloveClient
+
+    if priority == "idle":
+        apply_background(19)
+    else:
+        os.nice(10)
 
     counts: Counter[str] = Counter()
     nbytes = 0
@@ -71,12 +80,13 @@ def run_client(port: int, out: Path) -> int:
 
 
 class Client:
-    """:func:`run_client` as a process at nice 10 (a Foxglove app or browser on the crane PC
-    would be an observer too); its counts are read per window from the files it writes."""
+    """:func:`run_client` as a process (a Foxglove app or browser on the crane PC would be an
+    observer too); its counts are read per window from the files it writes."""
 
-    def __init__(self, port: int, log_dir: Path) -> None:
+    def __init__(self, port: int, log_dir: Path, priority: str) -> None:
         import sys
 
+        self.priority = priority
         self.log_dir = log_dir
         self.port = port
         self.n = 0
@@ -87,8 +97,8 @@ class Client:
         self.n += 1
         self.out = self.log_dir / f"client_{self.n}.json"
         self.t_start = time.monotonic()
-        self.proc = Proc(f"client_{self.n}", ["nice", "-n", "10", self._sys.executable, __file__, "--_client",
-                                               str(self.port), str(self.out)], self.log_dir)
+        self.proc = Proc(f"client_{self.n}", [self._sys.executable, __file__, "--_client", str(self.port),
+                                               str(self.out), self.priority], self.log_dir)
         return self.proc
 
     def finish(self) -> dict[str, Any]:
@@ -165,11 +175,14 @@ def main() -> int:
     ap.add_argument("--rt-priority", type=int, default=0,
                     help="SCHED_FIFO priority of every node's loop thread, as on a tuned robot PC (README "
                          "'Running on the real crane'); 0 = normal scheduling (default)")
+    ap.add_argument("--client", choices=("idle", "nice10"), default="idle",
+                    help="the measuring client's priority: idle (SCHED_IDLE and nice 19, as the view runs; "
+                         "default) or nice10 (nice 10 only, in a session of its own)")
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
-    ap.add_argument("--_client", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--_client", nargs=3, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args._client:
-        return run_client(int(args._client[0]), Path(args._client[1]))
+        return run_client(int(args._client[0]), Path(args._client[1]), args._client[2])
     ensure_isolated(keep_caps=args.rt_priority > 0)  # SCHED_FIFO is refused in a user namespace
     from kbcrane_base.share import default_crane_file
     from kbcrane_path.waypoints_file import load_demo_path
@@ -179,7 +192,7 @@ def main() -> int:
     listener = bench_control.Listener()
     procs: dict[str, Proc] = {}
     client = None
-    results: dict[str, Any] = {"log_dir": str(log_dir), "ns": NS, "rt_priority": args.rt_priority}
+    results: dict[str, Any] = {"log_dir": str(log_dir), "ns": NS, "rt_priority": args.rt_priority, "client": args.client}
     try:
         for node in ("sim", "control", "path"):
             exe = f"kbcrane_{node}_node"
@@ -221,7 +234,7 @@ def main() -> int:
                 procs["view"] = start_view()
             else:
                 os.kill(procs["view"].p.pid, signal.SIGCONT)
-            client = Client(port, log_dir)
+            client = Client(port, log_dir, args.client)
             procs["client"] = client.start()  # connects and subscribes (its start-up outside the window)
             time.sleep(args.warmup)
             results.setdefault("with_view", []).append(window(listener, procs, args.duration, client))
@@ -256,7 +269,7 @@ def main() -> int:
         print(f"  {key}: {v['mean']:.3f} ({v['min']:.3f}..{v['max']:.3f})")
     clients = [r["cpu_pct"].get("client", float("nan")) for r in results.get("with_view", [])]
     results["client_cpu_pct"] = clients
-    print(f"the measuring client (Python, nice 10): {clients} % of one core")
+    print(f"the measuring client (Python, {args.client}): {clients} % of one core")
     print(f"kbcrane view: {view_cpu:.1f} % of one core at 30 Hz with a client on every channel "
           f"(windows: {views}; target <= 15 %)")
     results["view_cpu_pct"] = view_cpu

@@ -15,7 +15,6 @@
   <exec_depend>kbcrane_base</exec_depend>
   <exec_depend>kbcrane_cli</exec_depend>
   <exec_depend>kbcrane_sim</exec_depend>
-  <exec_depend>kbcrane_cli</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- foxglove-sdk is on PyPI only: pip install foxglove-sdk on a robot PC -->
 

@@ -40,6 +40,7 @@ import foxglove
 from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 from foxglove.websocket import Capability, ServerListener, Service, ServiceSchema
 
+from kbcrane_base.background import yield_cpu
 from kbcrane_cli.msg_defs import complete_definition
 from kbcrane_view.foxglove_scene import base_transform, scene_update
 from kbcrane_view.model import ViewModel
@@ -167,18 +168,21 @@ class ViewServer:
     def publish(self, stamp_ns: int, topic_values: dict[str, bytes] | None = None) -> None:
         """Send one frame: the scene, the page's state and the topics' new samples (CDR bytes),
         each only when a client watches it. The trail and plan go with every
-        :attr:`paths_every`-th frame."""
+        :attr:`paths_every`-th frame. The pieces are sent with a :func:`yield_cpu` between them."""
         m = self.model
         watched = self.subs.watched
         with_paths = self._frame % self.paths_every == 0
         self._frame += 1
         if m.pose is not None and watched(SCENE_TOPIC):
             update = scene_update(m.pose, m.trail.points(), m.plan.points(), stamp_ns, with_paths)
+            yield_cpu()
             self.scene.log(update, log_time=stamp_ns)
+            yield_cpu()
         if with_paths and watched(TF_TOPIC):  # a static transform: twice a second is plenty
             self.tf.log(base_transform(stamp_ns), log_time=stamp_ns)
         if watched(PAGE_TOPIC):
             self.page.log(json.dumps(m.page_state(with_paths=with_paths)).encode(), log_time=stamp_ns)
+            yield_cpu()
         for topic, value in (topic_values or {}).items():
             ch = self.topics.get(topic)
             if ch is not None and watched(topic):

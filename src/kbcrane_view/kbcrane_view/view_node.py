@@ -18,8 +18,11 @@ the frame. Why it costs little:
 - a frame is built only for what a client watches, and ``setpoint`` (500 Hz) is subscribed only
   while a client watches its channel (the page and the planned path take x_ref from
   valve_command);
-- the process lowers its own priority to the lowest (``os.nice(19)``), so on a loaded machine it
-  waits, not the 1 kHz loops.
+- the process runs as a background observer (:mod:`kbcrane_base.background`: in a session of
+  its own, run again as a child when it shares one, with that session's scheduling group at nice
+  19 and every thread at SCHED_IDLE and nice 19, its frame cut into pieces with a yield between
+  them), so on a loaded machine it waits, not the 1 kHz loops, whatever terminal or script it was
+  started from.
 
 Commands (``--allow-commands``): the HTTP and Foxglove threads queue ``stop`` / ``estop``; this
 thread calls the service (rclpy entities are used from this one thread only) and hands the reply
@@ -38,11 +41,12 @@ from concurrent.futures import Future
 from typing import Any
 
 from kbcrane_base.cdr import CdrError, decode_joint_state, decode_valve_command_all
+from kbcrane_base.background import apply_background, rerun_in_own_session, yield_cpu
 from kbcrane_view.model import StatusInfo, ViewModel
 from kbcrane_view.scene import CraneGeometry
 from kbcrane_view.server import ViewServer
 
-#: Niceness the view gives itself: the lowest priority, an observer waits for everything else.
+#: Niceness the view gives itself besides SCHED_IDLE: the lowest, an observer waits for everything else.
 NICE = 19
 
 
@@ -235,6 +239,7 @@ class ViewNode:
             self._serve_commands()
             if limiter.due(now):
                 values = self.take_frame()
+                yield_cpu()
                 server.publish(time.time_ns(), values)
                 frames += 1
             # every topic is taken on the frame; service replies are spun for in the command call
@@ -248,10 +253,12 @@ def run_view(args: Any, interrupt: threading.Event) -> int:
     from kbcrane_base.params_file import load_node_params
     from kbcrane_cli.client import CraneClient
 
-    try:
-        os.nice(NICE)
-    except OSError:
-        pass  # already nicer, or not allowed: run as we are
+    # An observer in a session of its own, so it can lower the session's scheduling group too
+    # (kbcrane_base.background): this process then only waits for that child.
+    rc = rerun_in_own_session(sys.orig_argv, interrupt)
+    if rc is not None:
+        return rc
+    print(f"kbcrane view: {apply_background(NICE)}", file=sys.stderr, flush=True)
     try:
         geom = CraneGeometry.load(args.params, rope_length=args.rope_length)
         shared = load_node_params("kbcrane_path_node", args.params)
