@@ -1,4 +1,4 @@
-"""``kbcrane view`` against real nodes, as its own process (niced, decimated): a Foxglove
+"""``kbcrane view`` against real nodes, as its own process (a background observer, decimated): a Foxglove
 WebSocket client sees the channels and the sim's positions; the page in Debian's headless chromium
 follows a moving crane and its Stop button stops the goal (path_status STOPPING, then DONE or
 ABORTED). The page's screenshot is kept as a test artifact (``runs/test-artifacts/``)."""
@@ -57,7 +57,7 @@ def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_n
             got = list(client.messages(2.0))
         node.spin_for(0.2)
         pages = [m.json() for m in got if m.topic == PAGE_TOPIC and m.json()["position"] is not None]
-        # about 30 Hz, so about 60; the view runs at nice 10 and on a 2-core machine loaded by other
+        # about 30 Hz, so about 60; the view runs as a background observer and on a 2-core machine loaded by other
         # work it gets few cycles (17 frames in 2 s seen at load 6): that is its design
         assert len(pages) >= 10, f"{len(pages)} page frames in 2 s (about 60 expected)"
         assert len(pages) <= 75  # decimated: about 30 Hz, never the 1 kHz of the stream
@@ -80,6 +80,51 @@ def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_n
     finally:
         view.stop()
     assert view.proc.returncode == 0, view.log_text()
+
+
+def _session_and_policy(pid: int) -> tuple[int, set[int]]:
+    with open(f"/proc/{pid}/stat") as f:
+        session = int(f.read().rsplit(")", 1)[1].split()[3])
+    policies = set()
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            policies.add(os.sched_getscheduler(int(tid)))
+        except ProcessLookupError:
+            pass
+    return session, policies
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/autogroup"), reason="kernel without autogroups")
+def test_view_from_a_shared_session_reruns_itself_as_a_background_observer(ros_isolated, tmp_path):
+    """``kbcrane view`` started in a session it shares (a terminal's, a script's): it runs again
+    as a child in a session of its own, with that session's autogroup at nice 19 and every
+    thread SCHED_IDLE (kbcrane_base.background); Ctrl-C of the command reaches the child and
+    both end cleanly, the child's exit code passed on."""
+    import signal
+    import subprocess
+
+    port, http_port = free_port(), free_port()
+    with open(tmp_path / "view.log", "w") as log:
+        parent = subprocess.Popen(view_cmd("/view_session", port, http_port), stdout=log, stderr=subprocess.STDOUT)
+    try:
+        assert wait_listening(http_port, 40.0), (tmp_path / "view.log").read_text()
+        with open(f"/proc/{parent.pid}/task/{parent.pid}/children") as f:
+            children = [int(c) for c in f.read().split()]
+        assert len(children) == 1, children
+        child = children[0]
+        session, policies = _session_and_policy(child)
+        assert session == child  # it leads a session of its own
+        assert policies == {os.SCHED_IDLE}
+        with open(f"/proc/{child}/autogroup") as f:
+            assert f.read().strip().endswith("nice 19")
+        assert _session_and_policy(parent.pid)[0] == os.getsid(0)  # the parent stayed where it was started
+        parent.send_signal(signal.SIGINT)
+        assert parent.wait(20.0) == 0, (tmp_path / "view.log").read_text()
+        assert not os.path.exists(f"/proc/{child}")  # the parent waited for it before it ended
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
 
 
 @pytest.mark.e2e
