@@ -40,8 +40,8 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
 
-from kbcrane_base.cdr import CdrError, decode_joint_state, decode_valve_command_all
 from kbcrane_base.background import apply_background, rerun_in_own_session, yield_cpu
+from kbcrane_base.cdr import CdrError, decode_joint_state, decode_valve_command_all
 from kbcrane_view.model import StatusInfo, ViewModel
 from kbcrane_view.scene import CraneGeometry
 from kbcrane_view.server import ViewServer
