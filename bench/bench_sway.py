@@ -23,8 +23,11 @@ settings of its own (e.g. ``beyond_paper.yaml``, or ``bench/sway_ff_lead.yaml``:
 feed-forward lead only) for the suppressed methods; the reference ``paper`` keeps the paper's
 controller (the paper's method) unless ``--override-paper``.
 
+``--sway-feedback C_T[,C_R]`` tries sway feedback for the suppressed methods
+(:func:`sway_feedback_velocity`; measured, not yet a controller option).
+
 Usage: ``.venv/bin/python bench/bench_sway.py [--lists 6] [--waypoints 3] [--rope 3] [--mass 200]
-[--override FILE] [--override-paper]``.
+[--override FILE] [--override-paper] [--sway-feedback C_T[,C_R]]``.
 """
 
 from __future__ import annotations
@@ -99,11 +102,38 @@ def moving_average(base: Plan, window: float, taps: int = 24) -> ShapedPlan:
     return ShapedPlan(base, [window * (j + 0.5) / taps for j in range(taps)], [1.0 / taps] * taps)
 
 
+def sway_feedback_velocity(sim: CraneSim, x: np.ndarray, angle: np.ndarray, gains: tuple[float, float]) -> np.ndarray:
+    """A trial of sway feedback, not in the controller: the tool point's velocity reference
+    gets c * (rope angle) in each horizontal direction [m/s per rad] (``gains`` = (c_tangential,
+    c_radial)): the tool follows the load, a_tool = c phi', which damps phi'' + (g / L) phi =
+    -a_tool / L with zeta = c / (2 L omega_p). Tangential through the slew (/ the tool radius),
+    radial through the two cylinders (least norm over the radius's gradient, by finite
+    differences of the crane's kinematics). Returns the actuator velocities (3,)."""
+    from kbcrane_sim.kinematics import tool_point
+
+    def radius(q: np.ndarray) -> float:
+        p = tool_point(sim.params, q)
+        return math.hypot(p[0], p[1])
+
+    c_t, c_r = gains
+    dv = np.zeros(3)
+    dv[0] = c_t * angle[1] / radius(x)
+    if c_r:
+        h = 1e-4
+        grad = np.array([(radius(x + d) - radius(x - d)) / (2 * h) for d in (np.array([0, h, 0]), np.array([0, 0, h]))])
+        dv[1:] = c_r * angle[0] * grad / (grad @ grad)
+    return dv
+
+
 def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: float,
-                trace: dict | None = None, ctrl: ControllerConfig | None = None) -> dict:
+                trace: dict | None = None, ctrl: ControllerConfig | None = None,
+                feedback: tuple[float, float] | None = None) -> dict:
     """One run: the plan's reference through eq 29/34 into the sim; the sway figures. ``ctrl``:
     the controller's configuration (default the crane file's: Table 4, eq 29 + eq 34); with
-    options beyond the paper (issue 17) the step kbcrane_control's loops use for them."""
+    options beyond the paper (issue 17) the step kbcrane_control's loops use for them.
+    ``feedback``: the trial of :func:`sway_feedback_velocity`, its gains, the rope's angle taken
+    at 100 Hz (payload_state's rate) and added to eq 29's feed-forward (the P term keeps x_ref:
+    it pulls the offset back slowly, below the pendulum's frequency)."""
     ctrl = ctrl if ctrl is not None else default_config()
     coeffs = eq34_of(ctrl)
     gains = np.asarray(ctrl.k_p, dtype=float).reshape(1, -1)
@@ -125,15 +155,19 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
     x_true = np.empty((steps, n))
     angle = np.empty((steps, 2))
     rate = np.empty((steps, 2))
+    extra = np.zeros(n)
     for j in range(steps):
         sim.measure_into(xm, vm, fm)
         x_true[j] = sim.position[0]
         a, r = sim.sway()
         angle[j], rate[j] = a[0], r[0]
+        if feedback is not None and j % 10 == 0:
+            extra = feed_forward(sway_feedback_velocity(sim, xm[0].copy(), a[0], feedback), ctrl)
+        ff_j = ff[j] + extra if feedback is not None else ff[j]
         if opts is None:
-            control_step(pos[j], ff[j], xm, gains, coeffs, em, ur, u)
+            control_step(pos[j], ff_j, xm, gains, coeffs, em, ur, u)
         else:
-            control_step_beyond(pos[j], ff[j], xm, gains, coeffs, opts, adapted, em, ur, u)
+            control_step_beyond(pos[j], ff_j, xm, gains, coeffs, opts, adapted, em, ur, u)
         sim.step(u)
     if trace is not None:
         trace.update(t=ts, angle=angle, moving=np.abs(vel).max(axis=1) > 0)
@@ -200,6 +234,9 @@ def main() -> None:
                     "beside the crane file, e.g. beyond_paper.yaml, or a path, e.g. bench/sway_ff_lead.yaml); "
                     "the paper's segments (the reference) keep the crane file's controller unless --override-paper")
     ap.add_argument("--override-paper", action="store_true", help="run the paper's segments with the override too")
+    ap.add_argument("--sway-feedback", metavar="C_T[,C_R]",
+                    help="a trial for the suppressed methods, not a controller option: the tool's velocity "
+                    "reference + C * rope angle [m/s per rad], tangential (and radial) (sway_feedback_velocity)")
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--plot", help="also run the demo path (paper and the first method after it) and plot its sway here (PNG)")
     args = ap.parse_args()
@@ -210,6 +247,11 @@ def main() -> None:
     period = pendulum_period(args.rope)
     ctrl = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, args.override))
     ref_ctrl = ctrl if args.override_paper else default_config()
+
+    feedback = None
+    if args.sway_feedback:
+        c = [float(v) for v in args.sway_feedback.split(",")]
+        feedback = (c[0], c[1] if len(c) > 1 else 0.0)
 
     def shipped(method: str) -> PlannerConfig:
         return dataclasses.replace(paper, rope_length=args.rope, sway_suppression=True, sway_method=method)
@@ -230,7 +272,8 @@ def main() -> None:
                 plan = moving_average(plan_waypoints(start, wps, shipped("ramps")), 0.5 * period)
             else:
                 plan = plan_waypoints(start, wps, shipped(name))
-            r = closed_loop(sim, plan, start, args.settle, period, ctrl=ref_ctrl if name == "paper" else ctrl)
+            r = closed_loop(sim, plan, start, args.settle, period, ctrl=ref_ctrl if name == "paper" else ctrl,
+                            feedback=None if name == "paper" else feedback)
             r["plan_time_ratio"] = r["duration"] / base.duration
             rows[name].append(r)
     out: dict[str, dict] = {}
@@ -250,7 +293,7 @@ def main() -> None:
         out[name]["ratio_to_paper_after_goal"] = out[name]["sway_after_goal_rad"] / out["paper"]["sway_after_goal_rad"]
     meta = {"rope_length_m": args.rope, "payload_kg": args.mass, "period_s": period, "lists": args.lists,
             "waypoints": args.waypoints, "seed": args.seed, "override": args.override,
-            "override_paper": args.override_paper, "wall_s": round(time.perf_counter() - t0, 1)}
+            "override_paper": args.override_paper, "sway_feedback": feedback, "wall_s": round(time.perf_counter() - t0, 1)}
     print(json.dumps({"meta": meta, **out}, indent=1))
     if args.plot:
         plot_demo(sim, paper, shipped(methods[1]) if methods[1] not in ("scurve", "ramps+ma") else paper,
