@@ -5,7 +5,7 @@
 
 Starts the sim graph (kbcrane_sim_node, kbcrane_control_node, kbcrane_path_node) as processes,
 sends the demo path (113 s of motion) so the controller runs in RUN throughout, starts
-``kbcrane view`` (its own process: niced, 30 Hz) and a Foxglove WebSocket client in this process
+``kbcrane view`` (its own process: a background observer, 30 Hz) and a Foxglove WebSocket client
 subscribed to every channel the view advertises (scene, page, tf, the five topics), then
 measures ``--pairs`` pairs of windows of ``--duration`` s on the same moving graph, alternating:
 
@@ -14,8 +14,9 @@ measures ``--pairs`` pairs of windows of ``--duration`` s on the same moving gra
   (``--without paused``: SIGSTOP, no CPU, but its readers stay matched, so the writers still send
   it every sample);
 - **with**: the view running and the client receiving every channel; the client is a process of
-  its own, an observer like the view (``--client idle``, the default: SCHED_IDLE and nice 19;
-  ``--client nice10``: nice 10 only), started after the pause and stopped at the
+  its own, an observer like the view (``--client idle``, the default: SCHED_IDLE and nice 19, its
+  session's autogroup at nice 19; ``--client nice10``: nice 10 only), started after the pause and
+  stopped at the
   window's end; its CPU is shown beside the view's.
 
 Alternating windows see the same goal, the same machine and the same load from other work, so

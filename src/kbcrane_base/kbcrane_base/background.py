@@ -6,9 +6,9 @@ on by default on Ubuntu) every session (a terminal, a script started with ``sets
 process a launcher starts in a session of its own) is one scheduling group, the groups share
 the CPUs as equals, and a nice value or SCHED_IDLE counts only against processes of the same
 session (sched(7)). A view started from another terminal than the nodes gets the CPU like a
-node whatever its nice value: measured on the sim graph, a busy SCHED_IDLE process cost the
-controller as much as one at nice 0 (bench/results.md, 'kbcrane view'). So the observer takes a
-session of its own (:func:`rerun_in_own_session`) and lowers that session's group to nice 19
+node whatever its nice value: measured on the sim graph, a busy SCHED_IDLE process in a session
+of its own cost the controller as much as one at nice 0 (bench/results.md, 'Live view'). So the
+observer takes a session of its own (:func:`rerun_in_own_session`) and lowers that session's group to nice 19
 (``/proc/self/autogroup``) besides its threads' own priority (:func:`apply_background`), and
 cuts its work into short pieces (:func:`yield_cpu`).
 
@@ -49,9 +49,8 @@ def apply_background(nice: int = 19) -> str:
     later, which inherits it) at SCHED_IDLE and niceness ``nice``, and, when the process leads
     its own session, the session's autogroup at ``nice`` too (module docstring).
 
-    SCHED_IDLE: within its group, any waking thread that is not SCHED_IDLE preempts it, and a CPU
-    running only SCHED_IDLE threads counts as idle when a woken thread is placed. An unprivileged
-    process may switch to it and to a higher nice value (never back).
+    SCHED_IDLE: within its group the thread runs only when nothing else there wants the CPU
+    (sched(7)). An unprivileged process may switch to it and to a higher nice value (never back).
 
     :returns: a human-readable status; never raises (a refusal is reported, the process runs on).
     """
@@ -97,8 +96,8 @@ def yield_cpu() -> None:
     """Between the pieces of an observer's periodic work (each well under a millisecond of CPU):
     a woken thread of a node that waits for this CPU gets it now rather than after the whole
     piece of work. Measured on the sim graph: the view's frame in one go (about 2-3 ms of CPU)
-    doubled the controller's overruns even at SCHED_IDLE, cut into pieces it left them as they
-    were (bench/results.md, 'kbcrane view')."""
+    doubled the controller's overruns even at SCHED_IDLE in a lowered session, cut into pieces it
+    left them as they were (bench/results.md, 'Live view')."""
     os.sched_yield()
 
 
