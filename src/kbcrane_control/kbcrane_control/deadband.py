@@ -116,7 +116,9 @@ def compensate_beyond(
     neg = u < -ut
     a_p, b_p = up + d[:, 0], bp - d[:, 0]
     a_m, b_m = um + d[:, 1], bm + d[:, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # The band's branch is evaluated everywhere and kept only where u < w: where w - ut is tiny
+    # its quotient may be inf, nan or overflow outside, and is discarded there.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         out_p = np.where(u < w, (a_p + b_p * w) * (u - ut) / (w - ut), a_p + b_p * u)
         out_m = np.where(u > -w, (a_m + b_m * -w) * (u + ut) / (ut - w), a_m + b_m * u)
     out = np.where(pos, out_p, np.where(neg, out_m, 0.0))

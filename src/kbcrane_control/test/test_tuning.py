@@ -122,6 +122,7 @@ def test_same_seed_same_gains_on_the_closed_loop(short_problem) -> None:
     assert np.all(np.diff(a.ga.history_best) <= 0.0)
 
 
+@pytest.mark.slow  # a small GA run on the full demo path: about 8.4 s
 def test_tuned_gains_beat_table4_on_the_demo_path(demo_problem, tmp_path: Path) -> None:
     """A small GA run on the full demo path: its gains give a lower eq 30 objective than
     Table 4's, measured in the sim on identical noise; the report says by how much."""

@@ -218,6 +218,7 @@ def _plan_command(argv: list[str]) -> int:
     return PLAN.run(parser.parse_args(argv), threading.Event())
 
 
+@pytest.mark.slow  # goals stopped and preempted on a running node: about 10 s
 def test_stop_and_preemption(crane_node) -> None:
     proc, crane = crane_node()
     crane.publishing = True
@@ -312,6 +313,7 @@ def _tail_since(crane: FakeCrane, t_ns: int) -> list:
     return [s for s in crane.setpoints if s[0] >= t_ns]
 
 
+@pytest.mark.slow  # a node process, goals and their supervision: 10-14 s
 def test_goal_supervision_across_processes(crane_node) -> None:
     """The crane stops following mid-goal -> ABORTED naming main, then the setpoint holds where the
     crane is (so a controller that went neutral can resume); stale state -> ABORTED, hold, re-anchor

@@ -69,6 +69,7 @@ def sim(launch: Any, test_node: Any) -> Probe:
     return probe
 
 
+@pytest.mark.slow  # five `kbcrane param` processes and the ring-down: about 21 s
 def test_stream_motion_watchdog_and_reset(sim: Probe) -> None:
     first = sim.states[-1]
     assert list(first.name) == ["slew", "main", "knuckle"]

@@ -53,6 +53,7 @@ def grid_cases() -> tuple[np.ndarray, np.ndarray]:
     return np.array(poses), np.array(fracs)
 
 
+@pytest.mark.slow  # every combination on the core: about 8.5 s
 def test_every_combination_of_motions_is_steady(params: SimParams) -> None:
     poses, fracs = grid_cases()
     run = held_opening_runs(params, poses, fracs)
