@@ -714,6 +714,10 @@ def sway_free_ramps(
     return ramp_out
 
 
+#: Elements of one block of :func:`sway_free_spacing`'s fit test (booleans; a few such arrays live at once).
+_SPACING_TEST_SIZE = 4_000_000
+
+
 def _spacing_least_times(
     dx: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, spacing: np.ndarray
 ) -> np.ndarray:
@@ -761,18 +765,24 @@ def sway_free_spacing(
     spacing = period * np.arange(1, k_hi + 1, dtype=float)
     least = _spacing_least_times(dx, v_max, a_max, spacing)  # (M, N, K)
     t_hat = np.where(moving, np.minimum(t_ramps, least.min(axis=2)), 0.0)
-    m = dx.shape[0]
+    m, n = dx.shape
     # T~ is one of the options' least times (the least point of an intersection of unions of
-    # intervals is a left end): try them all, keep the least that every actuator fits.
+    # intervals is a left end): try them all, keep the least that every actuator fits. The
+    # test is (segments, candidates, actuators, spacings): a block of segments at a time, so a
+    # long list on a short rope stays within some tens of MB.
     cand = np.concatenate([t_ramps, least.reshape(m, -1)], axis=1)  # (M, C)
     cand = np.where(moving.any(axis=1, keepdims=True) & (cand >= t_hat.max(axis=1, keepdims=True)), cand, np.inf)
-    t = cand[:, :, None, None]  # (M, C, 1, 1)
-    fits = (
-        ~moving[:, None]
-        | (t_ramps[:, None] <= t[..., 0] * (1.0 + 1e-9) + 1e-9)
-        | _spacing_fits(least[:, None], spacing, t).any(axis=3)
-    ).all(axis=2) & np.isfinite(cand)
-    t_common = np.where(moving.any(axis=1), np.where(fits, cand, np.inf).min(axis=1), 0.0)
+    t_common = np.zeros(m)
+    block = max(1, _SPACING_TEST_SIZE // (cand.shape[1] * n * spacing.size))
+    for i in range(0, m, block):
+        sl = slice(i, i + block)
+        t = cand[sl, :, None, None]  # (B, C, 1, 1)
+        fits = (
+            ~moving[sl, None]
+            | (t_ramps[sl, None] <= t[..., 0] * (1.0 + 1e-9) + 1e-9)
+            | _spacing_fits(least[sl, None], spacing, t).any(axis=3)
+        ).all(axis=2) & np.isfinite(cand[sl])
+        t_common[sl] = np.where(moving[sl].any(axis=1), np.where(fits, cand[sl], np.inf).min(axis=1), 0.0)
     tc = t_common[:, None, None]
     r_spacing = np.where(_spacing_fits(least, spacing, tc), tc - spacing, np.nan)  # (M, N, K)
     r_ramps = sway_free_ramps(dx, v_max, a_max, period, t_common)

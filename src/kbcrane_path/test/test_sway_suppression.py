@@ -206,3 +206,18 @@ def test_spacing_on_a_short_slew_segment(paper) -> None:
     assert plan.ramp_times[0, 0] == pytest.approx(ramp)
     assert plan.duration == pytest.approx(period + ramp)
     assert plan.unsuppressed_duration == pytest.approx(2.0 * math.sqrt(dx / a))
+
+
+def test_spacing_in_blocks_of_segments_is_the_same_plan(paper, monkeypatch) -> None:
+    """sway_free_spacing tests its candidates a block of segments at a time (a long list on a
+    short rope would otherwise build a (segments x candidates x actuators x spacings) array of
+    GBs): any block size gives the same plan."""
+    import kbcrane_path.planner as planner
+
+    start, wps = _waypoints(paper, 5, 40)
+    cfg = _suppressed(paper, 1.0, "spacing")
+    whole = plan_waypoints(start, wps, cfg)
+    monkeypatch.setattr(planner, "_SPACING_TEST_SIZE", 50)  # one segment per block
+    blocks = plan_waypoints(start, wps, cfg)
+    np.testing.assert_array_equal(blocks.segment_times, whole.segment_times)
+    np.testing.assert_array_equal(blocks.ramp_times, whole.ramp_times)
