@@ -71,8 +71,9 @@ def cmd_identify(args: argparse.Namespace, interrupt: threading.Event) -> int:
                   "scripts/run_sim.sh --no-control or scripts/run_hw.sh --no-control", flush=True)
             return EXIT_FAILED
         if facts.hardware and not args.confirm_hardware_motion:
-            print(f"refused: {', '.join(facts.state_publishers)} drives the real crane; "
-                  "kbcrane identify moves it. Add --confirm-hardware-motion (crane clear, e-stop in hand).", flush=True)
+            print(f"refused: {', '.join(facts.state_publishers)} is not known to be the sim (it may drive the real "
+                  "crane); kbcrane identify moves it. Add --confirm-hardware-motion (crane clear, e-stop in hand).",
+                  flush=True)
             return EXIT_USAGE
         if facts.command_publishers:
             print(f"refused: {', '.join(facts.command_publishers)} publishes valve_command in {args.ns}; "

@@ -21,8 +21,12 @@ import numpy as np
 
 from .plant_io import PlantFault, Sample, StaleState
 
-#: Node names that drive the real valves (refused without --confirm-hardware-motion).
-HW_NODE_NAMES = ("kbcrane_hw_node",)
+#: The node names known to be a simulation: against any other actuator_state publisher (the hw
+#: node, a renamed or unknown one, one whose name discovery has not delivered yet) identify
+#: needs --confirm-hardware-motion. Fail-safe: an unknown source is taken for the real crane.
+SIM_NODE_NAMES = ("kbcrane_sim_node",)
+#: What rclpy reports for a publisher whose node's name has not been discovered yet.
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
 NODE_NAME = "kbcrane_identify"
 
 
@@ -36,7 +40,8 @@ class GraphFacts:
 
     @property
     def hardware(self) -> bool:
-        return any(n in HW_NODE_NAMES for n in self.state_publishers)
+        """True unless every state publisher is known to be the sim (SIM_NODE_NAMES)."""
+        return any(n not in SIM_NODE_NAMES for n in self.state_publishers)
 
 
 class RosPlantIO:
@@ -142,14 +147,14 @@ class RosPlantIO:
         cmd_topic = self.node.resolve_topic_name("valve_command")
         me = self.node.get_name()
         fresh = False
-        while time.monotonic() < end:
+        while True:
             fresh = time.monotonic() - self._last_arrival < 0.2
-            if fresh and time.monotonic() > end - wait / 2:
-                break
+            states = tuple(i.node_name for i in self.node.get_publishers_info_by_topic(state_topic))
+            commands = tuple(i.node_name for i in self.node.get_publishers_info_by_topic(cmd_topic) if i.node_name != me)
+            named = UNKNOWN_NODE_NAME not in states + commands  # the node names arrive after the endpoints
+            if time.monotonic() >= end or (fresh and named and time.monotonic() > end - wait / 2):
+                return GraphFacts(states, commands, fresh)
             time.sleep(0.05)
-        states = tuple(i.node_name for i in self.node.get_publishers_info_by_topic(state_topic))
-        commands = tuple(i.node_name for i in self.node.get_publishers_info_by_topic(cmd_topic) if i.node_name != me)
-        return GraphFacts(states, commands, fresh)
 
     def other_command_publishers(self) -> tuple[str, ...]:
         """Publishers on valve_command other than this tool (graph query)."""

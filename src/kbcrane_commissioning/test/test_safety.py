@@ -115,3 +115,19 @@ def test_dry_run_plan_names_every_experiment() -> None:
     assert kinds == {(a, k) for a in ("slew", "main", "knuckle") for k in ("noise", "velocity", "ring")} | {
         ("main", "position")}  # held retracted for the knuckle's ring-downs
     assert all(abs(m.u) <= 1 for m in motions)
+
+
+@pytest.mark.parametrize(("publishers", "hardware"), [
+    (("kbcrane_sim_node",), False),
+    (("kbcrane_hw_node",), True),
+    (("_NODE_NAME_UNKNOWN_",), True),  # discovery has the endpoint, not yet its node's name
+    (("my_renamed_sim",), True),
+    (("kbcrane_sim_node", "kbcrane_hw_node"), True),
+])
+def test_only_a_known_sim_runs_without_the_hardware_confirmation(publishers, hardware) -> None:
+    """Fail-safe: identify moves whatever publishes actuator_state, so anything not known to be
+    the sim needs --confirm-hardware-motion (a fresh-clone run once saw the hw node's name still
+    unknown and went ahead)."""
+    from kbcrane_commissioning.ros_io import GraphFacts
+
+    assert GraphFacts(publishers, (), True).hardware is hardware
