@@ -4,8 +4,10 @@ through the ``kbcrane.command`` entry-point group.
 
 It drives a running sim or hw node with no controller: it publishes ``valve_command`` itself and
 reads ``actuator_state``. Before anything moves it refuses (exit 1) while another node publishes
-``valve_command`` or no fresh ``actuator_state`` comes, and (exit 2) against the hw node without
-``--confirm-hardware-motion``. Valves go neutral on every exit (``finally``; Ctrl-C and SIGTERM
+``valve_command`` or no fresh ``actuator_state`` comes, and (exit 2) without
+``--confirm-hardware-motion`` against any ``actuator_state`` source not known to be the sim node
+(the hw node, a renamed node, one whose name discovery has not delivered yet:
+:attr:`kbcrane_commissioning.ros_io.GraphFacts.hardware`). Valves go neutral on every exit (``finally``; Ctrl-C and SIGTERM
 set the interrupt the experiment checks on every sample).
 """
 
