@@ -52,6 +52,7 @@ from kbcrane_control.control_step import (
 from kbcrane_control.controller import ControllerConfig, default_config
 from kbcrane_control.tuning.closed_loop import plan_acceleration
 from kbcrane_path.planner import Plan, PlannerConfig, pendulum_period, plan_waypoints
+from kbcrane_sim.kinematics import tool_point
 from kbcrane_sim.plant import CraneSim, SimParams
 
 
@@ -109,7 +110,6 @@ def sway_feedback_velocity(sim: CraneSim, x: np.ndarray, angle: np.ndarray, gain
     -a_tool / L with zeta = c / (2 L omega_p). Tangential through the slew (/ the tool radius),
     radial through the two cylinders (least norm over the radius's gradient, by finite
     differences of the crane's kinematics). Returns the actuator velocities (3,)."""
-    from kbcrane_sim.kinematics import tool_point
 
     def radius(q: np.ndarray) -> float:
         p = tool_point(sim.params, q)

@@ -17,6 +17,7 @@ Imports no rclpy.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -95,8 +96,8 @@ def _end_with(parent: int) -> None:
 def yield_cpu() -> None:
     """Between the pieces of an observer's periodic work (each well under a millisecond of CPU):
     a woken thread of a node that waits for this CPU gets it now rather than after the whole
-    piece of work. Measured on the sim graph: the view's frame in one go (about 2-3 ms of CPU)
-    doubled the controller's overruns even at SCHED_IDLE in a lowered session, cut into pieces it
+    piece of work. Measured on the sim graph: the view's frame in one go (at 9 % of a core and
+    30 Hz, about 3 ms of CPU each) doubled the controller's overruns even at SCHED_IDLE in a lowered session, cut into pieces it
     left them as they were (bench/results.md, 'Live view')."""
     os.sched_yield()
 
@@ -132,8 +133,9 @@ def rerun_in_own_session(argv: Sequence[str], interrupt: threading.Event, grace_
             if interrupt.is_set() and deadline is None:
                 child.send_signal(signal.SIGINT)
                 deadline = time.monotonic() + grace_s
-            if deadline is not None and time.monotonic() > deadline:
+            elif deadline is not None and time.monotonic() > deadline:
                 child.kill()
+                deadline = math.inf  # killed once; the wait above reaps it
     except BaseException:  # a second Ctrl-C (KeyboardInterrupt): the child must not outlive us
         child.kill()
         child.wait()

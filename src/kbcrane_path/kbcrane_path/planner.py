@@ -50,8 +50,8 @@ pendulum no residual swing leaves none in sum. ``sway_method`` picks how:
   plateau speed dx_i / (k T_p) stays within v_i,max and the ramp dx_i / (a_i,max k T_p) within
   a_i,max; an actuator no spacing fits takes ``ramps``' option (:func:`sway_free_spacing`). Adds
   less time than any other method (the first spacing past the paper's plateau start), but it
-  cancels between the segment's two ends, so whatever changes between them (the slew turns the
-  tangential direction, the Jacobian changes, the valves' deadbands) is left over.
+  cancels between the segment's two ends, so whatever differs between them is left over
+  (measured: the slew's held-back start is not the mirror of its stop; bench/results.md).
 - ``spacing+zv``: both (a double zero).
 
 Every method keeps eq 24's synchronization (all actuators share one segment time and one
@@ -732,11 +732,15 @@ def _spacing_least_times(
         return np.where(ok, c + d / (a * c), np.inf)
 
 
+def _at_most(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a <= b up to the rounding of the time sums (relative and absolute 1e-9)."""
+    return a <= b * (1.0 + 1e-9) + 1e-9
+
+
 def _spacing_fits(least: np.ndarray, spacing: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Which spacings c (K,) fit a segment time ``t`` (broadcast against ``least`` (..., K)):
     least time <= t <= 2 c (a ramp t - c no longer than the spacing)."""
-    tol = 1e-9
-    return (least <= t * (1.0 + tol) + tol) & (t <= 2.0 * spacing * (1.0 + tol) + tol)
+    return _at_most(least, t) & _at_most(t, 2.0 * spacing)
 
 
 def sway_free_spacing(
@@ -779,7 +783,7 @@ def sway_free_spacing(
         t = cand[sl, :, None, None]  # (B, C, 1, 1)
         fits = (
             ~moving[sl, None]
-            | (t_ramps[sl, None] <= t[..., 0] * (1.0 + 1e-9) + 1e-9)
+            | _at_most(t_ramps[sl, None], t[..., 0])
             | _spacing_fits(least[sl, None], spacing, t).any(axis=3)
         ).all(axis=2) & np.isfinite(cand[sl])
         t_common[sl] = np.where(moving[sl].any(axis=1), np.where(fits, cand[sl], np.inf).min(axis=1), 0.0)
