@@ -157,10 +157,14 @@ def test_page_in_a_browser_follows_the_crane_and_stop_stops_the_goal(ros_isolate
             # the nodes first compile their numba kernels when a source changed since set-up
             assert crane.latest_status(120.0) is not None, "no path_status:\n" + graph.logs()
             end = time.monotonic() + 120.0
-            while page_slew() is None and time.monotonic() < end and graph.all_alive():
+            # position (the sim's actuator_state) and status (the path node's path_status, taken
+            # every few frames) come from different publishers, each matched when discovery gets
+            # to it: the page shows '-' for the status until the path node's first one arrives
+            while ((page_slew() is None or text("status") == "-") and time.monotonic() < end
+                   and graph.all_alive()):
                 crane.spin_for(0.2)
             assert page_slew() is not None, "the page shows no position:\n" + graph.logs() + view.log_text()
-            assert text("status") == "IDLE", text("status")
+            assert text("status") == "IDLE", text("status") + "\n" + view.log_text()
             crane.spin_for(1.0)  # the controller locks onto the hold setpoint
             start = page_slew()
             res = crane.move([[0.8, 1.55, 1.35]])
