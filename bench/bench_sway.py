@@ -23,11 +23,13 @@ settings of its own (e.g. ``beyond_paper.yaml``, or ``bench/sway_ff_lead.yaml``:
 feed-forward lead only) for the suppressed methods; the reference ``paper`` keeps the paper's
 controller (the paper's method) unless ``--override-paper``.
 
-``--sway-feedback C_T[,C_R]`` tries sway feedback for the suppressed methods
-(:func:`sway_feedback_velocity`; measured, not yet a controller option).
+The controller's sway feedback (``sway_feedback_gain``, kbcrane_control.sway_feedback) runs as
+the control node runs it, the rope's angle taken every 10 ms (payload_state's 100 Hz) and held:
+on when the override turns it on (``hanging_load.yaml``), or ``--sway-gain K`` [1/s] for the
+suppressed methods.
 
 Usage: ``.venv/bin/python bench/bench_sway.py [--lists 6] [--waypoints 3] [--rope 3] [--mass 200]
-[--override FILE] [--override-paper] [--sway-feedback C_T[,C_R]]``.
+[--override FILE] [--override-paper] [--sway-gain K]``.
 """
 
 from __future__ import annotations
@@ -50,9 +52,9 @@ from kbcrane_control.control_step import (
     feed_forward_lead,
 )
 from kbcrane_control.controller import ControllerConfig, default_config
-from kbcrane_control.tuning.closed_loop import plan_acceleration
+from kbcrane_control.sway_feedback import SLEW, sway_velocity
+from kbcrane_control.tuning.closed_loop import SWAY_EVERY, plan_acceleration
 from kbcrane_path.planner import Plan, PlannerConfig, pendulum_period, plan_waypoints
-from kbcrane_sim.kinematics import tool_point
 from kbcrane_sim.plant import CraneSim, SimParams
 
 
@@ -103,37 +105,14 @@ def moving_average(base: Plan, window: float, taps: int = 24) -> ShapedPlan:
     return ShapedPlan(base, [window * (j + 0.5) / taps for j in range(taps)], [1.0 / taps] * taps)
 
 
-def sway_feedback_velocity(sim: CraneSim, x: np.ndarray, angle: np.ndarray, gains: tuple[float, float]) -> np.ndarray:
-    """A trial of sway feedback, not in the controller: the tool point's velocity reference
-    gets c * (rope angle) in each horizontal direction [m/s per rad] (``gains`` = (c_tangential,
-    c_radial)): the tool follows the load, a_tool = c phi', which damps phi'' + (g / L) phi =
-    -a_tool / L with zeta = c / (2 L omega_p). Tangential through the slew (/ the tool radius),
-    radial through the two cylinders (least norm over the radius's gradient, by finite
-    differences of the crane's kinematics). Returns the actuator velocities (3,)."""
-
-    def radius(q: np.ndarray) -> float:
-        p = tool_point(sim.params, q)
-        return math.hypot(p[0], p[1])
-
-    c_t, c_r = gains
-    dv = np.zeros(3)
-    dv[0] = c_t * angle[1] / radius(x)
-    if c_r:
-        h = 1e-4
-        grad = np.array([(radius(x + d) - radius(x - d)) / (2 * h) for d in (np.array([0, h, 0]), np.array([0, 0, h]))])
-        dv[1:] = c_r * angle[0] * grad / (grad @ grad)
-    return dv
-
-
 def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: float,
-                trace: dict | None = None, ctrl: ControllerConfig | None = None,
-                feedback: tuple[float, float] | None = None) -> dict:
+                trace: dict | None = None, ctrl: ControllerConfig | None = None) -> dict:
     """One run: the plan's reference through eq 29/34 into the sim; the sway figures. ``ctrl``:
     the controller's configuration (default the crane file's: Table 4, eq 29 + eq 34); with
     options beyond the paper (issue 17) the step kbcrane_control's loops use for them.
-    ``feedback``: the trial of :func:`sway_feedback_velocity`, its gains, the rope's angle taken
-    at 100 Hz (payload_state's rate) and added to eq 29's feed-forward (the P term keeps x_ref:
-    it pulls the offset back slowly, below the pendulum's frequency)."""
+    With the controller's sway feedback on, the rope's tangential angle is taken every
+    SWAY_EVERY steps and the slew's velocity reference gets :func:`sway_velocity` of it, as in
+    kbcrane_control.tuning.closed_loop."""
     ctrl = ctrl if ctrl is not None else default_config()
     coeffs = eq34_of(ctrl)
     gains = np.asarray(ctrl.k_p, dtype=float).reshape(1, -1)
@@ -155,15 +134,20 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
     x_true = np.empty((steps, n))
     angle = np.empty((steps, 2))
     rate = np.empty((steps, 2))
-    extra = np.zeros(n)
+    slew = list(ctrl.names).index(SLEW) if ctrl.sway_feedback else 0
+    acc = plan_acceleration(plan, ts, dt) if opts is not None and ctrl.sway_feedback else None
+    dv = np.zeros(n)
     for j in range(steps):
         sim.measure_into(xm, vm, fm)
         x_true[j] = sim.position[0]
         a, r = sim.sway()
         angle[j], rate[j] = a[0], r[0]
-        if feedback is not None and j % 10 == 0:
-            extra = feed_forward(sway_feedback_velocity(sim, xm[0].copy(), a[0], feedback), ctrl)
-        ff_j = ff[j] + extra if feedback is not None else ff[j]
+        ff_j = ff[j]
+        if ctrl.sway_feedback:
+            if j % SWAY_EVERY == 0:
+                dv[slew] = sway_velocity(float(a[0, 1]), ctrl.sway_feedback_gain, ctrl.sway_feedback_limit)
+            v = vel[j] + dv
+            ff_j = feed_forward(v, ctrl) if acc is None else feed_forward_lead(v, acc[j], ctrl)
         if opts is None:
             control_step(pos[j], ff_j, xm, gains, coeffs, em, ur, u)
         else:
@@ -234,9 +218,8 @@ def main() -> None:
                     "beside the crane file, e.g. beyond_paper.yaml, or a path, e.g. bench/sway_ff_lead.yaml); "
                     "the paper's segments (the reference) keep the crane file's controller unless --override-paper")
     ap.add_argument("--override-paper", action="store_true", help="run the paper's segments with the override too")
-    ap.add_argument("--sway-feedback", metavar="C_T[,C_R]",
-                    help="a trial for the suppressed methods, not a controller option: the tool's velocity "
-                    "reference + C * rope angle [m/s per rad], tangential (and radial) (sway_feedback_velocity)")
+    ap.add_argument("--sway-gain", type=float, metavar="K",
+                    help="the controller's sway_feedback_gain [1/s] for the suppressed methods (over the override's)")
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--plot", help="also run the demo path (paper and the first method after it) and plot its sway here (PNG)")
     args = ap.parse_args()
@@ -247,11 +230,11 @@ def main() -> None:
     period = pendulum_period(args.rope)
     ctrl = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, args.override))
     ref_ctrl = ctrl if args.override_paper else default_config()
-
-    feedback = None
-    if args.sway_feedback:
-        c = [float(v) for v in args.sway_feedback.split(",")]
-        feedback = (c[0], c[1] if len(c) > 1 else 0.0)
+    if args.sway_gain is not None:
+        ctrl = ctrl.replace(sway_feedback_gain=args.sway_gain)
+        reason = ctrl.validate()
+        if reason:
+            raise SystemExit(f"--sway-gain: {reason}")
 
     def shipped(method: str) -> PlannerConfig:
         return dataclasses.replace(paper, rope_length=args.rope, sway_suppression=True, sway_method=method)
@@ -272,8 +255,7 @@ def main() -> None:
                 plan = moving_average(plan_waypoints(start, wps, shipped("ramps")), 0.5 * period)
             else:
                 plan = plan_waypoints(start, wps, shipped(name))
-            r = closed_loop(sim, plan, start, args.settle, period, ctrl=ref_ctrl if name == "paper" else ctrl,
-                            feedback=None if name == "paper" else feedback)
+            r = closed_loop(sim, plan, start, args.settle, period, ctrl=ref_ctrl if name == "paper" else ctrl)
             r["plan_time_ratio"] = r["duration"] / base.duration
             rows[name].append(r)
     out: dict[str, dict] = {}
@@ -293,7 +275,7 @@ def main() -> None:
         out[name]["ratio_to_paper_after_goal"] = out[name]["sway_after_goal_rad"] / out["paper"]["sway_after_goal_rad"]
     meta = {"rope_length_m": args.rope, "payload_kg": args.mass, "period_s": period, "lists": args.lists,
             "waypoints": args.waypoints, "seed": args.seed, "override": args.override,
-            "override_paper": args.override_paper, "sway_feedback": feedback, "wall_s": round(time.perf_counter() - t0, 1)}
+            "override_paper": args.override_paper, "sway_feedback_gain": ctrl.sway_feedback_gain, "wall_s": round(time.perf_counter() - t0, 1)}
     print(json.dumps({"meta": meta, **out}, indent=1))
     if args.plot:
         plot_demo(sim, paper, shipped(methods[1]) if methods[1] not in ("scurve", "ramps+ma") else paper,

@@ -1,9 +1,9 @@
 """ROS-free closed loop with a payload on a rope (issue #18): path core + controller core + sim
 core at 1 kHz (kbcrane_control.tuning.closed_loop), on waypoint lists drawn at random (seeded).
 
-With L = 3 m and 200 kg, sway_suppression against the paper's segments: the worst sway at
-the waypoints and after the goal at most a quarter; the plan at most 1.2 times as long; the
-tracking within the paper's bounds (Fig 15: 0.04 rad slew, 0.01 m cylinders). And the
+With L = 3 m and 200 kg, sway_suppression (and the hanging-load preset with the controller's
+sway feedback) against the paper's segments: the worst sway at the waypoints and after the goal
+at most a quarter; the plan at most 1.2 times as long; the tracking within the paper's bounds (Fig 15: 0.04 rad slew, 0.01 m cylinders). And the
 reaction: a swinging load changes the tracking error.
 """
 
@@ -30,6 +30,8 @@ PAYLOAD = 200.0  #: [kg]
 SETTLE = 8.0  #: [s] after the plan's end, > 2 pendulum periods
 #: The controller's acceleration feed-forward lead only (issue 17's ff_lead, off by default).
 FF_LEAD_FILE = Path(__file__).resolve().parents[1] / "bench" / "sway_ff_lead.yaml"
+#: The hanging-load preset beside the crane file: spacing, ff_lead and the sway feedback.
+PRESET = "hanging_load.yaml"
 
 
 class SwayRecorder:
@@ -65,6 +67,10 @@ class SwayRecorder:
 
     def measure(self):
         return self.sim.measure()
+
+    def sway(self):
+        """The rope's angles and rates (what payload_state carries): the sway feedback's input."""
+        return self.sim.sway()
 
     def measure_into(self, position, velocity, effort) -> None:
         self.sim.measure_into(position, velocity, effort)
@@ -109,14 +115,20 @@ LISTS = 6  #: random waypoint lists, 3 waypoints each (seed 18; bench/bench_sway
 def runs(setup) -> list[dict]:
     """Per list: the paper's plan and the suppressed one (the crane file's sway_method), each
     through the closed loop with the paper's controller, and the suppressed one with the
-    controller's ff_lead (``lead``): plan time, sway at the waypoints and after the goal, max |e|."""
+    controller's ff_lead (``lead``), and the hanging-load preset (``preset``: its planner and
+    controller): plan time, sway at the waypoints and after the goal, max |e|."""
     sim_params, paper = setup
     suppressed = dataclasses.replace(paper, rope_length=ROPE, sway_suppression=True)
     lead = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [FF_LEAD_FILE]))
+    preset_path = PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET]))
+    preset_path = dataclasses.replace(preset_path, rope_length=ROPE)
+    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
+    assert preset.sway_feedback and preset_path.sway_suppression
     out = []
     for start, wps in random_lists(paper, LISTS, 3, 18):
         row = {}
-        for name, cfg, ctrl in (("paper", paper, None), ("suppressed", suppressed, None), ("lead", suppressed, lead)):
+        for name, cfg, ctrl in (("paper", paper, None), ("suppressed", suppressed, None), ("lead", suppressed, lead),
+                                ("preset", preset_path, preset)):
             plan = plan_waypoints(start, wps, cfg)
             rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
             r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
@@ -133,10 +145,10 @@ def _worst(runs: list[dict], name: str, key: str) -> float:
     return max(r[name][key] for r in runs)
 
 
-@pytest.mark.slow  # 6 lists x 3 runs of 15-90 s each at 1 kHz: about 35 s
+@pytest.mark.slow  # 6 lists x 4 runs of 15-90 s each at 1 kHz: about 45 s
 def test_tracking_within_the_papers_bounds_with_a_hanging_load(runs) -> None:
     for r in runs:
-        for name in ("paper", "suppressed", "lead"):
+        for name in ("paper", "suppressed", "lead", "preset"):
             e = r[name]["max_abs_e"]
             assert e[0] < 0.04, f"{name}: slew (paper Fig 15 bound)"
             assert np.all(e[1:] < 0.01), f"{name}: cylinders (paper Fig 15 bound)"
@@ -163,15 +175,26 @@ def test_issue_target_quarter_sway_with_the_ff_lead(runs) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "known: issue #18's plan-time target not met with its sway target: zvd adds one pendulum "
-    "period (3.47 s) per segment, 1.25x mean and 1.68x on a list of short segments (15.3 s by "
-    "the paper's plan); zv (+T_p / 2, 1.13x / 1.34x) leaves 0.40 of the paper's sway even with "
-    "the ff_lead; spacing+zv 1.18x mean, 1.48x on that list, 0.26-0.28 of the sway; README "
-    "'Hanging payload'"))
-def test_issue_target_plan_within_1_2x_time(runs) -> None:
+def test_preset_meets_the_quarter_at_the_waypoints_within_1_2x_the_plan_time(runs) -> None:
+    """The hanging-load preset (hanging_load.yaml: spacing, ff_lead, the sway feedback): the
+    worst sway at the waypoints at most a quarter of the paper's and every plan at most 1.2x
+    the paper's. Measured on these lists: 0.23 of the paper's worst at the waypoints, plans
+    1.02-1.14x."""
+    assert _worst(runs, "preset", "at_waypoints") <= 0.25 * _worst(runs, "paper", "at_waypoints")
     for r in runs:
-        assert r["suppressed"]["duration"] <= 1.2 * r["paper"]["duration"]
+        assert r["preset"]["duration"] <= 1.2 * r["paper"]["duration"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "known: issue #18's after-the-goal target with its plan-time target: the preset leaves "
+    "0.29 of the paper's worst after the goal (0.020 rad), on the list of short segments, "
+    "nearly all radial (the sway feedback damps the tangential swing to 0.004 rad; the radial "
+    "one only the cylinders could damp: feedback through them at constant height helped only "
+    "against the load (-0.5 m/s per rad: 0.012 rad) and grew the swing at -1 and -1.5); zvd with ff_lead meets it (0.19) at 1.25x mean, 1.68x "
+    "on that list; README 'Hanging payload'"))
+def test_issue_target_preset_quarter_after_the_goal(runs) -> None:
+    assert _worst(runs, "preset", "after_goal") <= 0.25 * _worst(runs, "paper", "after_goal")
 
 
 def test_swinging_load_moves_the_tracking_error(setup) -> None:

@@ -121,6 +121,13 @@
     # Options beyond the paper (issue 17: deadband_band, deadband_adapt_rate, deadband_adapt_max,
     # ff_lead) are absent here, i.e. off: this file is the paper's method. beyond_paper.yaml beside
     # it turns them on (--override beyond_paper.yaml; README "Compared with the paper's method").
+    # Sway feedback (beyond the paper, issue 18): slew velocity added per rad of the rope's
+    # tangential angle on payload_state [1/s], bounded by sway_feedback_limit [rad/s]; 0 = off
+    # (the paper). hanging_load.yaml beside it turns it on; README 'Hanging payload'.
+    sway_feedback_gain: 0.0
+    sway_feedback_limit: 0.02
+    # ASSUMPTION: payload_state (100 Hz) older than this [s] drops the feedback (WARN).
+    sway_timeout: 0.1
     # Extrapolate the setpoint with its velocity at most this far [s]; beyond it x_ref is held
     # with v_ref = 0. Measured on the sim demo (500 Hz setpoints): 16 setpoint gaps over 5 ms in
     # 115 s, none over 10 ms; with a 5 ms horizon each dropped the feed-forward for a cycle and

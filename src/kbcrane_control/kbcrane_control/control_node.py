@@ -7,6 +7,10 @@ Thin shell around :class:`kbcrane_control.controller.Controller`:
   loop thread takes the newest of each itself on its tick, as serialized bytes, and decodes
   only the fields it needs (:mod:`kbcrane_base.cdr`); building message objects per take cost
   several times more (the comparison is in ``bench/results.md``);
+- with the sway feedback on (``sway_feedback_gain`` > 0, issue 18), takes ``payload_state``
+  (sensor_msgs/JointState, the rope's angles, ~100 Hz) every :data:`SWAY_TAKE_EVERY` th cycle
+  and hands its ``sway_tangential`` entry to the controller, which drops the feedback when the
+  sample is older than ``sway_timeout`` (``/diagnostics`` WARN while it is missing);
 - publishes ``valve_command`` (kbcrane_msgs/ValveCommand: u, u_raw, state, and the reference
   and error the cycle used) every cycle;
 - runs the loop on a dedicated thread on absolute deadlines
@@ -66,6 +70,7 @@ from .controller import (
     Status,
     severity,
 )
+from .sway_feedback import SWAY_PARAMS, TANGENTIAL, SwaySample
 
 _NS = 1_000_000_000
 
@@ -77,7 +82,12 @@ RUNTIME_PARAMS: dict[str, str] = {
     "u_tilde": "eq 34 small deadband; runtime-changeable",
     "deadband_compensation": "eq 34 on per actuator (false: the valve driver compensates); runtime-changeable",
     **{key: text + "; runtime-changeable" for key, text in OPTION_PARAMS.items()},
+    "sway_feedback_gain": SWAY_PARAMS["sway_feedback_gain"],
+    "sway_feedback_limit": SWAY_PARAMS["sway_feedback_limit"],
 }
+
+#: Runtime parameters that are one number, not one per actuator.
+SCALAR_PARAMS = frozenset({"u_tilde", "sway_feedback_gain", "sway_feedback_limit"})
 
 #: Every parameter the node declares, with its description (defaults and validation live in
 #: the cores' ``from_params``, so the ROS-free tools read the crane file the same way).
@@ -88,9 +98,15 @@ PARAMS: dict[str, str] = {
     "setpoint_timeout": "setpoint older than this: HOLD, P only, WARN [s]",
     "state_timeout": "actuator state older than this: every valve 0, ERROR [s]",
     "resume_tolerance": "max |x_ref - x| to resume after a state fault [rad, m]",
+    "sway_timeout": SWAY_PARAMS["sway_timeout"],
     "control_rate_hz": "loop rate [Hz]",
     **REALTIME_PARAMS,
 }
+
+#: payload_state (100 Hz) is taken on every n-th cycle only: a take costs rclpy about as much
+#: when nothing waits as when a sample does, and a rope angle 10 ms old changes nothing on a
+#: pendulum of seconds.
+SWAY_TAKE_EVERY = 10
 
 #: Ticks in the timing and latency statistics of /diagnostics (about 4 s at 1 kHz).
 STATS_WINDOW = 4096
@@ -123,6 +139,9 @@ class ControlNode(Node):
         self._out = ControlOutput.zeros(self._n)
         self._state: StateSample | None = None
         self._setpoint: SetpointSample | None = None
+        self._sway: SwaySample | None = None
+        self._sway_index: tuple[list[str], int] | None = None  # payload_state's names -> tangential entry
+        self.bad_sway_msgs = 0
         self._state_stamp_ns = 0  # header stamp of the state in use (system clock)
         self._index: np.ndarray | None = None  # JointState order -> configured order
         self._index_for: list[str] | None = None
@@ -140,6 +159,8 @@ class ControlNode(Node):
         self._pub = self.create_publisher(ValveCommand, "valve_command", STREAM_QOS)
         self._state_in = PolledSubscription(self, JointState, "actuator_state", INPUT_QOS, raw=True)
         self._sp_in = PolledSubscription(self, ActuatorSetpoint, "setpoint", INPUT_QOS, raw=True)
+        # Always subscribed, so the sway feedback can be turned on while running.
+        self._sway_in = PolledSubscription(self, JointState, "payload_state", INPUT_QOS, raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diag = DiagnosticsPublisher(self, self._diagnostics, 1.0)
         self._loop = PeriodicLoop(
@@ -182,7 +203,11 @@ class ControlNode(Node):
         got = self._sp_in.take_latest()
         if got is not None:
             self._take_setpoint(got[0], got[1], now, now_sys)
-        out = self._controller.step(now, self._state, self._setpoint, out=self._out)
+        if self.commands % SWAY_TAKE_EVERY == 0 and self._controller.config.sway_feedback:
+            got = self._sway_in.take_latest()
+            if got is not None:
+                self._take_sway(got[0], got[1], now, now_sys)
+        out = self._controller.step(now, self._state, self._setpoint, out=self._out, sway=self._sway)
         msg = self._msg
         msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_from_ns(now_sys)
         msg.u = out.u.tolist()
@@ -234,6 +259,20 @@ class ControlNode(Node):
         self._state = StateSample(received=now - self._age(now_sys, rx_ns), position=pos)
         self._state_stamp_ns = stamp if stamp > 0 else rx_ns
 
+    def _take_sway(self, data: bytes, rx_ns: int, now: float, now_sys: int) -> None:
+        try:
+            _stamp, names, position, _velocity = decode_joint_state(data)
+        except CdrError:
+            self.bad_sway_msgs += 1
+            return
+        if self._sway_index is None or self._sway_index[0] != names:
+            self._sway_index = (list(names), list(names).index(TANGENTIAL) if TANGENTIAL in names else -1)
+        i = self._sway_index[1]
+        if i < 0 or len(position) != len(names):
+            self.bad_sway_msgs += 1  # no sway_tangential entry: the feedback treats it as missing
+            return
+        self._sway = SwaySample(received=now - self._age(now_sys, rx_ns), tangential=float(position[i]))
+
     def _take_setpoint(self, data: bytes, rx_ns: int, now: float, now_sys: int) -> None:
         try:
             stamp_ns, position, velocity, _moving, _goal = decode_actuator_setpoint(data)
@@ -267,9 +306,9 @@ class ControlNode(Node):
                 if not isinstance(value, (list, tuple)) or not all(isinstance(b, bool) for b in value):
                     return SetParametersResult(successful=False, reason=f"'deadband_compensation' must be booleans, got {value!r}")
                 changes[p.name] = tuple(value)
-            elif p.name == "u_tilde":
+            elif p.name in SCALAR_PARAMS:
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    return SetParametersResult(successful=False, reason=f"'u_tilde' must be a number, got {value!r}")
+                    return SetParametersResult(successful=False, reason=f"'{p.name}' must be a number, got {value!r}")
                 changes[p.name] = float(value)
             else:
                 try:
@@ -296,6 +335,11 @@ class ControlNode(Node):
         if "refused" in rt and level == 0:
             level = 1
         message = f"{self._last_status.name} ({self._last_reason.name.lower().replace('_', ' ')})"
+        cfg = self._controller.config
+        sway_active = self._controller.sway_feedback_active
+        if cfg.sway_feedback and self._last_status == Status.RUN and not sway_active:
+            level = max(level, 1)
+            message += f"; sway feedback off: no payload_state within {cfg.sway_timeout:g} s"
         values: dict[str, Any] = {
             "state": self._last_status.name,
             "reason": self._last_reason.name,
@@ -316,6 +360,11 @@ class ControlNode(Node):
             "states_taken": self._state_in.taken,
             "setpoints_taken": self._sp_in.taken,
             "realtime": rt,
+            "sway_feedback_gain": cfg.sway_feedback_gain,
+            "sway_feedback_active": sway_active,
+            "sway_feedback_trips": c.sway_trips,
+            "rejected_sway": c.rejected_sway + self.bad_sway_msgs,
+            "sway_taken": self._sway_in.taken,
         }
         return [diagnostic_status(f"{self.get_fully_qualified_name()}: controller", "kbcrane", level, message, values)]
 

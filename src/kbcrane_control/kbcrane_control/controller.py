@@ -55,6 +55,7 @@ from kbcrane_base.param_values import ConfigError, number, numbers
 
 from .control_law import control_law, hold_law
 from .deadband import U_TILDE, compensate, compensate_beyond, validate_deadband
+from .sway_feedback import DEFAULT_LIMIT, DEFAULT_TIMEOUT, SLEW, SwaySample, sway_velocity, validate_sway
 
 #: Node name whose section of the parameters file configures the controller.
 NODE_NAME = "kbcrane_control_node"
@@ -138,6 +139,13 @@ class ControllerConfig:
     deadband_adapt_max: tuple[float, ...] = ()
     #: acceleration feed-forward lead tau [s]: eq 29's v_ref becomes v_ref + tau * a_ref; 0: off
     ff_lead: tuple[float, ...] = ()
+    # -- sway feedback (issue 18, kbcrane_control.sway_feedback); off at 0 --
+    #: slew velocity reference added per rad of the rope's tangential angle [1/s]
+    sway_feedback_gain: float = 0.0
+    #: bound of the added slew velocity [rad/s]
+    sway_feedback_limit: float = DEFAULT_LIMIT
+    #: payload_state older than this: no sway feedback [s]
+    sway_timeout: float = DEFAULT_TIMEOUT
 
     def __post_init__(self) -> None:
         # The options default to off for every actuator (an empty tuple: as many zeros as names).
@@ -150,6 +158,11 @@ class ControllerConfig:
     def beyond_paper(self) -> bool:
         """True when any option beyond the paper is on."""
         return any(self.deadband_band) or any(self.deadband_adapt_rate) or any(self.ff_lead)
+
+    @property
+    def sway_feedback(self) -> bool:
+        """True when the sway feedback is on (issue 18)."""
+        return self.sway_feedback_gain > 0.0
 
     @property
     def n(self) -> int:
@@ -192,7 +205,7 @@ class ControllerConfig:
         h = self.extrapolation_horizon
         if not (math.isfinite(h) and 0.0 <= h <= self.setpoint_timeout):
             return f"extrapolation_horizon must be in [0, setpoint_timeout={self.setpoint_timeout}], got {h}"
-        return None
+        return validate_sway(self.sway_feedback_gain, self.sway_feedback_limit, self.sway_timeout, self.names)
 
     def replace(self, **changes: Any) -> ControllerConfig:
         """A copy with ``changes`` (sequences become tuples); not validated: call validate()."""
@@ -240,6 +253,9 @@ class ControllerConfig:
             extrapolation_horizon=scalar("extrapolation_horizon", 0.005),
             setpoint_timeout=scalar("setpoint_timeout", 0.1),
             state_timeout=scalar("state_timeout", 0.02),
+            sway_feedback_gain=scalar("sway_feedback_gain", 0.0),
+            sway_feedback_limit=scalar("sway_feedback_limit", DEFAULT_LIMIT),
+            sway_timeout=scalar("sway_timeout", DEFAULT_TIMEOUT),
             **{key: _floats(params, key, n) for key in OPTION_PARAMS if key in params},
         )
         reason = cfg.validate()
@@ -311,13 +327,15 @@ class WatchdogCounters:
     rejected_setpoints: int = 0  #: setpoints with NaN or the wrong length, ignored
     rejected_states: int = 0  #: states with NaN or the wrong length, treated as missing
     config_changes: int = 0  #: configurations applied at runtime
+    rejected_sway: int = 0  #: rope angle samples with NaN, ignored
+    sway_trips: int = 0  #: sway feedback on -> off in RUN on a stale or missing payload_state
 
 
 class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
-    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "k_p", "lead", "n", "tol", "u_minus",
-                 "u_plus", "v_ff_in", "v_ff_out", "zeros")
+    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "k_p", "lead", "n", "slew", "sway_gain",
+                 "sway_limit", "tol", "u_minus", "u_plus", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -339,6 +357,10 @@ class _Arrays:
         self.adapt = np.array(cfg.deadband_adapt_rate, dtype=float)
         self.adapt_max = np.array(cfg.deadband_adapt_max, dtype=float)
         self.lead = np.array(cfg.ff_lead, dtype=float)
+        # Sway feedback (issue 18): the slew's index, the gain and the bound.
+        self.sway_gain = cfg.sway_feedback_gain
+        self.sway_limit = cfg.sway_feedback_limit
+        self.slew = list(cfg.names).index(SLEW) if SLEW in cfg.names else -1
 
 
 def _valid(a: Any, n: int) -> bool:
@@ -397,6 +419,16 @@ class Controller:
         self._sp_hist: deque[tuple[float, NDArray[np.float64]]] = deque()
         self._a_ref = np.zeros(self._a.n)
         self._t_prev = math.nan
+        # Sway feedback: the newest valid rope sample, and whether the last cycle applied it.
+        self._sway: SwaySample | None = None
+        self._sway_seen: object = None
+        self._sway_on = False
+        self._dv = np.zeros(self._a.n)
+
+    @property
+    def sway_feedback_active(self) -> bool:
+        """True when the last cycle added the sway feedback (RUN, the gain on, payload_state fresh)."""
+        return self._sway_on
 
     @property
     def adapted_deadband(self) -> NDArray[np.float64]:
@@ -422,6 +454,7 @@ class Controller:
         state: StateSample | None,
         setpoint: SetpointSample | None,
         out: ControlOutput | None = None,
+        sway: SwaySample | None = None,
     ) -> ControlOutput:
         """Compute one cycle's valve inputs. Never raises on bad input; see the module table.
 
@@ -430,6 +463,10 @@ class Controller:
         :param setpoint: the newest setpoint the caller has (None before the first). Passing
             the same object again is cheap (validated once).
         :param out: filled in and returned when given (no allocation of the output).
+        :param sway: the newest rope angles the caller has (payload_state; None before the first
+            or without a sensor). Used only in RUN with ``sway_feedback_gain`` > 0 and when not
+            older than ``sway_timeout``: the slew's feed-forward velocity gets
+            :func:`~kbcrane_control.sway_feedback.sway_velocity` (out.v_ref stays the setpoint's).
         """
         pending = self._pending
         if pending is not None:
@@ -454,6 +491,12 @@ class Controller:
                 self._sp = setpoint
             else:
                 self.counters.rejected_setpoints += 1
+        if sway is not None and sway is not self._sway_seen:
+            self._sway_seen = sway
+            if math.isfinite(sway.tangential) and math.isfinite(sway.received):
+                self._sway = sway
+            else:
+                self.counters.rejected_sway += 1
 
         if not self._state_ok:
             return self._neutral(out, Reason.NO_STATE)
@@ -504,18 +547,19 @@ class Controller:
         self._status = Status.RUN
         self._reason = reason
         self._x_cmd = x_ref
+        v_ff = self._with_sway(now, v_ref) if a.sway_gain > 0.0 else v_ref
         if a.beyond:
             # Acceleration feed-forward: v_ref + tau * a_ref, a_ref the backward difference of
             # the setpoints' velocities (piecewise constant on eq 28's trapezoids, so exact
             # between the corners); 0 when the setpoint is not extrapolated.
             a_ref = self._acceleration(sp) if reason == Reason.OK else a.zeros
-            control_law(x_ref, v_ref + a.lead * a_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            control_law(x_ref, v_ff + a.lead * a_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
             dt = now - self._t_prev if math.isfinite(self._t_prev) else 0.0
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
                                          x_ref - x, a.adapt, a.adapt_max, min(max(dt, 0.0), cfg.state_timeout), a.comp)
             self._t_prev = now
         else:
-            control_law(x_ref, v_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            control_law(x_ref, v_ff, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
             out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.comp)
         out.x_ref[:] = x_ref
         out.v_ref[:] = v_ref
@@ -525,6 +569,22 @@ class Controller:
         return out
 
     # -- helpers -------------------------------------------------------------------------------
+    def _with_sway(self, now: float, v_ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """v_ref plus the sway feedback on the slew (kbcrane_control.sway_feedback), or v_ref
+        when payload_state is missing or older than sway_timeout (counted once per outage)."""
+        a = self._a
+        sw = self._sway
+        if sw is None or not (now - sw.received <= a.cfg.sway_timeout):
+            if self._sway_on:
+                self.counters.sway_trips += 1
+            self._sway_on = False
+            return v_ref
+        self._sway_on = True
+        dv = self._dv
+        dv[:] = v_ref
+        dv[a.slew] += sway_velocity(sw.tangential, a.sway_gain, a.sway_limit)
+        return dv
+
     def _acceleration(self, sp: SetpointSample | None) -> NDArray[np.float64]:
         """a_ref [rad/s^2, m/s^2]: the difference of the setpoints' velocities over the newest
         setpoint and the newest one at least :data:`ACCEL_BASELINE` older, held between new
@@ -556,6 +616,7 @@ class Controller:
         self._status = Status.NEUTRAL
         self._reason = reason
         self._t_prev = math.nan
+        self._sway_on = False
         out.u[:] = 0.0
         out.u_raw[:] = 0.0
         out.x_ref[:] = np.nan
@@ -570,6 +631,7 @@ class Controller:
         assert self._x_hold is not None
         self._status = Status.HOLD
         self._reason = reason
+        self._sway_on = False
         out.u_raw[:] = hold_law(self._x_hold, x, a.k_p)
         if a.beyond:  # the smooth band and the adapted edges, the adaptation frozen
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.band, self._d,

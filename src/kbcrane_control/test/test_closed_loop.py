@@ -6,6 +6,7 @@ The acceptance run on the real sim core (paper's max |e| figures) is in test/tes
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -20,7 +21,8 @@ from kbcrane_control.controller import (
     default_config,
 )
 from kbcrane_control.deadband import TABLE5_U_MINUS, TABLE5_U_PLUS
-from kbcrane_control.tuning.closed_loop import run_closed_loop
+from kbcrane_control.sway_feedback import SwaySample
+from kbcrane_control.tuning.closed_loop import SWAY_EVERY, run_closed_loop
 
 V_OUT = np.array([0.1, 0.032, 0.036])
 V_IN = np.array([0.1, 0.046, 0.047])
@@ -56,6 +58,8 @@ class StandInPlant:
 
 
 SHORT_WPS = np.array([[0.1, 1.55, 1.35], [0.05, 1.45, 1.45]])
+#: With the sway feedback on (issue 18).
+SWAY_CFG = default_config().replace(sway_feedback_gain=0.33)
 
 
 def test_tracks_on_stand_in_plant() -> None:
@@ -129,3 +133,53 @@ def test_running_saturation_matches_brute_force() -> None:
         longest = np.maximum(longest, cur)
     np.testing.assert_allclose(run.longest, longest, atol=1e-12)
     np.testing.assert_allclose(run.sat, sat_all.sum(axis=0) * 0.001)
+
+
+# -- the sway feedback (issue 18) -----------------------------------------------------------------
+class SwingingStandIn(StandInPlant):
+    """The stand-in plant with a rope angle that is a known function of time (no physics: the
+    agreement test needs the same input on both sides)."""
+
+    def sway(self) -> tuple[np.ndarray, np.ndarray]:
+        phi = 0.03 * math.sin(1.8 * self.time)
+        return np.full((self.k, 2), phi), np.zeros((self.k, 2))
+
+
+def test_closed_loop_adds_the_feedback_as_controller_step_does() -> None:
+    plant = SwingingStandIn(1)
+    res = run_closed_loop(waypoints=SHORT_WPS[:1], plant=plant, controller=SWAY_CFG, settle=0.0, record_every=1, block=97)
+    assert res.trace is not None
+    dt = res.dt
+    for i in range(3, len(res.trace.t), 41):
+        t = float(res.trace.t[i])
+        held = (i // SWAY_EVERY) * SWAY_EVERY * dt  # the rope sample in use: taken every 10th step
+        ctl = Controller(SWAY_CFG)
+        x = res.trace.x[i, 0]
+        out = ctl.step(t, StateSample(t, x.copy()), SetpointSample(t, res.trace.x_ref[i].copy(),
+                                                                   res.trace.v_ref[i].copy(), stamp=t),
+                       sway=SwaySample(t, 0.03 * math.sin(1.8 * held)))
+        assert ctl.sway_feedback_active
+        np.testing.assert_allclose(out.u_raw, res.trace.u_raw[i, 0], atol=1e-9)
+        np.testing.assert_allclose(out.u, res.trace.u[i, 0], atol=1e-9)
+    off = run_closed_loop(waypoints=SHORT_WPS[:1], plant=SwingingStandIn(1), settle=0.0, record_every=1, block=97)
+    assert off.trace is not None and np.abs(off.trace.u_raw[:, 0, 0] - res.trace.u_raw[:, 0, 0]).max() > 1e-3
+
+
+def test_closed_loop_batch_feeds_each_copy_its_own_rope() -> None:
+    class PerCopy(SwingingStandIn):
+        def sway(self):
+            phi = 0.03 * math.sin(1.8 * self.time) * np.arange(1, self.k + 1)
+            return np.stack([phi, phi], axis=1), np.zeros((self.k, 2))
+
+    batch = run_closed_loop(waypoints=SHORT_WPS[:1], plant=PerCopy(2), controller=SWAY_CFG, settle=0.5, k=2)
+    first = run_closed_loop(waypoints=SHORT_WPS[:1], plant=SwingingStandIn(1), controller=SWAY_CFG, settle=0.5)
+    np.testing.assert_allclose(batch.max_abs_e[0], first.max_abs_e[0], rtol=1e-9, atol=1e-12)
+    assert not np.allclose(batch.max_abs_e[1], batch.max_abs_e[0])
+
+
+def test_closed_loop_without_a_rope_is_the_plain_loop() -> None:
+    """A plant without sway() (no rope sensor): the feedback has nothing to act on."""
+    on = run_closed_loop(waypoints=SHORT_WPS[:1], plant=StandInPlant(1), controller=SWAY_CFG, settle=0.2)
+    off = run_closed_loop(waypoints=SHORT_WPS[:1], plant=StandInPlant(1), settle=0.2)
+    np.testing.assert_array_equal(on.max_abs_e, off.max_abs_e)
+

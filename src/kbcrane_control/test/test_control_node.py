@@ -298,3 +298,59 @@ def test_diagnostics_report_timing_watchdogs_and_realtime(launch: Any, test_node
     assert "SCHED_FIFO" in values["realtime"] and "CPU 0" in values["realtime"]
     # No inputs at all: valves neutral and ERROR.
     assert values["state"] == "NEUTRAL" and got[-1].level == b"\x02"
+
+
+def test_sway_feedback_follows_payload_state_and_drops_it_when_stale(launch: Any, test_node: Any,
+                                                                     tmp_path: Path) -> None:
+    """With sway_feedback_gain on, payload_state's sway_tangential adds gain * angle to the
+    slew's feed-forward (u_raw += gain * angle / v_max_out); when payload_state stops, the
+    feedback is dropped (u_raw back to eq 29's) and /diagnostics says so at WARN."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    gain, angle = 0.4, 0.02
+    proc = launch("kbcrane_control_node", ns=NS, params=params_file_with(tmp_path, sway_feedback_gain=gain))
+    diags: list[Any] = []
+    test_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: diags.extend(s for s in m.status if f"{NS}/kbcrane_control_node" in s.name), 10,
+    )
+    g = FakeGraph(test_node.node)
+    payload_pub = test_node.node.create_publisher(JointState, f"{NS}/payload_state", STREAM_QOS)
+    sending = threading.Event()
+    sending.set()
+    stop = threading.Event()
+
+    def send_payload() -> None:
+        msg = JointState()
+        msg.name = ["sway_radial", "sway_tangential"]
+        while not stop.is_set():
+            if sending.is_set():
+                msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_from_ns(time.time_ns())
+                msg.position = [0.05, angle]  # the radial entry is not used
+                msg.velocity = [0.0, 0.0]
+                payload_pub.publish(msg)
+            time.sleep(0.01)
+
+    sender = threading.Thread(target=send_payload, daemon=True)
+    g.start()
+    sender.start()
+    try:
+        plain = K_P * (np.array(g.setpoint) - np.array(X0))
+        with_sway = plain.copy()
+        with_sway[0] += gain * angle / 0.1  # v_max_out of the slew (Table 2)
+        assert g.poll_until(lambda c: c.state == RUN and np.allclose(c.u_raw, with_sway, atol=1e-9), 20.0), \
+            proc.log_text()[-3000:]
+        sending.clear()
+        g.commands.clear()
+        assert g.poll_until(lambda c: c.state == RUN and np.allclose(c.u_raw, plain, atol=1e-9), 5.0)
+        diags.clear()
+        assert test_node.spin_until(lambda: len(diags) >= 2, 10.0)
+        values = {kv.key: kv.value for kv in diags[-1].values}
+        assert diags[-1].level == b"\x01" and "sway feedback off" in diags[-1].message, diags[-1].message
+        assert values["sway_feedback_active"] == "False" and int(values["sway_feedback_trips"]) == 1
+        sending.set()  # back: the feedback resumes
+        assert g.poll_until(lambda c: np.allclose(c.u_raw, with_sway, atol=1e-9), 5.0)
+    finally:
+        stop.set()
+        sender.join(2.0)
+        g.stop()

@@ -11,6 +11,11 @@ For the closed-loop tests, the benchmarks, and as the reference the tuner's comp
    :meth:`kbcrane_control.controller.Controller.step` in RUN;
 4. the plant advances one step with u held (zero-order hold, as the valve driver does).
 
+With the sway feedback on (``sway_feedback_gain`` > 0, issue 18) and a plant with ``sway()``,
+the rope's tangential angle is taken every :data:`SWAY_EVERY` steps (payload_state's 100 Hz)
+and held; the slew's feed-forward velocity gets
+:func:`kbcrane_control.sway_feedback.sway_velocity` of it, as the controller node adds it.
+
 The run covers the plan plus ``settle`` seconds of holding the last waypoint. Only running
 figures are kept per copy (max |e|, RMS, saturation, eq 30 via
 :class:`kbcrane_control.tuning.objective.ObjectiveAccumulator`), so a 113 s run of 50 copies
@@ -36,6 +41,7 @@ from kbcrane_path.planner import Plan, PlannerConfig
 from ..control_law import as_gain_matrix
 from ..control_step import beyond, control_step, control_step_beyond, eq34_of, feed_forward, feed_forward_lead
 from ..controller import ControllerConfig, default_config
+from ..sway_feedback import SLEW, sway_velocity
 from .objective import C1, C2, ObjectiveAccumulator
 
 if TYPE_CHECKING:
@@ -43,6 +49,9 @@ if TYPE_CHECKING:
 
 #: |u_raw| at or above this counts as saturated.
 SATURATION = 0.999
+
+#: Steps between two rope angle samples of the sway feedback (100 Hz at 1 kHz: payload_state's rate).
+SWAY_EVERY = 10
 
 
 class Measurement(Protocol):
@@ -288,6 +297,9 @@ def run_closed_loop(
     v_meas = np.empty((k, n))
     f_meas = np.empty((k, n))
     measure_into = getattr(plant, "measure_into", None)
+    sway_of = getattr(plant, "sway", None) if cfg.sway_feedback else None
+    slew = list(cfg.names).index(SLEW) if sway_of is not None else 0
+    dv = np.zeros((k, n))  # the sway feedback's velocity addition, held between rope samples
     t0 = time.perf_counter()
     nb = 0
     for b0 in range(0, steps, block):
@@ -295,20 +307,43 @@ def run_closed_loop(
         ts = (b0 + np.arange(nb)) * dt
         pos, vel = plan.sample_many(ts)
         pos = np.ascontiguousarray(pos, dtype=float)
+        acc_ref = plan_acceleration(plan, ts, dt) if opts is not None else None
         if opts is None:
             ff = feed_forward(vel, cfg)  # (nb, N)
         else:
-            ff = feed_forward_lead(vel, plan_acceleration(plan, ts, dt), cfg)
+            ff = feed_forward_lead(vel, acc_ref, cfg)
         for j in range(nb):
             if measure_into is not None:
                 measure_into(x_meas, v_meas, f_meas)
             else:
                 x_meas[...] = plant.measure().position
             X[j] = plant.position
+            ff_j = ff[j]
+            if sway_of is not None:
+                if (b0 + j) % SWAY_EVERY == 0:
+                    tangential = np.asarray(sway_of()[0])[:, 1]
+                    for c in range(k):
+                        dv[c, slew] = sway_velocity(float(tangential[c]), cfg.sway_feedback_gain,
+                                                    cfg.sway_feedback_limit)
+                # eq 29's feed-forward of (v_ref + dv): its v_FF follows the sum's direction,
+                # as in Controller.step
+                v_sum = vel[j] + dv
+                ffs = feed_forward(v_sum, cfg) if acc_ref is None else feed_forward_lead(v_sum, acc_ref[j], cfg)
+                # one copy at a time: the compiled steps take one feed-forward row for all copies
+                for c in range(k):
+                    rows = slice(c, c + 1)
+                    if opts is None:
+                        control_step(pos[j], ffs[c], x_meas[rows], gains[rows], coeffs, Em[j, rows], UR[j, rows],
+                                     U[j, rows])
+                    else:
+                        control_step_beyond(pos[j], ffs[c], x_meas[rows], gains[rows], coeffs, opts, adapted[rows],
+                                            Em[j, rows], UR[j, rows], U[j, rows])
+                plant.step(U[j])
+                continue
             if opts is None:
-                control_step(pos[j], ff[j], x_meas, gains, coeffs, Em[j], UR[j], U[j])
+                control_step(pos[j], ff_j, x_meas, gains, coeffs, Em[j], UR[j], U[j])
             else:
-                control_step_beyond(pos[j], ff[j], x_meas, gains, coeffs, opts, adapted, Em[j], UR[j], U[j])
+                control_step_beyond(pos[j], ff_j, x_meas, gains, coeffs, opts, adapted, Em[j], UR[j], U[j])
             plant.step(U[j])
         np.subtract(pos[:nb, None, :], X[:nb], out=E[:nb])
         acc.add(Em[:nb], UR[:nb])

@@ -1,0 +1,35 @@
+# Preset: a payload hanging on the hook (issue 18), an override of hmf2020k4.yaml.
+#
+# An override file, not a whole crane: give it after the crane file, with the rope's length
+# (rope_length in /**, read by the path generator for the pendulum's period), e.g.
+#   scripts/demo.sh --payload-on-rope 3 --override hanging_load.yaml
+#   scripts/run_sim.sh --override hanging_load.yaml --override my_rope.yaml
+#   ROS-free: load_with_overrides(node_name, None, ["hanging_load.yaml"])  (kbcrane_base.params_file)
+#
+# It turns on, beyond the paper:
+#   - the path generator's sway_suppression with sway_method spacing: each actuator's slow-down
+#     a whole number of pendulum periods after its speed-up, the least added time (1.05x mean,
+#     1.14x at most on the benchmark's lists);
+#   - the controller's acceleration feed-forward lead (issue 17's ff_lead): the slew follows a
+#     segment's start instead of being held back by its counterbalance valves;
+#   - the controller's sway feedback: the slew follows the load's tangential swing, which damps
+#     it (needs payload_state: the sim publishes it with a rope; on the real crane a sensor on
+#     the hook, src/kbcrane_hw/README.md).
+# Every value here is an ASSUMPTION chosen by measurement on the sim (bench/bench_sway.py,
+# 3 m and 200 kg; bench/results.md, 'Hanging payload'), not from the paper.
+
+/**/kbcrane_path_node:
+  ros__parameters:
+    sway_suppression: true
+    sway_method: spacing
+
+/**/kbcrane_control_node:
+  ros__parameters:
+    # Acceleration feed-forward lead [s]: eq 29's v_ref becomes v_ref + tau * a_ref.
+    ff_lead: [0.45, 0.05, 0.05]
+    # Slew velocity added per rad of the rope's tangential angle [1/s]: R k = 1.0-2.5 m/s per
+    # rad over the working radius R of 2.6-6.2 m (damping ratio R k / (2 L omega_p) about
+    # 0.1-0.2 on a 3 m rope).
+    sway_feedback_gain: 0.4
+    # Bound of the added slew velocity [rad/s]: a fifth of the slew's top speed (Table 2).
+    sway_feedback_limit: 0.02
