@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: run the simulated HMF 2020K4 through the demo path and report.
 #   scripts/demo.sh [--short] [--run-dir DIR] [--speed-scale S] [--override FILE ...] [--beyond-paper]
-#                   [--payload-on-rope L [--payload-mass M] [--sway-suppression]]
+#                   [--payload-on-rope L [--payload-mass M] [--sway-suppression | --hanging-load]]
 # Sets up when needed, starts the sim graph (path + control + sim nodes) inside a private
 # network namespace, records every kbcrane topic to MCAP, sends the demo waypoint list through
 # move_waypoints, waits, prints the summary table (per actuator: max |e|, RMS e, max |u|,
@@ -13,6 +13,8 @@
 # --payload-on-rope L: the payload (--payload-mass M [kg], default 200) hangs on a rope of L [m]
 # (rope_length, issue #18); the sim publishes payload_state, the plots add payload_sway.png.
 # --sway-suppression: the path generator's sway_suppression on (for the rope's length).
+# --hanging-load: the hanging-load preset (--override hanging_load.yaml): sway_suppression with
+# spacing, the controller's ff_lead and its sway feedback on payload_state.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 short=0; run_dir=""; speed=""; overrides=(); rope=""; payload="200"; sway=0
@@ -23,10 +25,11 @@ while [ $# -gt 0 ]; do
     --speed-scale) speed="$2"; shift 2 ;;
     --override) if [ -e "$2" ]; then overrides+=(--override "$(realpath "$2")"); else overrides+=(--override "$2"); fi; shift 2 ;;
     --beyond-paper) overrides+=(--override beyond_paper.yaml); shift ;;
+    --hanging-load) overrides+=(--override hanging_load.yaml); shift ;;
     --payload-on-rope) rope="$2"; shift 2 ;;
     --payload-mass) payload="$2"; shift 2 ;;
     --sway-suppression) sway=1; shift ;;
-    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -51,7 +54,9 @@ if [ -n "$rope" ] || [ "$sway" = 1 ]; then
     true
   } > "$run_dir/payload_on_rope.yaml"
   overrides+=(--override "$run_dir/payload_on_rope.yaml")
-  say "payload ${payload} kg on a ${rope:-0} m rope, sway_suppression $([ "$sway" = 1 ] && echo on || echo off)"
+  suppression=off; [ "$sway" = 1 ] && suppression=on
+  case " ${overrides[*]-} " in *hanging_load.yaml*) suppression="on (hanging_load.yaml: spacing, ff_lead, sway feedback)" ;; esac
+  say "payload ${payload} kg on a ${rope:-0} m rope, sway_suppression $suppression"
 fi
 
 "$bin/python" - "$run_dir/waypoints.yaml" "$short" <<'PY'

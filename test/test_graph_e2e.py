@@ -242,10 +242,11 @@ def test_fifty_goals_per_second_for_twenty_seconds(graph):
 
 
 def test_demo_runs_in_short_form(ros_isolated, tmp_path):
-    """The demo's first two segments, with a 200 kg payload on a 3 m rope and sway suppression
-    (issue #18, through the demo's parameter override): the sim publishes payload_state, the
-    path node plans for the rope (one pendulum period more per segment, zvd), the recording has
-    the sway and the plots draw it; the move tracks and finishes."""
+    """The demo's first two segments, with a 200 kg payload on a 3 m rope and the hanging-load
+    preset (issue #18, hanging_load.yaml through the demo's overrides): the sim publishes
+    payload_state, the path node plans for the rope (spacing), the controller feeds the rope's
+    tangential angle back to the slew (read back from the recorded valve commands), the
+    recording has the sway and the plots draw it; the move tracks and finishes."""
     import subprocess
 
     from kbcrane_cli.recording import load_run
@@ -255,7 +256,7 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
 
     run_dir = tmp_path / "demo"
     result = subprocess.run([str(repo / "scripts" / "demo.sh"), "--short", "--run-dir", str(run_dir),
-                             "--payload-on-rope", "3", "--sway-suppression"],
+                             "--payload-on-rope", "3", "--hanging-load"],
                             capture_output=True, text=True, timeout=400)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     pngs = sorted(p.name for p in run_dir.glob("*.png"))
@@ -272,15 +273,41 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     # The rope moved: the booms' accelerations swing the payload (the paper's segments would leave
     # up to ~0.07 rad here; the closed-loop figures are test_closed_loop_sway's).
     assert 0.002 < np.abs(run.payload_x).max() < 0.1
-    # The path node planned with the rope: the paper's time plus a pendulum period per segment (zvd).
-    from kbcrane_base.params_file import load_node_params
+    # The path node planned with the rope: the preset's spacing plan for 3 m, longer than the paper's.
+    import dataclasses
+
+    from kbcrane_base.params_file import load_node_params, load_with_overrides
+    from kbcrane_control.controller import ControllerConfig
     from kbcrane_path.planner import PlannerConfig, plan_waypoints
     from kbcrane_path.waypoints_file import load_demo_path
 
-    paper = plan_waypoints(run.state_x[0], load_demo_path().waypoints[:2],
-                           PlannerConfig.from_params(load_node_params("kbcrane_path_node")))
+    wps = load_demo_path().waypoints[:2]
+    paper = plan_waypoints(run.state_x[0], wps, PlannerConfig.from_params(load_node_params("kbcrane_path_node")))
+    preset_path = PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, ["hanging_load.yaml"]))
+    spacing = plan_waypoints(run.state_x[0], wps, dataclasses.replace(preset_path, rope_length=3.0))
+    assert spacing.duration > paper.duration + 0.1 * pendulum_period(3.0)
     moving = run.sp_t[run.sp_moving]
-    assert moving[-1] - moving[0] == pytest.approx(paper.duration + 2 * pendulum_period(3.0), abs=0.3)
+    assert moving[-1] - moving[0] == pytest.approx(spacing.duration, abs=0.3)
+    # The sway feedback over the real graph: where the setpoint's velocity is constant (no
+    # acceleration feed-forward) the slew's u_raw less eq 29 on the recorded setpoint and state
+    # is v_FF * k * the rope's tangential angle (Table 2: v_FF = 1 / 0.1 rad/s both ways).
+    ctrl = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, ["hanging_load.yaml"]))
+    t = run.cmd_t[run.cmd_state == 0]
+    u_raw = run.cmd_u_raw[run.cmd_state == 0, 0]
+    x_sp = np.interp(t, run.sp_t, run.sp_x[:, 0])
+    v_sp = np.interp(t, run.sp_t, run.sp_v[:, 0])
+    a_sp = np.gradient(run.sp_v[:, 0], run.sp_t)
+    steady = np.abs(np.interp(t, run.sp_t, a_sp)) < 1e-4
+    x = np.interp(t, run.state_t, run.state_x[:, 0])
+    phi = np.interp(t, run.payload_t, run.payload_x[:, 1])
+    inside = steady & (np.abs(u_raw) < 0.99) & (t > run.payload_t[0]) & (np.abs(phi) > 0.002)
+    feedback = u_raw[inside] - ctrl.k_p[0] * (x_sp[inside] - x[inside]) - ctrl.v_ff_out[0] * v_sp[inside]
+    expected = ctrl.v_ff_out[0] * np.clip(ctrl.sway_feedback_gain * phi[inside], -ctrl.sway_feedback_limit,
+                                          ctrl.sway_feedback_limit)
+    slope = float(np.dot(feedback, expected) / np.dot(expected, expected))
+    print(f"sway feedback read back: {inside.sum()} samples, slope {slope:.3f} (1 = as configured)")
+    assert inside.sum() > 500
+    assert 0.8 < slope < 1.2, slope
 
 
 def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
