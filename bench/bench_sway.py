@@ -52,7 +52,7 @@ from kbcrane_control.control_step import (
     feed_forward_lead,
 )
 from kbcrane_control.controller import ControllerConfig, default_config
-from kbcrane_control.sway_feedback import SLEW, sway_velocity
+from kbcrane_control.sway_feedback import SLEW, sway_feedback_step
 from kbcrane_control.tuning.closed_loop import SWAY_EVERY, plan_acceleration
 from kbcrane_path.planner import Plan, PlannerConfig, pendulum_period, plan_waypoints
 from kbcrane_sim.plant import CraneSim, SimParams
@@ -111,7 +111,7 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
     the controller's configuration (default the crane file's: Table 4, eq 29 + eq 34); with
     options beyond the paper (issue 17) the step kbcrane_control's loops use for them.
     With the controller's sway feedback on, the rope's tangential angle is taken every
-    SWAY_EVERY steps and the slew's velocity reference gets :func:`sway_velocity` of it, as in
+    SWAY_EVERY steps and the slew's velocity reference gets :func:`sway_feedback_step` of it, as in
     kbcrane_control.tuning.closed_loop."""
     ctrl = ctrl if ctrl is not None else default_config()
     coeffs = eq34_of(ctrl)
@@ -137,6 +137,7 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
     slew = list(ctrl.names).index(SLEW) if ctrl.sway_feedback else 0
     acc = plan_acceleration(plan, ts, dt) if opts is not None and ctrl.sway_feedback else None
     dv = np.zeros(n)
+    stopped = False
     for j in range(steps):
         sim.measure_into(xm, vm, fm)
         x_true[j] = sim.position[0]
@@ -145,7 +146,8 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         ff_j = ff[j]
         if ctrl.sway_feedback:
             if j % SWAY_EVERY == 0:
-                dv[slew] = sway_velocity(float(a[0, 1]), ctrl.sway_feedback_gain, ctrl.sway_feedback_limit)
+                dv[slew], stopped = sway_feedback_step(float(a[0, 1]), ctrl.sway_feedback_gain,
+                                                       ctrl.sway_feedback_limit, ctrl.sway_feedback_max_angle, stopped)
             v = vel[j] + dv
             ff_j = feed_forward(v, ctrl) if acc is None else feed_forward_lead(v, acc[j], ctrl)
         if opts is None:

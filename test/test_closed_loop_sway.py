@@ -197,6 +197,34 @@ def test_issue_target_preset_quarter_after_the_goal(runs) -> None:
     assert _worst(runs, "preset", "after_goal") <= 0.25 * _worst(runs, "paper", "after_goal")
 
 
+class FlippedSensor(SwayRecorder):
+    """A hook sensor mounted the wrong way round: payload_state's tangential angle negated."""
+
+    def sway(self):
+        angle, rate = self.sim.sway()
+        return angle * [1.0, -1.0], rate * [1.0, -1.0]
+
+
+def test_a_sensor_with_the_wrong_sign_is_stopped_at_the_maximum_angle(setup) -> None:
+    """With the tangential sign flipped the feedback drives the swing (0.45 rad measured
+    without the stop); the controller's stop at sway_feedback_max_angle keeps it near that."""
+    sim_params, paper = setup
+    preset_path = dataclasses.replace(
+        PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET])), rope_length=ROPE)
+    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
+    start, wps = random_lists(paper, LISTS, 3, 18)[5]  # the list of short segments: 17 s
+    peaks = {}
+    for name, cls in (("right", SwayRecorder), ("flipped", FlippedSensor)):
+        rec = cls(CraneSim(sim_params, k=1, seed=0))
+        run_closed_loop(start=start, waypoints=wps, planner=preset_path, plant=rec, settle=SETTLE, controller=preset)
+        peaks[name] = float(np.abs(np.array(rec.angle)[:, 1]).max())
+    print(peaks)
+    assert peaks["right"] < 0.5 * preset.sway_feedback_max_angle
+    # stopped the first time the (true) swing passes the maximum: it overshoots by at most what
+    # a quarter period of the driven swing adds, and then swings freely, lightly damped
+    assert preset.sway_feedback_max_angle < peaks["flipped"] < 1.5 * preset.sway_feedback_max_angle
+
+
 def test_swinging_load_moves_the_tracking_error(setup) -> None:
     """The rope's pull acts on the booms: on the same short move the tracking error with a
     swinging load differs from the one with the load hanging still (and from a rigid one)."""

@@ -126,6 +126,10 @@
     # (the paper). hanging_load.yaml beside it turns it on; README 'Hanging payload'.
     sway_feedback_gain: 0.0
     sway_feedback_limit: 0.02
+    # ASSUMPTION: a tangential rope angle above this [rad] stops the feedback until its
+    # parameters are set again (ERROR on /diagnostics): a hook sensor with the wrong sign makes
+    # the feedback drive the swing (0.45 rad on the sim), the feedback itself leaves <= 0.028.
+    sway_feedback_max_angle: 0.06
     # ASSUMPTION: payload_state (100 Hz) older than this [s] drops the feedback (WARN).
     sway_timeout: 0.1
     # Extrapolate the setpoint with its velocity at most this far [s]; beyond it x_ref is held

@@ -84,10 +84,11 @@ RUNTIME_PARAMS: dict[str, str] = {
     **{key: text + "; runtime-changeable" for key, text in OPTION_PARAMS.items()},
     "sway_feedback_gain": SWAY_PARAMS["sway_feedback_gain"],
     "sway_feedback_limit": SWAY_PARAMS["sway_feedback_limit"],
+    "sway_feedback_max_angle": SWAY_PARAMS["sway_feedback_max_angle"],
 }
 
 #: Runtime parameters that are one number, not one per actuator.
-SCALAR_PARAMS = frozenset({"u_tilde", "sway_feedback_gain", "sway_feedback_limit"})
+SCALAR_PARAMS = frozenset({"u_tilde", "sway_feedback_gain", "sway_feedback_limit", "sway_feedback_max_angle"})
 
 #: Every parameter the node declares, with its description (defaults and validation live in
 #: the cores' ``from_params``, so the ROS-free tools read the crane file the same way).
@@ -337,7 +338,11 @@ class ControlNode(Node):
         message = f"{self._last_status.name} ({self._last_reason.name.lower().replace('_', ' ')})"
         cfg = self._controller.config
         sway_active = self._controller.sway_feedback_active
-        if cfg.sway_feedback and self._last_status == Status.RUN and not sway_active:
+        if cfg.sway_feedback and self._controller.sway_feedback_stopped:
+            level = max(level, 2)
+            message += (f"; sway feedback stopped: rope angle above {cfg.sway_feedback_max_angle:g} rad "
+                        "(check the hook sensor's sign); set its parameters again to restart it")
+        elif cfg.sway_feedback and self._last_status == Status.RUN and not sway_active:
             level = max(level, 1)
             message += f"; sway feedback off: no payload_state within {cfg.sway_timeout:g} s"
         values: dict[str, Any] = {
@@ -363,6 +368,7 @@ class ControlNode(Node):
             "sway_feedback_gain": cfg.sway_feedback_gain,
             "sway_feedback_active": sway_active,
             "sway_feedback_trips": c.sway_trips,
+            "sway_feedback_angle_trips": c.sway_angle_trips,
             "rejected_sway": c.rejected_sway + self.bad_sway_msgs,
             "sway_taken": self._sway_in.taken,
         }

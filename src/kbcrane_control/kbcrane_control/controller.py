@@ -55,7 +55,15 @@ from kbcrane_base.param_values import ConfigError, number, numbers
 
 from .control_law import control_law, hold_law
 from .deadband import U_TILDE, compensate, compensate_beyond, validate_deadband
-from .sway_feedback import DEFAULT_LIMIT, DEFAULT_TIMEOUT, SLEW, SwaySample, sway_velocity, validate_sway
+from .sway_feedback import (
+    DEFAULT_LIMIT,
+    DEFAULT_MAX_ANGLE,
+    DEFAULT_TIMEOUT,
+    SLEW,
+    SwaySample,
+    sway_feedback_step,
+    validate_sway,
+)
 
 #: Node name whose section of the parameters file configures the controller.
 NODE_NAME = "kbcrane_control_node"
@@ -146,6 +154,8 @@ class ControllerConfig:
     sway_feedback_limit: float = DEFAULT_LIMIT
     #: payload_state older than this: no sway feedback [s]
     sway_timeout: float = DEFAULT_TIMEOUT
+    #: a tangential rope angle above this stops the sway feedback until a configuration is set [rad]
+    sway_feedback_max_angle: float = DEFAULT_MAX_ANGLE
 
     def __post_init__(self) -> None:
         # The options default to off for every actuator (an empty tuple: as many zeros as names).
@@ -205,7 +215,8 @@ class ControllerConfig:
         h = self.extrapolation_horizon
         if not (math.isfinite(h) and 0.0 <= h <= self.setpoint_timeout):
             return f"extrapolation_horizon must be in [0, setpoint_timeout={self.setpoint_timeout}], got {h}"
-        return validate_sway(self.sway_feedback_gain, self.sway_feedback_limit, self.sway_timeout, self.names)
+        return validate_sway(self.sway_feedback_gain, self.sway_feedback_limit, self.sway_timeout, self.names,
+                             self.sway_feedback_max_angle)
 
     def replace(self, **changes: Any) -> ControllerConfig:
         """A copy with ``changes`` (sequences become tuples); not validated: call validate()."""
@@ -256,6 +267,7 @@ class ControllerConfig:
             sway_feedback_gain=scalar("sway_feedback_gain", 0.0),
             sway_feedback_limit=scalar("sway_feedback_limit", DEFAULT_LIMIT),
             sway_timeout=scalar("sway_timeout", DEFAULT_TIMEOUT),
+            sway_feedback_max_angle=scalar("sway_feedback_max_angle", DEFAULT_MAX_ANGLE),
             **{key: _floats(params, key, n) for key in OPTION_PARAMS if key in params},
         )
         reason = cfg.validate()
@@ -329,6 +341,7 @@ class WatchdogCounters:
     config_changes: int = 0  #: configurations applied at runtime
     rejected_sway: int = 0  #: rope angle samples with NaN, ignored
     sway_trips: int = 0  #: sway feedback on -> off in RUN on a stale or missing payload_state
+    sway_angle_trips: int = 0  #: sway feedback stopped on a rope angle above sway_feedback_max_angle
 
 
 class _Arrays:
@@ -423,12 +436,19 @@ class Controller:
         self._sway: SwaySample | None = None
         self._sway_seen: object = None
         self._sway_on = False
+        self._sway_stopped = False  # latched by an angle above sway_feedback_max_angle
         self._dv = np.zeros(self._a.n)
 
     @property
     def sway_feedback_active(self) -> bool:
         """True when the last cycle added the sway feedback (RUN, the gain on, payload_state fresh)."""
         return self._sway_on
+
+    @property
+    def sway_feedback_stopped(self) -> bool:
+        """True when a rope angle above ``sway_feedback_max_angle`` stopped the sway feedback
+        (until the next configuration is applied)."""
+        return self._sway_stopped
 
     @property
     def adapted_deadband(self) -> NDArray[np.float64]:
@@ -473,6 +493,7 @@ class Controller:
             self._pending = None
             self._a = pending
             self.counters.config_changes += 1
+            self._sway_stopped = False  # settings set again: the sway feedback may run
         a = self._a
         cfg = a.cfg
         if out is None:
@@ -571,7 +592,8 @@ class Controller:
     # -- helpers -------------------------------------------------------------------------------
     def _with_sway(self, now: float, v_ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """v_ref plus the sway feedback on the slew (kbcrane_control.sway_feedback), or v_ref
-        when payload_state is missing or older than sway_timeout (counted once per outage)."""
+        when payload_state is missing or older than sway_timeout (counted once per outage), or
+        once a rope angle above sway_feedback_max_angle has stopped it (latched)."""
         a = self._a
         sw = self._sway
         if sw is None or not (now - sw.received <= a.cfg.sway_timeout):
@@ -579,10 +601,18 @@ class Controller:
                 self.counters.sway_trips += 1
             self._sway_on = False
             return v_ref
+        was_stopped = self._sway_stopped
+        added, self._sway_stopped = sway_feedback_step(sw.tangential, a.sway_gain, a.sway_limit,
+                                                       a.cfg.sway_feedback_max_angle, was_stopped)
+        if self._sway_stopped:
+            # far beyond what the feedback leaves: a sensor with the wrong sign drives the swing
+            self.counters.sway_angle_trips += not was_stopped
+            self._sway_on = False
+            return v_ref
         self._sway_on = True
         dv = self._dv
         dv[:] = v_ref
-        dv[a.slew] += sway_velocity(sw.tangential, a.sway_gain, a.sway_limit)
+        dv[a.slew] += added
         return dv
 
     def _acceleration(self, sp: SetpointSample | None) -> NDArray[np.float64]:

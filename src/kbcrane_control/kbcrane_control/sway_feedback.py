@@ -14,6 +14,11 @@ damper of ratio zeta = R k_sway / (2 L omega_p), omega_p = sqrt(g / L). A fixed 
 the working radius: bench_sway.py measured R k_sway = C from 1 to 2.5 m/s per rad alike (C = 4
 did worse than none).
 
+A sensor with the wrong sign turns the damper into a driver: in the closed loop the swing then
+grows from 0.02 to 0.45 rad. So the controller stops the feedback for good (until its
+configuration is set again) the first time |phi_t| exceeds ``sway_feedback_max_angle``, far
+above what the feedback leaves (0.028 rad at worst on the benchmark's lists).
+
 The radial angle is not fed back: through the two cylinders (least norm over the tool radius's
 gradient) it made the sway worse in every trial (bench/results.md, 'Hanging payload').
 
@@ -25,9 +30,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-
-import numpy as np
-from numpy.typing import NDArray
 
 #: payload_state's entry the feedback uses (kbcrane_sim publishes [sway_radial, sway_tangential]).
 TANGENTIAL = "sway_tangential"
@@ -42,6 +44,10 @@ SWAY_PARAMS: dict[str, str] = {
         "(payload_state) [1/s]; 0: off; runtime-changeable"
     ),
     "sway_feedback_limit": "beyond the paper: bound of the added slew velocity [rad/s]; runtime-changeable",
+    "sway_feedback_max_angle": (
+        "beyond the paper: a tangential rope angle above this stops the sway feedback until its "
+        "settings are set again (a sensor with the wrong sign) [rad]; runtime-changeable"
+    ),
     "sway_timeout": "payload_state older than this: no sway feedback, WARN while the gain is on [s]",
 }
 
@@ -49,6 +55,8 @@ SWAY_PARAMS: dict[str, str] = {
 #: ten samples of payload_state's 100 Hz.
 DEFAULT_LIMIT = 0.02
 DEFAULT_TIMEOUT = 0.1
+#: ASSUMPTION: twice the worst the feedback leaves on the benchmark's lists (0.028 rad).
+DEFAULT_MAX_ANGLE = 0.06
 
 #: Largest accepted gain [1/s]: R k = 4 m/s per rad at a 6 m radius did worse than none.
 MAX_GAIN = 1.0
@@ -64,12 +72,15 @@ class SwaySample:
     tangential: float
 
 
-def validate_sway(gain: float, limit: float, timeout: float, names: Sequence[str]) -> str | None:
+def validate_sway(gain: float, limit: float, timeout: float, names: Sequence[str],
+                  max_angle: float = DEFAULT_MAX_ANGLE) -> str | None:
     """Why the sway feedback's settings are unusable (naming the parameter), or None."""
     if not (math.isfinite(gain) and 0.0 <= gain <= MAX_GAIN):
         return f"sway_feedback_gain must be finite and in [0, {MAX_GAIN}] 1/s, got {gain}"
     if not (math.isfinite(limit) and limit > 0.0):
         return f"sway_feedback_limit must be finite and > 0 rad/s, got {limit}"
+    if not (math.isfinite(max_angle) and 0.0 < max_angle <= 0.5):
+        return f"sway_feedback_max_angle must be finite and in (0, 0.5] rad, got {max_angle}"
     if not (math.isfinite(timeout) and timeout > 0.0):
         return f"sway_timeout must be finite and > 0 s, got {timeout}"
     if gain > 0.0 and SLEW not in names:
@@ -82,13 +93,9 @@ def sway_velocity(tangential: float, gain: float, limit: float) -> float:
     return min(max(gain * tangential, -limit), limit)
 
 
-def sway_velocity_vector(tangential: float, gain: float, limit: float, slew: int, n: int,
-                         out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-    """:func:`sway_velocity` as the (n,) addition to the actuators' velocity references (only
-    index ``slew`` nonzero)."""
-    if out is None:
-        out = np.zeros(n)
-    else:
-        out[:] = 0.0
-    out[slew] = sway_velocity(tangential, gain, limit)
-    return out
+def sway_feedback_step(tangential: float, gain: float, limit: float, max_angle: float,
+                       stopped: bool) -> tuple[float, bool]:
+    """One rope sample through the feedback: (the added slew velocity [rad/s], stopped). Once
+    |tangential| exceeds ``max_angle`` it is stopped and adds 0 until the caller clears it."""
+    stopped = stopped or abs(tangential) > max_angle
+    return (0.0 if stopped else sway_velocity(tangential, gain, limit)), stopped

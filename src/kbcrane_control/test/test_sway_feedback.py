@@ -87,7 +87,7 @@ def test_run_adds_the_feedback_to_the_slews_feed_forward_only() -> None:
 def test_the_feedback_is_bounded() -> None:
     c = Controller(CFG.replace(sway_feedback_limit=0.005))
     base = Controller(CFG.replace(sway_feedback_gain=0.0)).step(0.0, state(0.0), sp(0.0)).u_raw[0]
-    out = c.step(0.0, state(0.0), sp(0.0), sway=SwaySample(0.0, 1.0))  # a wild sensor
+    out = c.step(0.0, state(0.0), sp(0.0), sway=SwaySample(0.0, 0.05))  # 0.4 * 0.05 = 0.02 > 0.005
     assert out.u_raw[0] == pytest.approx(base + 0.005 * CFG.v_ff_out[0])
 
 
@@ -127,3 +127,28 @@ def test_no_feedback_in_hold_or_neutral() -> None:
     out = c.step(t2, None, None, sway=SwaySample(t2, 0.05))
     assert out.status == Status.NEUTRAL and not c.sway_feedback_active
     assert np.all(out.u == 0.0)
+
+
+def test_an_angle_above_the_maximum_stops_the_feedback_until_a_configuration_is_set() -> None:
+    """A sensor with the wrong sign makes the feedback drive the swing: past
+    sway_feedback_max_angle the controller stops it for good, not only while the angle is large."""
+    c = Controller(CFG)
+    c.step(0.0, state(0.0), sp(0.0), sway=SwaySample(0.0, 0.02))
+    assert c.sway_feedback_active
+    big = CFG.sway_feedback_max_angle + 0.01
+    out = c.step(0.001, state(0.001), sp(0.001), sway=SwaySample(0.001, big))
+    assert out.status == Status.RUN and out.u_raw[0] == 0.0
+    assert c.sway_feedback_stopped and not c.sway_feedback_active
+    out = c.step(0.002, state(0.002), sp(0.002), sway=SwaySample(0.002, 0.01))  # small again
+    assert out.u_raw[0] == 0.0 and c.sway_feedback_stopped
+    assert c.counters.sway_angle_trips == 1 and c.counters.sway_trips == 0
+    assert c.request_config(CFG) is None  # the settings set again: it may run
+    c.step(0.003, state(0.003), sp(0.003), sway=SwaySample(0.003, 0.01))
+    assert c.sway_feedback_active and not c.sway_feedback_stopped
+
+
+@pytest.mark.parametrize("angle", [0.0, -0.1, 0.6, math.inf])
+def test_bad_max_angle_is_named(angle: float) -> None:
+    cfg = CFG.replace(sway_feedback_max_angle=angle)
+    reason = cfg.validate()
+    assert reason is not None and "sway_feedback_max_angle" in reason

@@ -14,7 +14,8 @@ For the closed-loop tests, the benchmarks, and as the reference the tuner's comp
 With the sway feedback on (``sway_feedback_gain`` > 0, issue 18) and a plant with ``sway()``,
 the rope's tangential angle is taken every :data:`SWAY_EVERY` steps (payload_state's 100 Hz)
 and held; the slew's feed-forward velocity gets
-:func:`kbcrane_control.sway_feedback.sway_velocity` of it, as the controller node adds it.
+:func:`kbcrane_control.sway_feedback.sway_feedback_step` of it (bounded, stopped for good above
+``sway_feedback_max_angle``), as the controller node adds it.
 
 The run covers the plan plus ``settle`` seconds of holding the last waypoint. Only running
 figures are kept per copy (max |e|, RMS, saturation, eq 30 via
@@ -41,7 +42,7 @@ from kbcrane_path.planner import Plan, PlannerConfig
 from ..control_law import as_gain_matrix
 from ..control_step import beyond, control_step, control_step_beyond, eq34_of, feed_forward, feed_forward_lead
 from ..controller import ControllerConfig, default_config
-from ..sway_feedback import SLEW, sway_velocity
+from ..sway_feedback import SLEW, sway_feedback_step
 from .objective import C1, C2, ObjectiveAccumulator
 
 if TYPE_CHECKING:
@@ -300,6 +301,7 @@ def run_closed_loop(
     sway_of = getattr(plant, "sway", None) if cfg.sway_feedback else None
     slew = list(cfg.names).index(SLEW) if sway_of is not None else 0
     dv = np.zeros((k, n))  # the sway feedback's velocity addition, held between rope samples
+    stopped = np.zeros(k, dtype=bool)  # the feedback stopped by a rope angle above its maximum
     t0 = time.perf_counter()
     nb = 0
     for b0 in range(0, steps, block):
@@ -323,8 +325,9 @@ def run_closed_loop(
                 if (b0 + j) % SWAY_EVERY == 0:
                     tangential = np.asarray(sway_of()[0])[:, 1]
                     for c in range(k):
-                        dv[c, slew] = sway_velocity(float(tangential[c]), cfg.sway_feedback_gain,
-                                                    cfg.sway_feedback_limit)
+                        dv[c, slew], stopped[c] = sway_feedback_step(
+                            float(tangential[c]), cfg.sway_feedback_gain, cfg.sway_feedback_limit,
+                            cfg.sway_feedback_max_angle, bool(stopped[c]))
                 # eq 29's feed-forward of (v_ref + dv): its v_FF follows the sum's direction,
                 # as in Controller.step
                 v_sum = vel[j] + dv
