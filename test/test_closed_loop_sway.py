@@ -175,26 +175,43 @@ def test_issue_target_quarter_sway_with_the_ff_lead(runs) -> None:
 
 
 @pytest.mark.slow
-def test_preset_meets_the_quarter_at_the_waypoints_within_1_2x_the_plan_time(runs) -> None:
-    """The hanging-load preset (hanging_load.yaml: spacing, ff_lead, the sway feedback): the
-    worst sway at the waypoints at most a quarter of the paper's and every plan at most 1.2x
-    the paper's. Measured on these lists: 0.23 of the paper's worst at the waypoints, plans
-    1.02-1.14x."""
-    assert _worst(runs, "preset", "at_waypoints") <= 0.25 * _worst(runs, "paper", "at_waypoints")
+def test_issue_target_with_the_preset_quarter_sway_within_1_2x_the_plan_time(runs) -> None:
+    """Issue #18's targets at once with the hanging-load preset (hanging_load.yaml:
+    spacing+zv_booms, ff_lead, the sway feedback): the worst sway at the waypoints and after the
+    goal at most a quarter of the paper's, every plan at most 1.2x the paper's. Measured on
+    these lists: 0.17 and 0.13 of the paper's worst, plans 1.02-1.17x. On other lists it is
+    near the quarter, not always under it (test_preset_on_another_draw)."""
+    for key in ("at_waypoints", "after_goal"):
+        assert _worst(runs, "preset", key) <= 0.25 * _worst(runs, "paper", key), key
     for r in runs:
         assert r["preset"]["duration"] <= 1.2 * r["paper"]["duration"]
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "known: issue #18's after-the-goal target with its plan-time target: the preset leaves "
-    "0.29 of the paper's worst after the goal (0.020 rad), on the list of short segments, "
-    "nearly all radial (the sway feedback damps the tangential swing to 0.004 rad; the radial "
-    "one only the cylinders could damp: feedback through them at constant height helped only "
-    "against the load (-0.5 m/s per rad: 0.012 rad) and grew the swing at -1 and -1.5); zvd with ff_lead meets it (0.19) at 1.25x mean, 1.68x "
-    "on that list; README 'Hanging payload'"))
-def test_issue_target_preset_quarter_after_the_goal(runs) -> None:
-    assert _worst(runs, "preset", "after_goal") <= 0.25 * _worst(runs, "paper", "after_goal")
+    "known: the preset's quarter does not hold on every draw: seed 7's list 2 leaves 0.27 of "
+    "the paper's sway at the waypoints (seed 7's six lists: 0.30; seed 29's: 0.27, and 0.27 "
+    "after the goal), radial: "
+    "the booms' ZV cancels their actuator-space ramps, not the tool's radial acceleration from "
+    "the linkage's curvature (v^2 terms) on large boom moves (a linear pendulum on the planned "
+    "tool motion keeps 0.028 rad there; zvd 0.009); zvd or spacing+zv meet it at up to 1.30x / "
+    "1.27x; README 'Hanging payload'"))
+def test_preset_on_another_draw(setup) -> None:
+    """The worst list of another draw (seed 7, list 2: the paper's worst sway at the waypoints
+    of that draw is this list's) against the quarter."""
+    sim_params, paper = setup
+    preset_path = dataclasses.replace(
+        PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET])), rope_length=ROPE)
+    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
+    start, wps = random_lists(paper, LISTS, 3, 7)[2]
+    at_wp = {}
+    for name, cfg, ctrl in (("paper", paper, None), ("preset", preset_path, preset)):
+        plan = plan_waypoints(start, wps, cfg)
+        rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
+        run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
+        at_wp[name] = sway_figures(rec, plan.segment_times, plan.duration)[0]
+    print(at_wp)
+    assert at_wp["preset"] <= 0.25 * at_wp["paper"]
 
 
 class FlippedSensor(SwayRecorder):

@@ -7,11 +7,11 @@
 #   ROS-free: load_with_overrides(node_name, None, ["hanging_load.yaml"])  (kbcrane_base.params_file)
 #
 # It turns on, beyond the paper:
-#   - the path generator's sway_suppression with sway_method spacing: each actuator's slow-down
-#     a whole number of pendulum periods after its speed-up, the least added time (1.05x mean,
-#     1.14x at most on the benchmark's lists);
-#   - the controller's acceleration feed-forward lead (issue 17's ff_lead): the slew follows a
-#     segment's start instead of being held back by its counterbalance valves;
+#   - the path generator's sway_suppression with sway_method spacing+zv_booms: the slew's
+#     slow-down a whole number of pendulum periods after its speed-up, the booms' trapezoids
+#     ZV-shaped within the same segment time (1.06x mean, 1.17x at most on the benchmark's lists);
+#   - the controller's acceleration feed-forward lead (issue 17's ff_lead): the slew and the
+#     booms follow a segment's start instead of being held back by their counterbalance valves;
 #   - the controller's sway feedback: the slew follows the load's tangential swing, which damps
 #     it (needs payload_state: the sim publishes it with a rope; on the real crane a sensor on
 #     the hook, src/kbcrane_hw/README.md).
@@ -21,15 +21,17 @@
 /**/kbcrane_path_node:
   ros__parameters:
     sway_suppression: true
-    sway_method: spacing
+    sway_method: spacing+zv_booms
 
 /**/kbcrane_control_node:
   ros__parameters:
-    # Acceleration feed-forward lead [s]: eq 29's v_ref becomes v_ref + tau * a_ref.
-    ff_lead: [0.45, 0.05, 0.05]
-    # Slew velocity added per rad of the rope's tangential angle [1/s]: R k = 1.0-2.5 m/s per
+    # Acceleration feed-forward lead [s]: eq 29's v_ref becomes v_ref + tau * a_ref. The booms'
+    # 0.3 s (issue 17's preset: 0.05) halved the radial swing a segment's start leaves.
+    ff_lead: [0.45, 0.3, 0.3]
+    # Slew velocity added per rad of the rope's tangential angle [1/s]: R k = 0.8-1.9 m/s per
     # rad over the working radius R of 2.6-6.2 m (damping ratio R k / (2 L omega_p) about
-    # 0.1-0.2 on a 3 m rope).
-    sway_feedback_gain: 0.4
+    # 0.07-0.17 on a 3 m rope). Measured flat from 0.25 to 0.35; 0.5 (R k up to 3.1) did worse
+    # than none on two of the six lists.
+    sway_feedback_gain: 0.3
     # Bound of the added slew velocity [rad/s]: a fifth of the slew's top speed (Table 2).
     sway_feedback_limit: 0.02

@@ -96,8 +96,9 @@
     sway_suppression: false
     # How: zvd (default: ZVD shaper, +1 pendulum period per segment), zv (+1/2 period), ramps
     # (ramps of whole periods), ramps+zv, spacing (each actuator's ramps whole periods apart: the
-    # least added time, the most sway left), spacing+zv; measured in the closed loop: README
-    # 'Hanging payload'.
+    # least added time, the most sway left), spacing+zv, spacing+zv_booms (spacing on the slew,
+    # zv on the booms within the same time: hanging_load.yaml's); measured in the closed loop:
+    # README 'Hanging payload'.
     sway_method: zvd
     # Optional pump-flow budget (beyond the paper): 0 disables it.
     # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.

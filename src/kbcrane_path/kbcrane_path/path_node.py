@@ -85,7 +85,7 @@ PARAMS: dict[str, str] = {
                    "(a winch), taking effect at the next goal",
     "sway_suppression": "plan segments that leave a pendulum of rope_length no residual sway (default false = "
                         "the paper); may change at run time, taking effect at the next goal",
-    "sway_method": "how sway_suppression shapes segments: zvd (default), zv, ramps, ramps+zv, spacing, spacing+zv (kbcrane_path.planner); "
+    "sway_method": "how sway_suppression shapes segments: zvd (default), zv, ramps, ramps+zv, spacing, spacing+zv, spacing+zv_booms (kbcrane_path.planner); "
                    "may change at run time, taking effect at the next goal",
     **REALTIME_PARAMS,
 }

@@ -53,6 +53,16 @@ pendulum no residual swing leaves none in sum. ``sway_method`` picks how:
   cancels between the segment's two ends, so whatever differs between them is left over
   (measured: the slew's held-back start is not the mirror of its stop; bench/results.md).
 - ``spacing+zv``: both (a double zero).
+- ``spacing+zv_booms``: the slew (the actuator named ``slew``: the tool's tangential motion) by
+  ``spacing``; every other actuator (the boom cylinders: the tool's radial and vertical motion)
+  by its own eq 22-25 trapezoid in T~ - T_p / 2, convolved with the ZV shaper, so it ends with
+  the slew at T~ (eq 24 still holds: one segment time). Why: ``spacing`` cancels a ramp's swing
+  against the other ramp's, and the tool's radial response to a cylinder's velocity (the
+  linkage's Jacobian) differs between a segment's two ends, so a boom's two swings do not cancel
+  (a linear pendulum driven by the planned tool motion keeps 0.026 rad radial after a list of
+  short segments; bench/results.md); ZV cancels each ramp within T_p / 2. The slew's gain, the
+  tool's radius, changes far less, and its tangential rest the controller's sway feedback damps.
+  Adds T_p / 2 only where a boom, not the slew, limits the segment.
 
 Every method keeps eq 24's synchronization (all actuators share one segment time and one
 shaper), v_max and a_max (a shaper's output is a convex combination of time-shifted copies of a
@@ -99,7 +109,10 @@ DEFAULT_MAX_WAYPOINTS = 10_000
 GRAVITY = 9.81
 
 #: The ways sway_suppression can shape segments (module docstring); the first is the default.
-SWAY_METHODS = ("zvd", "zv", "ramps", "ramps+zv", "spacing", "spacing+zv")
+SWAY_METHODS = ("zvd", "zv", "ramps", "ramps+zv", "spacing", "spacing+zv", "spacing+zv_booms")
+
+#: The actuator ``spacing+zv_booms`` plans by spacing (the others it shapes by ZV).
+SLEW = "slew"
 
 
 def pendulum_period(rope_length: float, gravity: float = GRAVITY) -> float:
@@ -213,6 +226,9 @@ class PlannerConfig:
             return f"sway_suppression must be true or false, got {self.sway_suppression!r}"
         if self.sway_method not in SWAY_METHODS:
             return f"sway_method must be one of {', '.join(SWAY_METHODS)}, got {self.sway_method!r}"
+        if self.sway_method == "spacing+zv_booms" and SLEW not in self.limits.names:
+            return (f"sway_method spacing+zv_booms needs an actuator named '{SLEW}', the actuators are "
+                    f"{list(self.limits.names)}")
         if self.pump_flow_max > 0 and not self.has_areas:
             return "pump_flow_max > 0 needs area_out and area_in (one value per actuator each)"
         return None
@@ -322,6 +338,7 @@ class Plan:
         "start",
         "stopped_in_segment",
         "_shaper",
+        "_shaper_per_actuator",
         "sway_period",
         "unsuppressed_duration",
     )
@@ -340,13 +357,16 @@ class Plan:
         min_times: np.ndarray | None = None,
         sway_period: float = 0.0,
         unsuppressed_duration: float | None = None,
-        shaper: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
+        shaper: tuple[tuple[float, ...], tuple[Any, ...]] | None = None,
     ) -> None:
         self.kind = kind
         #: Per-segment input shaper (impulse times [s] from 0, amplitudes summing to 1), or None:
         #: each segment's profile of the table is convolved with it, and ``segment_times``
-        #: already include its length (the last impulse time).
+        #: already include its length (the last impulse time). An amplitude may be one number
+        #: per actuator (a tuple of N): ``spacing+zv_booms`` gives the slew 1, 0 and the booms
+        #: 1/2, 1/2, the slew's row lasting the whole segment time.
         self._shaper = shaper
+        self._shaper_per_actuator = shaper is not None and isinstance(shaper[1][0], (tuple, list, np.ndarray))
         self._table = _frozen(table)
         self.n = int(table.shape[1])
         self.segment_times = _frozen(np.asarray(segment_times, dtype=float))
@@ -478,12 +498,16 @@ class Plan:
         k = self.segment_at(t)
         tau = t - self._starts_list[k]  # type: ignore[index]
         times, amps = self._shaper  # type: ignore[misc]
+        per_actuator = self._shaper_per_actuator
         for i, r in enumerate(self._rows(k)):
             x = v = 0.0
             for tj, aj in zip(times, amps):
+                a = aj[i] if per_actuator else aj  # type: ignore[index]
+                if a == 0.0:
+                    continue
                 xj, vj = self._row_at(r, tau - tj)
-                x += aj * xj
-                v += aj * vj
+                x += a * xj
+                v += a * vj
             pos_out[i] = x
             vel_out[i] = v
         return k
@@ -574,6 +598,7 @@ class Plan:
         pos = np.zeros(g.shape[:2])
         vel = np.zeros(g.shape[:2])
         for tj, aj in zip(*self._shaper):  # type: ignore[misc]
+            aj = np.asarray(aj, dtype=float)  # a number, or one per actuator (N,)
             tau = np.maximum((t - starts[k] - tj)[:, None], 0.0)
             rem = t3 - tau
             ph3 = tau >= t2
@@ -797,6 +822,65 @@ def sway_free_spacing(
     return t_hat, t_common, tr_hat
 
 
+def spacing_slew_zv_booms(
+    dx: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, period: float, slew: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Segment times and ramps for ``spacing+zv_booms`` (module docstring): the slew (column
+    ``slew``) by :func:`sway_free_spacing`'s options over the whole segment time S; every other
+    actuator by its eq 22-23 trapezoid in S - T_p / 2, to be convolved with the ZV shaper.
+
+    S is the least time at or above every boom's T^_i (eq 22) + T_p / 2 at which the slew has an
+    option (a spacing or whole-period ramps).
+
+    :param dx: distances of eq 19 (M, N); ``v_max``, ``a_max`` the limits (eq 9, 17) (M, N).
+    :param period: pendulum period T_p [s], > 0.
+    :param slew: the slew's column.
+    :returns: ``(T^ (M, N), S - T_p / 2 (M,), T^_r (M, N))`` in the booms' time (the slew's row
+        lasts T_p / 2 longer): each actuator's own least time, the booms' row time, each
+        actuator's ramp (0 where it stays).
+    """
+    half = 0.5 * period  # the ZV shaper's length
+    moving = dx > 0
+    t_hat, tr_hat, _ = segment_timing(dx, v_max, a_max)  # eqs 20-23, the booms' trapezoids
+    t_hat = np.where(moving, t_hat, 0.0)
+    boom = np.ones(dx.shape[1], dtype=bool)
+    boom[slew] = False
+    lower = np.where(moving[:, boom].any(axis=1), t_hat[:, boom].max(axis=1, initial=0.0) + half, 0.0)  # (M,)
+    d, v, a = dx[:, slew:slew + 1], v_max[:, slew:slew + 1], a_max[:, slew:slew + 1]  # (M, 1)
+    s_moving = moving[:, slew]
+    t_ramps = np.where(s_moving, sway_free_timing(d, v, a, period)[0][:, 0], 0.0)  # (M,)
+    k_hi = int(min(1000, max(1, np.ceil(max(t_ramps.max(initial=0.0), lower.max(initial=0.0)) / period))))
+    spacing = period * np.arange(1, k_hi + 1, dtype=float)
+    least = _spacing_least_times(d, v, a, spacing)[:, 0, :]  # (M, K)
+    own = np.minimum(t_ramps, least.min(axis=1, initial=np.inf))  # the slew's least time
+    m = dx.shape[0]
+    # S: the least candidate (the lower bound, or a left end of one of the slew's options) at or
+    # above both bounds that the slew fits; a block of segments at a time (as sway_free_spacing).
+    cand = np.concatenate([lower[:, None], t_ramps[:, None], least], axis=1)  # (M, C)
+    floor = np.maximum(lower, np.where(s_moving, own, 0.0))[:, None]
+    cand = np.where(cand >= floor * (1.0 - 1e-12), cand, np.inf)
+    seg = np.where(s_moving, np.inf, lower)
+    block = max(1, _SPACING_TEST_SIZE // (cand.shape[1] * spacing.size))
+    for i in range(0, m, block):
+        sl = slice(i, i + block)
+        t = cand[sl, :, None]  # (B, C, 1)
+        fits = (_at_most(t_ramps[sl, None], t[..., 0]) | _spacing_fits(least[sl, None], spacing, t).any(axis=2))
+        fits &= np.isfinite(cand[sl])
+        seg[sl] = np.where(s_moving[sl], np.where(fits, cand[sl], np.inf).min(axis=1), seg[sl])
+    # the slew's ramp at S: the gentlest of its options there (as sway_free_spacing)
+    sc = seg[:, None]
+    r_spacing = np.where(_spacing_fits(least, spacing, sc), sc - spacing, np.nan)  # (M, K)
+    r_ramps = sway_free_ramps(d, v, a, period, seg)[:, 0]
+    options = np.concatenate([r_spacing, np.where(r_ramps > 0, r_ramps, np.nan)[:, None]], axis=1)
+    gentleness = np.where(np.isnan(options), -np.inf, options * (sc - options))
+    best = np.take_along_axis(options, gentleness.argmax(axis=1)[:, None], axis=1)[:, 0]
+    tr_hat = np.where(moving, tr_hat, 0.0)
+    tr_hat[:, slew] = np.where(s_moving, np.minimum(best, 0.5 * seg), 0.0)
+    t_hat[:, slew] = np.where(s_moving, own - half, 0.0)
+    booms_time = np.where(moving.any(axis=1), seg - half, 0.0)
+    return t_hat, booms_time, tr_hat
+
+
 def plan_waypoints(
     start: Sequence[float] | np.ndarray,
     waypoints: Any,
@@ -832,9 +916,17 @@ def plan_waypoints(
         if cfg.sway_method.startswith("ramps"):
             t_hat, t_common = sway_free_timing(dx, v, a, period)
             tr_hat = sway_free_ramps(dx, v, a, period, t_common)
+        elif cfg.sway_method == "spacing+zv_booms":
+            slew = cfg.limits.names.index(SLEW)
+            t_hat, t_common, tr_hat = spacing_slew_zv_booms(dx, v, a, period, slew)
         elif cfg.sway_method.startswith("spacing"):
             t_hat, t_common, tr_hat = sway_free_spacing(dx, v, a, period)
-        if cfg.sway_method in ("zv", "ramps+zv", "spacing+zv"):
+        if cfg.sway_method == "spacing+zv_booms":
+            # per actuator: the slew 1, 0 (its spacing profile over the whole segment), the booms 1/2, 1/2
+            zt, za = zv_shaper(period)
+            booms = [0.0 if i == slew else 1.0 for i in range(n)]
+            shaper = (zt, (tuple(1.0 - b + b * za[0] for b in booms), tuple(b * za[1] for b in booms)))
+        elif cfg.sway_method in ("zv", "ramps+zv", "spacing+zv"):
             shaper = zv_shaper(period)
         elif cfg.sway_method == "zvd":
             shaper = zvd_shaper(period)
@@ -842,8 +934,13 @@ def plan_waypoints(
     if cfg.budget_enabled and area is not None:
         t_common = stretch_for_budget(t_common, dx, tr_hat, area, cfg.pump_flow_max)
     moving = dx > 0
+    # Each actuator's row lasts the segment's unshaped time; with spacing+zv_booms the slew's
+    # lasts the whole segment (its shaper amplitudes are 1, 0).
+    row_time = np.repeat(t_common[:, None], n, axis=1)
+    if cfg.sway_method == "spacing+zv_booms" and period > 0.0:
+        row_time[:, slew] = np.where(t_common > 0.0, t_common + shaper[0][-1], 0.0)  # type: ignore[index]
     # eq 25; dx = 0 gives v^ = 0 (the 0/0 of an all-still segment included).
-    denom = np.where(moving, t_common[:, None] - tr_hat, 1.0)
+    denom = np.where(moving, row_time - tr_hat, 1.0)
     v_hat = np.where(moving, dx / denom, 0.0)
     # Mathematically v^ <= v_max and v^ / T^_r <= a_max; clip the last-ulp excess of rounding.
     v_hat = np.minimum(v_hat, np.minimum(v, a * tr_hat))
@@ -859,8 +956,8 @@ def plan_waypoints(
     table[:, :, _A1] = acc
     table[:, :, _A3] = acc
     table[:, :, _T1] = ramp
-    table[:, :, _T2] = t_common[:, None] - ramp
-    table[:, :, _T3] = t_common[:, None]
+    table[:, :, _T2] = row_time - ramp
+    table[:, :, _T3] = row_time
     table[:, :, _D3] = 0.5 * v_hat * ramp
     flow = None if area is None else peak_flow(v_hat, area)
     seg_times = t_common if shaper is None else t_common + shaper[0][-1]

@@ -139,7 +139,7 @@ def test_added_time_per_segment(paper, method) -> None:
     added = plan.segment_times - ref.segment_times
     print(f"{method}: demo path {ref.duration:.2f} s -> {plan.duration:.2f} s ({plan.duration / ref.duration:.3f}x)")
     shaper = {"zvd": period, "zv": 0.5 * period, "ramps": 0.0, "ramps+zv": 0.5 * period, "spacing": 0.0,
-              "spacing+zv": 0.5 * period}[method]
+              "spacing+zv": 0.5 * period, "spacing+zv_booms": 0.0}[method]
     timed = method.startswith(("ramps", "spacing"))
     assert np.all(added >= shaper - 1e-9)
     assert np.all(added <= shaper + (2.0 * period if timed else 0.0) + 1e-9)
@@ -221,3 +221,45 @@ def test_spacing_in_blocks_of_segments_is_the_same_plan(paper, monkeypatch) -> N
     blocks = plan_waypoints(start, wps, cfg)
     np.testing.assert_array_equal(blocks.segment_times, whole.segment_times)
     np.testing.assert_array_equal(blocks.ramp_times, whole.ramp_times)
+
+
+def _gain_drift_residual(v: np.ndarray, omega: float, drift: float) -> np.ndarray:
+    """:func:`_residual` of the tool's motion when an actuator's gain to the tool (the
+    linkage's Jacobian) changes by ``drift`` (relative) linearly over the segment."""
+    ramp = 1.0 + drift * np.linspace(0.0, 1.0, v.shape[0])[:, None]
+    return _residual(v * ramp, omega)
+
+
+def test_spacing_zv_booms_cancels_each_booms_ramp_where_spacing_does_not(paper) -> None:
+    """Why spacing+zv_booms: spacing cancels a ramp's swing against the other ramp's, so a
+    Jacobian that differs between the segment's ends leaves a swing; ZV on the booms cancels
+    each ramp within T_p / 2. A boom move with its gain 30 % higher at the end: spacing leaves
+    a residual of the order of the drift, spacing+zv_booms nearly none; the slew (not shaped)
+    keeps spacing's profile, and both leave the undrifted pendulum still."""
+    rope = 3.0
+    omega = 2.0 * math.pi / pendulum_period(rope)
+    start = np.array([0.0, 1.40, 1.30])
+    wp = np.array([[0.3, 1.52, 1.45]])
+    plans = {m: plan_waypoints(start, wp, _suppressed(paper, rope, m)) for m in ("spacing", "spacing+zv_booms")}
+    res = {}
+    for m, plan in plans.items():
+        _, v = plan.sample_many(np.arange(0.0, plan.duration, DT))
+        a = plan.segment_acceleration[0]
+        assert np.all(_residual(v, omega) <= 0.01 * a / omega + 1e-9), m
+        res[m] = _gain_drift_residual(v, omega, 0.3) / (a / omega)
+    print(res)
+    assert np.all(res["spacing"][1:] > 0.05)  # the booms: a swing of the order of the drift
+    assert np.all(res["spacing+zv_booms"][1:] < 0.35 * res["spacing"][1:])  # measured 0.25, 0.06
+    # the slew's row is spacing's (the same velocity profile over the segment's first T~)
+    sp, zb = plans["spacing"], plans["spacing+zv_booms"]
+    assert zb.duration >= sp.duration - 1e-9
+    ts = np.arange(0.0, sp.duration, 0.01)
+    if zb.duration == pytest.approx(sp.duration):
+        np.testing.assert_allclose(zb.sample_many(ts)[1][:, 0], sp.sample_many(ts)[1][:, 0], atol=1e-12)
+
+
+def test_spacing_zv_booms_needs_a_slew(paper) -> None:
+    limits = dataclasses.replace(paper.limits, names=("swing", "main", "knuckle"))
+    with pytest.raises(ConfigError, match="needs an actuator named 'slew'"):
+        dataclasses.replace(paper, limits=limits, rope_length=3.0, sway_suppression=True, sway_method="spacing+zv_booms")
+
