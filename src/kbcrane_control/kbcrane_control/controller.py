@@ -486,7 +486,7 @@ class Controller:
         :param sway: the newest rope angles the caller has (payload_state; None before the first
             or without a sensor). Used only in RUN with ``sway_feedback_gain`` > 0 and when not
             older than ``sway_timeout``: the slew's feed-forward velocity gets
-            :func:`~kbcrane_control.sway_feedback.sway_velocity` (out.v_ref stays the setpoint's).
+            :func:`~kbcrane_control.sway_feedback.sway_feedback_step` (out.v_ref stays the setpoint's).
         """
         pending = self._pending
         if pending is not None:

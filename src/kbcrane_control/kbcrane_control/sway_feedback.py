@@ -20,8 +20,10 @@ grows from 0.02 to 0.45 rad. So the controller stops the feedback for good (unti
 configuration is set again) the first time |phi_t| exceeds ``sway_feedback_max_angle``, far
 above what the feedback leaves (0.028 rad at worst on the benchmark's lists).
 
-The radial angle is not fed back: through the two cylinders (least norm over the tool radius's
-gradient) it made the sway worse in every trial (bench/results.md, 'Hanging payload').
+The radial angle is not fed back: through the two cylinders it made the sway worse with the
+physical sign, helped with the other at one gain and grew the swing at twice that gain (the
+cylinders' response at the pendulum's frequency lags by more than a quarter period): no margin
+to build on (bench/results.md, 'Hanging payload').
 
 Pure numpy; imports neither rclpy nor messages.
 """

@@ -350,6 +350,15 @@ def test_sway_feedback_follows_payload_state_and_drops_it_when_stale(launch: Any
         assert values["sway_feedback_active"] == "False" and int(values["sway_feedback_trips"]) == 1
         sending.set()  # back: the feedback resumes
         assert g.poll_until(lambda c: np.allclose(c.u_raw, with_sway, atol=1e-9), 5.0)
+        # the gain is runtime-changeable (one number): 0 turns the feedback off
+        client = test_node.node.create_client(SetParameters, f"{NS}/kbcrane_control_node/set_parameters")
+        req = SetParameters.Request()
+        req.parameters.append(ParameterMsg(name="sway_feedback_gain", value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=0.0)))
+        results = test_node.call(client, req).results
+        assert results[0].successful, results[0].reason
+        g.commands.clear()
+        assert g.poll_until(lambda c: c.state == RUN and np.allclose(c.u_raw, plain, atol=1e-9), 5.0)
     finally:
         stop.set()
         sender.join(2.0)
