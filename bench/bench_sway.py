@@ -171,9 +171,10 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
 
 
 def plot_demo(sim: CraneSim, paper: PlannerConfig, suppressed: PlannerConfig, name: str, period: float,
-              settle: float, path: str) -> None:
-    """The demo path through the closed loop with the paper's segments and with ``suppressed``:
-    the rope's radial and tangential angle over time, the moving spans shaded."""
+              settle: float, path: str, ctrl: ControllerConfig | None = None,
+              ref_ctrl: ControllerConfig | None = None) -> None:
+    """The demo path through the closed loop with the paper's segments (and ``ref_ctrl``) and
+    with ``suppressed`` (and ``ctrl``): the rope's radial and tangential angle over time."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -183,10 +184,11 @@ def plot_demo(sim: CraneSim, paper: PlannerConfig, suppressed: PlannerConfig, na
 
     demo = load_demo_path()
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 5.5))
-    for label, cfg, color in (("paper (eqs 18-28)", paper, "tab:red"), (f"sway_suppression ({name})", suppressed, "tab:blue")):
+    runs = (("paper (eqs 18-28)", paper, ref_ctrl, "tab:red"), (f"sway_suppression ({name})", suppressed, ctrl, "tab:blue"))
+    for label, cfg, controller, color in runs:
         plan = plan_waypoints(demo.start, demo.waypoints, cfg)
         tr: dict = {}
-        r = closed_loop(sim, plan, np.asarray(demo.start, dtype=float), settle, period, tr)
+        r = closed_loop(sim, plan, np.asarray(demo.start, dtype=float), settle, period, tr, ctrl=controller)
         for j, ax in enumerate(axes):
             ax.plot(tr["t"], np.degrees(tr["angle"][:, j]), color=color, lw=0.8,
                     label=f"{label}: {plan.duration:.0f} s, at waypoints <= {np.degrees(r['sway_at_waypoints']):.2f} deg")
@@ -281,7 +283,7 @@ def main() -> None:
     print(json.dumps({"meta": meta, **out}, indent=1))
     if args.plot:
         plot_demo(sim, paper, shipped(methods[1]) if methods[1] not in ("scurve", "ramps+ma") else paper,
-                  methods[1], period, args.settle, args.plot)
+                  methods[1], period, args.settle, args.plot, ctrl=ctrl, ref_ctrl=ref_ctrl)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"meta": meta, **out}, f, indent=1)
