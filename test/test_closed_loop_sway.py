@@ -17,8 +17,6 @@ import pytest
 
 pytest.importorskip("kbcrane_sim.plant")
 
-from pathlib import Path
-
 from kbcrane_base.params_file import load_node_params, load_with_overrides
 from kbcrane_control.controller import ControllerConfig
 from kbcrane_control.tuning.closed_loop import run_closed_loop
@@ -28,9 +26,7 @@ from kbcrane_sim.plant import CraneSim, SimParams
 ROPE = 3.0  #: [m]
 PAYLOAD = 200.0  #: [kg]
 SETTLE = 8.0  #: [s] after the plan's end, > 2 pendulum periods
-#: The controller's acceleration feed-forward lead only (issue 17's ff_lead, off by default).
-FF_LEAD_FILE = Path(__file__).resolve().parents[1] / "bench" / "sway_ff_lead.yaml"
-#: The hanging-load preset beside the crane file: spacing, ff_lead and the sway feedback.
+#: The hanging-load preset beside the crane file: spacing+zv_booms, ff_lead and the sway feedback.
 PRESET = "hanging_load.yaml"
 
 
@@ -113,13 +109,13 @@ LISTS = 6  #: random waypoint lists, 3 waypoints each (seed 18; bench/bench_sway
 
 @pytest.fixture(scope="module")
 def runs(setup) -> list[dict]:
-    """Per list: the paper's plan and the suppressed one (the crane file's sway_method), each
-    through the closed loop with the paper's controller, and the suppressed one with the
-    controller's ff_lead (``lead``), and the hanging-load preset (``preset``: its planner and
-    controller): plan time, sway at the waypoints and after the goal, max |e|."""
+    """Per list: the paper's plan and the suppressed one (the crane file's sway_method, zvd),
+    each through the closed loop with the paper's controller, and the hanging-load preset
+    (``preset``: its planner and controller): plan time, sway at the waypoints and after the
+    goal, max |e|. (zvd with the controller's ff_lead alone, 0.24 / 0.19 of the paper's at
+    1.25x / 1.68x, is bench_sway's, README 'Hanging payload'.)"""
     sim_params, paper = setup
     suppressed = dataclasses.replace(paper, rope_length=ROPE, sway_suppression=True)
-    lead = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [FF_LEAD_FILE]))
     preset_path = PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET]))
     preset_path = dataclasses.replace(preset_path, rope_length=ROPE)
     preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
@@ -127,8 +123,7 @@ def runs(setup) -> list[dict]:
     out = []
     for start, wps in random_lists(paper, LISTS, 3, 18):
         row = {}
-        for name, cfg, ctrl in (("paper", paper, None), ("suppressed", suppressed, None), ("lead", suppressed, lead),
-                                ("preset", preset_path, preset)):
+        for name, cfg, ctrl in (("paper", paper, None), ("suppressed", suppressed, None), ("preset", preset_path, preset)):
             plan = plan_waypoints(start, wps, cfg)
             rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
             r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
@@ -145,10 +140,10 @@ def _worst(runs: list[dict], name: str, key: str) -> float:
     return max(r[name][key] for r in runs)
 
 
-@pytest.mark.slow  # 6 lists x 4 runs of 15-90 s each at 1 kHz: about 45 s
+@pytest.mark.slow  # 6 lists x 3 runs of 15-90 s each at 1 kHz: about 35 s
 def test_tracking_within_the_papers_bounds_with_a_hanging_load(runs) -> None:
     for r in runs:
-        for name in ("paper", "suppressed", "lead", "preset"):
+        for name in ("paper", "suppressed", "preset"):
             e = r[name]["max_abs_e"]
             assert e[0] < 0.04, f"{name}: slew (paper Fig 15 bound)"
             assert np.all(e[1:] < 0.01), f"{name}: cylinders (paper Fig 15 bound)"
@@ -162,16 +157,6 @@ def test_sway_suppression_reduces_the_residual_sway(runs) -> None:
         assert _worst(runs, "suppressed", key) <= 0.4 * _worst(runs, "paper", key), key
     for r in runs:
         assert r["suppressed"]["after_goal"] < r["paper"]["after_goal"] or r["paper"]["after_goal"] < 0.01
-
-
-@pytest.mark.slow
-def test_issue_target_quarter_sway_with_the_ff_lead(runs) -> None:
-    """Issue #18's sway target against the paper's method (its segments and controller): zvd
-    with the controller's ff_lead (bench/sway_ff_lead.yaml). Measured on these lists: 0.24 of
-    the paper's worst at the waypoints, 0.19 after the goal (the lead makes the slew follow the
-    shaped start its counterbalance valves otherwise hold back ~0.8 s)."""
-    for key in ("at_waypoints", "after_goal"):
-        assert _worst(runs, "lead", key) <= 0.25 * _worst(runs, "paper", key), key
 
 
 @pytest.mark.slow

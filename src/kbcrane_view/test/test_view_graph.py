@@ -160,9 +160,15 @@ def test_page_in_a_browser_follows_the_crane_and_stop_stops_the_goal(ros_isolate
             # position (the sim's actuator_state) and status (the path node's path_status, taken
             # every few frames) come from different publishers, each matched when discovery gets
             # to it: the page shows '-' for the status until the path node's first one arrives
+            t_wait = time.monotonic()
+            position_after = None
             while ((page_slew() is None or text("status") == "-") and time.monotonic() < end
                    and graph.all_alive()):
+                if position_after is None and page_slew() is not None:
+                    position_after = time.monotonic() - t_wait
                 crane.spin_for(0.2)
+            # printed for a failure's report: a fresh-clone suite run took 15-30 s here
+            print(f"page: position after {position_after} s, status after {time.monotonic() - t_wait:.2f} s")
             assert page_slew() is not None, "the page shows no position:\n" + graph.logs() + view.log_text()
             assert text("status") == "IDLE", text("status") + "\n" + view.log_text()
             crane.spin_for(1.0)  # the controller locks onto the hold setpoint
