@@ -30,8 +30,8 @@
     ff_lead: [0.45, 0.3, 0.3]
     # Slew velocity added per rad of the rope's tangential angle [1/s]: R k = 0.8-1.9 m/s per
     # rad over the working radius R of 2.6-6.2 m (damping ratio R k / (2 L omega_p) about
-    # 0.07-0.17 on a 3 m rope). Measured flat from 0.25 to 0.35; 0.5 (R k up to 3.1) did worse
-    # than none on two of the six lists.
+    # 0.07-0.17 on a 3 m rope). Measured flat from 0.25 to 0.35; 0.5 (R k up to 3.1) left 0.46
+    # of the paper's sway where 0.4 left 0.25 (none: 0.81).
     sway_feedback_gain: 0.3
     # Bound of the added slew velocity [rad/s]: a fifth of the slew's top speed (Table 2).
     sway_feedback_limit: 0.02

@@ -141,7 +141,6 @@ class ControlNode(Node):
         self._state: StateSample | None = None
         self._setpoint: SetpointSample | None = None
         self._sway: SwaySample | None = None
-        self._sway_index: tuple[list[str], int] | None = None  # payload_state's names -> tangential entry
         self.bad_sway_msgs = 0
         self._state_stamp_ns = 0  # header stamp of the state in use (system clock)
         self._index: np.ndarray | None = None  # JointState order -> configured order
@@ -266,13 +265,11 @@ class ControlNode(Node):
         except CdrError:
             self.bad_sway_msgs += 1
             return
-        if self._sway_index is None or self._sway_index[0] != names:
-            self._sway_index = (list(names), list(names).index(TANGENTIAL) if TANGENTIAL in names else -1)
-        i = self._sway_index[1]
-        if i < 0 or len(position) != len(names):
+        if TANGENTIAL not in names or len(position) != len(names):
             self.bad_sway_msgs += 1  # no sway_tangential entry: the feedback treats it as missing
             return
-        self._sway = SwaySample(received=now - self._age(now_sys, rx_ns), tangential=float(position[i]))
+        tangential = float(position[list(names).index(TANGENTIAL)])
+        self._sway = SwaySample(received=now - self._age(now_sys, rx_ns), tangential=tangential)
 
     def _take_setpoint(self, data: bytes, rx_ns: int, now: float, now_sys: int) -> None:
         try:

@@ -347,8 +347,8 @@ class WatchdogCounters:
 class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
-    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "k_p", "lead", "n", "slew", "sway_gain",
-                 "sway_limit", "tol", "u_minus", "u_plus", "v_ff_in", "v_ff_out", "zeros")
+    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "k_p", "lead", "n", "slew", "tol", "u_minus",
+                 "u_plus", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -370,9 +370,7 @@ class _Arrays:
         self.adapt = np.array(cfg.deadband_adapt_rate, dtype=float)
         self.adapt_max = np.array(cfg.deadband_adapt_max, dtype=float)
         self.lead = np.array(cfg.ff_lead, dtype=float)
-        # Sway feedback (issue 18): the slew's index, the gain and the bound.
-        self.sway_gain = cfg.sway_feedback_gain
-        self.sway_limit = cfg.sway_feedback_limit
+        # Sway feedback (issue 18): the slew's index.
         self.slew = list(cfg.names).index(SLEW) if SLEW in cfg.names else -1
 
 
@@ -568,7 +566,7 @@ class Controller:
         self._status = Status.RUN
         self._reason = reason
         self._x_cmd = x_ref
-        v_ff = self._with_sway(now, v_ref) if a.sway_gain > 0.0 else v_ref
+        v_ff = self._with_sway(now, v_ref) if cfg.sway_feedback else v_ref
         if a.beyond:
             # Acceleration feed-forward: v_ref + tau * a_ref, a_ref the backward difference of
             # the setpoints' velocities (piecewise constant on eq 28's trapezoids, so exact
@@ -602,8 +600,9 @@ class Controller:
             self._sway_on = False
             return v_ref
         was_stopped = self._sway_stopped
-        added, self._sway_stopped = sway_feedback_step(sw.tangential, a.sway_gain, a.sway_limit,
-                                                       a.cfg.sway_feedback_max_angle, was_stopped)
+        cfg = a.cfg
+        added, self._sway_stopped = sway_feedback_step(sw.tangential, cfg.sway_feedback_gain, cfg.sway_feedback_limit,
+                                                       cfg.sway_feedback_max_angle, was_stopped)
         if self._sway_stopped:
             # far beyond what the feedback leaves: a sensor with the wrong sign drives the swing
             self.counters.sway_angle_trips += not was_stopped

@@ -12,8 +12,8 @@ The tool point, at radius R from the slew axis, then moves with R k_sway phi_t, 
 acceleration is R k_sway phi_t'; in the pendulum phi'' + (g / L) phi = -a_tool / L that is a
 damper of ratio zeta = R k_sway / (2 L omega_p), omega_p = sqrt(g / L). A fixed k_sway damps over
 the working radius: bench_sway.py measured R k_sway = C from 1 to 2.5 m/s per rad alike (C = 4
-did worse than none), and k_sway 0.25-0.35 1/s alike (0.5, C up to 3.1, worse than none on two
-of its six lists): too much gain stirs the load instead of damping it.
+did worse than none), and k_sway 0.25-0.35 1/s alike; 0.5 (C up to 3.1) left 0.46 of the
+paper's sway where 0.4 left 0.25: too much gain stirs the load instead of damping it.
 
 A sensor with the wrong sign turns the damper into a driver: in the closed loop the swing then
 grows from 0.02 to 0.45 rad. So the controller stops the feedback for good (until its
