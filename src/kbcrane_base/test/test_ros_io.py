@@ -84,3 +84,18 @@ def test_udp_profile_sets_only_udp_default_unicast_locators():
     locators = participants[0].findall("d:rtps/d:defaultUnicastLocatorList/d:locator", ns)
     assert [child.tag.split("}")[1] for loc in locators for child in loc] == ["udpv4"]
     assert locators[0].find("d:udpv4/d:address", ns).text == "0.0.0.0"
+
+
+def test_udp_profile_announces_every_second():
+    """A new participant matches on the next announcement of the one it joins when the first
+    exchange misses (bench/bench_discovery.py): 1 s, not Fast DDS's 3 s, bounds that wait."""
+    import xml.etree.ElementTree as ET
+
+    from kbcrane_base.dds import UDP_PROFILE
+
+    ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    period = ET.parse(UDP_PROFILE).getroot().find(
+        "d:profiles/d:participant/d:rtps/d:builtin/d:discovery_config/d:leaseAnnouncement", ns)
+    assert period is not None
+    assert period.find("d:sec", ns).text == "1"
+    assert period.find("d:nanosec", ns) is None

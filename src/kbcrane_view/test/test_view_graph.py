@@ -54,6 +54,16 @@ def test_foxglove_client_sees_the_channels_and_the_sims_positions(launch, test_n
         with FoxgloveClient(f"ws://127.0.0.1:{port}") as client:
             assert client.wait_channels(topics, 10.0), client.topics()
             client.subscribe([SCENE_TOPIC, PAGE_TOPIC, f"{ns}/actuator_state", f"{ns}/payload_state"])
+            # DDS discovery first: a new participant matches on the next announcement of the one it
+            # joins (bench/results.md, 'Discovery'), so the 2 s counted start at the first position
+            t0 = time.monotonic()
+            first = None
+            while first is None and time.monotonic() - t0 < 30.0:
+                page = client.next_message(PAGE_TOPIC, 1.0)
+                if page is not None and page.json()["position"] is not None:
+                    first = time.monotonic() - t0
+            assert first is not None, "no page frame with a position within 30 s of subscribing"
+            print(f"first page with a position {first:.2f} s after subscribing")
             got = list(client.messages(2.0))
         node.spin_for(0.2)
         pages = [m.json() for m in got if m.topic == PAGE_TOPIC and m.json()["position"] is not None]
