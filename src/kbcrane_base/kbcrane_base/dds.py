@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 #: kbcrane's profile: user data over UDP only (see :func:`use_udp_user_traffic_by_default`).
@@ -42,3 +43,32 @@ def use_udp_user_traffic_by_default() -> str:
     :returns: the profile file in effect.
     """
     return os.environ.setdefault(PROFILES_ENV, str(UDP_PROFILE))
+
+
+def close_context(context: Any) -> None:
+    """Shut a private rclpy context down and free its DDS participant now (idempotent).
+
+    Why both: ``rclpy.try_shutdown`` stops the context, but its participant (its sockets, its
+    announcements to every peer) lives until the context's handle is destroyed, which without
+    :meth:`rclpy.context.Context.destroy` waits for Python's garbage collector: a test process
+    was seen holding five dead contexts' participants, each still discovered by every node
+    started after it.
+    """
+    import rclpy
+    from rclpy.exceptions import InvalidHandle
+
+    try:
+        rclpy.try_shutdown(context=context)
+        context.destroy()
+    except InvalidHandle:  # destroyed already: a second close
+        pass
+
+
+def context_ok(context: Any) -> bool:
+    """``context.ok()``, and False once :func:`close_context` destroyed it (rclpy raises then)."""
+    from rclpy.exceptions import InvalidHandle
+
+    try:
+        return bool(context.ok())
+    except InvalidHandle:
+        return False

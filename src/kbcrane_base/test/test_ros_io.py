@@ -99,3 +99,49 @@ def test_udp_profile_announces_every_second():
     assert period is not None
     assert period.find("d:sec", ns).text == "1"
     assert period.find("d:nanosec", ns) is None
+
+
+def _udp_ports_of_this_process() -> set[int]:
+    """The local ports of this process's UDP sockets (from /proc: its fds' inodes in net/udp)."""
+    inodes = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    ports = set()
+    with open("/proc/self/net/udp") as f:
+        for line in f.readlines()[1:]:
+            fields = line.split()
+            if fields[9] in inodes:
+                ports.add(int(fields[1].split(":")[1], 16))
+    return ports
+
+
+def test_a_closed_context_frees_its_participant_at_once(ros_isolated):
+    """kbcrane_base.dds.close_context (the test node's, the command line's and identify's close):
+    the DDS participant's sockets are gone when close returns, not when the garbage collector
+    gets to the context, also with an action client on the node; a second close is harmless."""
+    import gc
+
+    from rclpy.action import ActionClient
+
+    from kbcrane_base.testing.fixtures import RosTestNode
+    from kbcrane_msgs.action import FollowWaypoints
+
+    gc.disable()  # a collection during the test would free a leaked participant too
+    try:
+        before = _udp_ports_of_this_process()
+        for k in range(3):
+            node = RosTestNode(f"test_close_context_{k}", "/kbcrane")
+            if k == 1:  # an action client: rclpy's destroy_node leaves it, and it holds the context
+                ActionClient(node.node, FollowWaypoints, "follow_waypoints")
+                node.spin_for(0.1)
+            assert _udp_ports_of_this_process() - before, "the participant opened no UDP socket"
+            node.close()
+            assert _udp_ports_of_this_process() - before == set()
+        node.close()
+    finally:
+        gc.enable()

@@ -175,7 +175,7 @@ class CraneClient:
         from rclpy.signals import SignalHandlerOptions
         from std_srvs.srv import Trigger
 
-        from kbcrane_base.dds import use_udp_user_traffic_by_default
+        from kbcrane_base.dds import close_context, use_udp_user_traffic_by_default
         from kbcrane_base.qos import SERVICE_QOS, STATUS_QOS
         from kbcrane_msgs.msg import PathStatus
         from kbcrane_msgs.srv import MoveWaypoints
@@ -204,7 +204,7 @@ class CraneClient:
             self._param_clients: dict[str, Any] = {}
             self._status_sub = self.node.create_subscription(PathStatus, "path_status", self._on_status, STATUS_QOS)
         except BaseException:
-            rclpy.try_shutdown(context=self._context)
+            close_context(self._context)
             raise
 
     # -- plumbing ------------------------------------------------------------------------
@@ -440,13 +440,13 @@ class CraneClient:
         return self._latest
 
     def close(self) -> None:
-        """Destroy the node and shut the private context down (idempotent)."""
-        import rclpy
+        """Destroy the node, shut the private context down and free its participant (idempotent)."""
+        from kbcrane_base.dds import close_context, context_ok
 
-        if self._context.ok():
+        if context_ok(self._context):
             self._executor.shutdown()
             self.node.destroy_node()
-            rclpy.try_shutdown(context=self._context)
+            close_context(self._context)
 
     def __enter__(self) -> Self:
         return self

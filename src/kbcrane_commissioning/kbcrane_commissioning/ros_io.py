@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kbcrane_base.dds import context_ok
+
 from .plant_io import PlantFault, Sample, StaleState
 
 #: The node names known to be a simulation: against any other actuator_state publisher (the hw
@@ -84,7 +86,7 @@ class RosPlantIO:
         self.check_period = 0.2
 
     def _spin_loop(self) -> None:
-        while self._running and self.context.ok():
+        while self._running and context_ok(self.context):
             try:
                 self._executor.spin_once(timeout_sec=0.05)
             except Exception:  # noqa: BLE001 - shutting down
@@ -177,6 +179,6 @@ class RosPlantIO:
             self._executor.shutdown(timeout_sec=0.5)
             self.node.destroy_node()
         finally:
-            import rclpy
+            from kbcrane_base.dds import close_context
 
-            rclpy.try_shutdown(context=self.context)
+            close_context(self.context)

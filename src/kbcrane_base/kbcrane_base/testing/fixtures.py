@@ -117,11 +117,17 @@ class RosTestNode:
             self.node.destroy_client(client)
 
     def close(self) -> None:
-        import rclpy
+        from kbcrane_base.dds import close_context
 
         self.executor.shutdown()
+        # rclpy's destroy_node leaves the waitables (an action client) alive, and each keeps the
+        # context in use, so the participant would outlive close
+        for waitable in list(self.node.waitables):
+            destroy = getattr(waitable, "destroy", None)
+            if destroy is not None:
+                destroy()
         self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        close_context(self.context)
 
 
 @pytest.fixture
