@@ -121,6 +121,13 @@ class FakeGraph:
         return False
 
 
+def _states_seen(commands: list[Command]) -> str:
+    """What a failed wait saw: how many commands of each state, and the newest stamps' spacing."""
+    counts = {name: sum(c.state == v for c in commands) for name, v in (("RUN", RUN), ("HOLD", HOLD), ("NEUTRAL", NEUTRAL))}
+    gaps = np.diff([c.stamp for c in commands]) * 1e-6 if len(commands) > 1 else np.zeros(0)
+    return f"{len(commands)} commands {counts}, largest stamp gap {gaps.max() if gaps.size else float('nan'):.1f} ms"
+
+
 @pytest.fixture
 def graph(launch: Any, test_node: Any) -> Any:
     proc = launch("kbcrane_control_node", ns=NS)
@@ -171,11 +178,13 @@ def test_stale_state_gives_zero_commands_within_50ms(graph: Any) -> None:
 
 
 def test_stale_setpoint_gives_hold_on_last_commanded(graph: Any) -> None:
-    g, _, _ = graph
+    g, proc, _ = graph
     g.poll(0.05)
     anchor = list(g.setpoint)
     g.send_setpoint = False
-    assert g.poll_until(lambda c: c.state == HOLD, 5.0), "no HOLD after the setpoint stopped"
+    n = len(g.commands)
+    assert g.poll_until(lambda c: c.state == HOLD, 5.0), (
+        f"no HOLD after the setpoint stopped: {_states_seen(g.commands[n:])}; controller log:\n{proc.log_text()[-3000:]}")
     g.commands.clear()
     g.position = [X0[0] + 0.005, X0[1] + 0.001, X0[2]]  # the crane moves; the hold stays anchored
     g.poll(0.2)
