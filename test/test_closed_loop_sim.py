@@ -13,8 +13,6 @@ import json
 import numpy as np
 import pytest
 
-from kbcrane_cli.summary import valve_entries_per_segment
-
 pytest.importorskip("kbcrane_sim.plant")
 
 from kbcrane_control.control_law import TABLE4_K_P
@@ -59,56 +57,48 @@ def test_batch_copy_with_other_gains_differs(demo_run) -> None:
 
 
 # -- issue 17: the preset beyond the paper on a crane that differs from its file -----------------
-def _mismatched_crane(rng: np.random.Generator):
-    from kbcrane_base.params_file import load_node_params
-    from kbcrane_sim.plant import SimParams
+def _preset_draws():
+    """bench/bench_preset_draws.py as a module: the draw and the figures live there, once."""
+    import importlib.util
+    import sys
+    from pathlib import Path
 
-    p = SimParams.from_params(load_node_params("kbcrane_sim_node"))
-    return p.replace(
-        payload_mass=300.0,
-        valve_deadband_out=tuple(np.add(p.valve_deadband_out, rng.uniform(-0.03, 0.03, 3))),
-        valve_deadband_in=tuple(np.add(p.valve_deadband_in, rng.uniform(-0.03, 0.03, 3))),
-        **{k: tuple(np.multiply(getattr(p, k), 1.3)) for k in ("friction_static", "friction_coulomb", "friction_viscous")},
-    )
+    path = Path(__file__).resolve().parents[1] / "bench" / "bench_preset_draws.py"
+    spec = importlib.util.spec_from_file_location("bench_preset_draws", path)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["bench_preset_draws"] = module  # its dataclass looks its module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def _check_preset_on_a_mismatched_crane(seed: int) -> None:
+    """Issue 17's "Must show" on one seeded draw (bench_preset_draws.draw: deadbands off by up to
+    0.03, 300 kg, friction x 1.3, two waypoints). Preset: max |e| within 0.02 rad / 5 mm / 5 mm,
+    at most 2 valve entries into open per segment, RMS du/dt at most half the paper's, within
+    goal_tolerance of the last waypoint at some instant of goal_time after the plan's end (DONE
+    as the path node decides it); the paper's method within 0.04 rad / 0.01 m."""
+    figures = _preset_draws().run_draw(seed)
+    print(json.dumps(figures))
+    assert figures["misses"] == [], figures["misses"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [5, 11])
 def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
-    """Issue 17's "Must show" on the ROS-free closed loop: deadbands off by up to 0.03, 300 kg,
-    friction x 1.3, a seeded random waypoint list. Preset: max |e| within 0.02 rad / 5 mm / 5 mm,
-    at most 2 valve entries into open per segment, RMS du/dt at most half the paper's, at the
-    goal within goal_tolerance after goal_time; the paper's method within 0.04 rad / 0.01 m."""
-    from kbcrane_base.params_file import load_node_params, load_with_overrides
-    from kbcrane_control.controller import ControllerConfig
-    from kbcrane_control.tuning.closed_loop import default_planner_config
-    from kbcrane_path.planner import plan_waypoints
+    """Issue 17's "Must show" on the ROS-free closed loop, two seeded draws."""
+    _check_preset_on_a_mismatched_crane(seed)
 
-    rng = np.random.default_rng(seed)
-    sim = _mismatched_crane(rng)
-    planner = default_planner_config()
-    lo, hi = np.array(planner.limits.position_min), np.array(planner.limits.position_max)
-    lo, hi = lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo)
-    start = rng.uniform(lo, hi)
-    wps = [rng.uniform(lo, hi) for _ in range(2)]
-    path = load_node_params("kbcrane_path_node")
-    settle = float(path["goal_time"])
-    paper = ControllerConfig.from_params(load_node_params("kbcrane_control_node"))
-    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, ("beyond_paper.yaml",)))
-    runs = {name: run_closed_loop(controller=cfg, sim_params=sim, start=start, waypoints=wps, planner=planner,
-                                  settle=settle, record_every=1, seed=seed)
-            for name, cfg in (("paper", paper), ("preset", preset))}
-    edges = plan_waypoints(start, wps, planner).segment_start_times
-    for name, r in runs.items():
-        print(name, "max |e|", r.max_abs_e[0], "RMS du/dt", r.rms_du_dt[0], "final |e|", r.final_abs_e[0],
-              "entries", valve_entries_per_segment(r.trace.t, r.trace.u[:, 0], edges).max(axis=0))
-    p, b = runs["paper"], runs["preset"]
-    assert b.max_abs_e[0, 0] <= 0.02 and np.all(b.max_abs_e[0, 1:] <= 0.005), b.max_abs_e[0]
-    assert valve_entries_per_segment(b.trace.t, b.trace.u[:, 0], edges).max() <= 2
-    assert np.all(b.rms_du_dt[0] <= 0.5 * p.rms_du_dt[0]), (b.rms_du_dt[0], p.rms_du_dt[0])
-    # DONE as the path node decides it: within goal_tolerance of the last waypoint at some
-    # instant of the goal_time after the plan's end.
-    after = b.trace.t >= b.plan_duration
-    inside = np.all(np.abs(b.trace.x[after, 0] - wps[-1]) < np.asarray(path["goal_tolerance"]), axis=1)
-    assert inside.any(), np.abs(b.trace.x[after, 0] - wps[-1]).min(axis=0)
-    assert p.max_abs_e[0, 0] <= 0.04 and np.all(p.max_abs_e[0, 1:] <= 0.01), p.max_abs_e[0]
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 10, 28])
+@pytest.mark.xfail(strict=True, reason=(
+    "known (issue 17): bench/bench_preset_draws.py --seeds 30 meets every limit on 21 of 30 draws; "
+    "the misses: main 5.23 / 5.48 / 5.70 mm (seeds 10, 25, 28; limit 5 mm), knuckle 10 and 3 valve "
+    "entries per segment (seeds 10, 0; limit 2), not within goal_tolerance in goal_time (seeds 2, "
+    "10, 15, 28), RMS du/dt over half the paper's (seeds 1, 12, 13). Seed 10: the main oscillates "
+    "about 4 mm at 0.7 s while lowering 300 kg slowly with its valve held open, and the knuckle "
+    "hunts after the goal; seed 28: the main rises 2 mm as its lowering restarts at a waypoint. "
+    "bench/results.md, 'Compared with the paper's method'"))
+def test_preset_on_draws_it_misses(seed: int) -> None:
+    _check_preset_on_a_mismatched_crane(seed)
