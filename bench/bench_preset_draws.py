@@ -7,7 +7,8 @@ crane whose valve deadbands are off from Table 5 by uniform draws up to +-0.03, 
 friction x 1.3, and a start and two waypoints uniform in the inner 80 % of the position box.
 Each draw runs ROS-free (:func:`kbcrane_control.tuning.closed_loop.run_closed_loop`: path,
 controller and sim cores at 1 kHz, plan + goal_time) with the paper's controller and with
-``beyond_paper.yaml``. Per seed: max |e| per actuator, valve entries into open per segment
+``beyond_paper.yaml`` (``--set NAME=VALUE``: a controller parameter over the preset's, to try a
+variant). Per seed: max |e| per actuator, valve entries into open per segment
 (|u| >= 0.1 after |u| < 0.05, the settle time counting to the last segment), RMS du/dt, and
 whether the issue's limits hold (preset: 0.02 rad / 5 mm / 5 mm, at most 2 entries, RMS du/dt
 at most half the paper's; the paper's method: 0.04 rad / 0.01 m). Prints a table; ``--json``.
@@ -22,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from kbcrane_base.params_file import load_node_params, load_with_overrides
 from kbcrane_cli.summary import valve_entries_per_segment
@@ -57,14 +59,18 @@ def draw(seed: int) -> Draw:
     return Draw(sim, start, [rng.uniform(lo, hi) for _ in range(2)])
 
 
-def run_draw(seed: int) -> dict[str, Any]:
-    """The paper's controller and the preset on draw ``seed``: their figures (see the module)."""
+def run_draw(seed: int, changes: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The paper's controller and the preset on draw ``seed``: their figures (see the module).
+
+    :param changes: controller parameters set over the preset's (a variant to try).
+    """
     case = draw(seed)
     planner = default_planner_config()
     path = load_node_params("kbcrane_path_node")
     controllers = {
         "paper": ControllerConfig.from_params(load_node_params("kbcrane_control_node")),
-        "preset": ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, ("beyond_paper.yaml",))),
+        "preset": ControllerConfig.from_params(
+            {**load_with_overrides("kbcrane_control_node", None, ("beyond_paper.yaml",)), **(changes or {})}),
     }
     edges = plan_waypoints(case.start, case.waypoints, planner).segment_start_times
     out: dict[str, Any] = {"seed": seed}
@@ -95,9 +101,17 @@ def run_draw(seed: int) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=30, help="draws 0 .. N-1")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a controller parameter over the preset's, VALUE in YAML (e.g. k_p=[6,16,25]); repeatable")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
-    rows = [run_draw(seed) for seed in range(args.seeds)]
+    changes = {}
+    for item in args.set:
+        name, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set {item!r}: expected NAME=VALUE")
+        changes[name] = yaml.safe_load(value)
+    rows = [run_draw(seed, changes) for seed in range(args.seeds)]
     print("| seed | preset max abs e [mrad, mm, mm] | preset entries | paper max abs e | misses |")
     print("|---|---|---|---|---|")
     for r in rows:

@@ -91,14 +91,14 @@ def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 10, 28])
+@pytest.mark.parametrize("seed", [0, 1, 10, 28])
 @pytest.mark.xfail(strict=True, reason=(
-    "known (issue 17): bench/bench_preset_draws.py --seeds 30 meets every limit on 21 of 30 draws; "
+    "known (issue 17): bench/bench_preset_draws.py --seeds 30 meets every limit on 23 of 30 draws; "
     "the misses: main 5.23 / 5.48 / 5.70 mm (seeds 10, 25, 28; limit 5 mm), knuckle 10 and 3 valve "
-    "entries per segment (seeds 10, 0; limit 2), not within goal_tolerance in goal_time (seeds 2, "
-    "10, 15, 28), RMS du/dt over half the paper's (seeds 1, 12, 13). Seed 10: the main oscillates "
-    "about 4 mm at 0.7 s while lowering 300 kg slowly with its valve held open, and the knuckle "
-    "hunts after the goal; seed 28: the main rises 2 mm as its lowering restarts at a waypoint. "
-    "bench/results.md, 'Compared with the paper's method'"))
+    "entries per segment (seeds 10, 0; limit 2), not within goal_tolerance in goal_time (seed 28), "
+    "RMS du/dt over half the paper's on one actuator the paper's method barely moves (seeds 1, 12, "
+    "13). Seed 10: the main oscillates about 4 mm at 0.7 s while lowering 300 kg slowly with its "
+    "valve held open, and the knuckle hunts after the goal; seed 28: the main rises 2 mm as its "
+    "lowering restarts at a waypoint. bench/results.md, 'The preset on 30 draws'"))
 def test_preset_on_draws_it_misses(seed: int) -> None:
     _check_preset_on_a_mismatched_crane(seed)

@@ -24,8 +24,10 @@
     deadband_band: [0.1, 0.05, 0.05]
     # Deadband adaptation [1/(rad s), 1/(m s)]: the edge in use moves by gamma * e * dt per cycle
     # while its side of eq 34 is in use, so a valve whose real edge differs from Table 5 leaves
-    # no offset (a P controller keeps e = mismatch / (k_p (1 - u+))).
-    deadband_adapt_rate: [0.5, 2.0, 5.0]
+    # no offset (a P controller keeps e = mismatch / (k_p (1 - u+))). The slew's 2.0 (0.5 before):
+    # with 0.5 the slew stood just outside its goal tolerance at the end of goal_time on
+    # mismatched cranes (bench/bench_preset_draws.py; bench/results.md).
+    deadband_adapt_rate: [2.0, 2.0, 5.0]
     # Bound of the adapted edge offsets [-] (the issue's mismatches are up to 0.03).
     deadband_adapt_max: [0.06, 0.06, 0.06]
     # Acceleration feed-forward lead [s]: eq 29's v_ref becomes v_ref + tau * a_ref.

@@ -379,11 +379,13 @@ def test_options_step_smooth_band_adaptation_and_hold() -> None:
     ref = compensate_beyond(out.u_raw, cfg.deadband_out, cfg.deadband_in, cfg.u_tilde, cfg.deadband_band, d,
                             X0 - x, np.zeros(3), cfg.deadband_adapt_max, 0.0)
     np.testing.assert_array_equal(out.u, ref)
-    far = X0 - np.array([0.05, 0.004, 0.004])  # beyond the band, out side, persistent
+    # beyond the band, out side, persistent; 1 s of it moves each edge by gamma e, within adapt_max
+    far = X0 - np.array([0.025, 0.004, 0.004])
     for i in range(2, 1002):
         c.step(i * 0.001, state(i * 0.001, far), sp(i * 0.001))
     edges = c.adapted_deadband
-    np.testing.assert_allclose(edges[:, 0] - cfg.deadband_out, np.array(cfg.deadband_adapt_rate) * [0.05, 0.004, 0.004],
+    assert np.all(np.array(cfg.deadband_adapt_rate) * (X0 - far) < cfg.deadband_adapt_max)
+    np.testing.assert_allclose(edges[:, 0] - cfg.deadband_out, np.array(cfg.deadband_adapt_rate) * (X0 - far),
                                rtol=0.01)
     np.testing.assert_array_equal(edges[:, 1], cfg.deadband_in)
     # HOLD (setpoint stale): the adapted edge is used, not moved.
