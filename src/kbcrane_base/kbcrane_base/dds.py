@@ -50,9 +50,8 @@ def close_context(context: Any) -> None:
 
     Why both: ``rclpy.try_shutdown`` stops the context, but its participant (its sockets, its
     announcements to every peer) lives until the context's handle is destroyed, which without
-    :meth:`rclpy.context.Context.destroy` waits for Python's garbage collector: a test process
-    was seen holding five dead contexts' participants, each still discovered by every node
-    started after it.
+    :meth:`rclpy.context.Context.destroy` waits for Python's garbage collector; until then
+    every node started after it still discovers it (a test process was seen holding several).
     """
     import rclpy
     from rclpy.exceptions import InvalidHandle
