@@ -8,6 +8,7 @@ also carries a second gain set, as the GA tuner runs its population.
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -57,8 +58,9 @@ def test_batch_copy_with_other_gains_differs(demo_run) -> None:
 
 
 # -- issue 17: the preset beyond the paper on a crane that differs from its file -----------------
+@functools.cache
 def _preset_draws():
-    """bench/bench_preset_draws.py as a module: the draw and the figures live there, once."""
+    """bench/bench_preset_draws.py as a module (loaded once): the draw and the figures live there."""
     import importlib.util
     import sys
     from pathlib import Path

@@ -177,7 +177,7 @@ def test_page_in_a_browser_follows_the_crane_and_stop_stops_the_goal(ros_isolate
                 if position_after is None and page_slew() is not None:
                     position_after = time.monotonic() - t_wait
                 crane.spin_for(0.2)
-            # printed for a failure's report: a fresh-clone suite run took 15-30 s here
+            # printed for a failure's report: which of the two came late
             print(f"page: position after {position_after} s, status after {time.monotonic() - t_wait:.2f} s")
             assert page_slew() is not None, "the page shows no position:\n" + graph.logs() + view.log_text()
             assert text("status") == "IDLE", text("status") + "\n" + view.log_text()
