@@ -39,6 +39,7 @@ CONFIG = default_crane_file()
 NAMES = ["slew", "main", "knuckle"]
 X0 = [0.0, 1.5, 1.4]
 K_P = np.array([4.68, 4.72, 19.71])
+STATE_TIMEOUT_NS = 20_000_000  #: the crane file's state_timeout (0.02 s)
 RUN, HOLD, NEUTRAL = 0, 1, 2
 
 
@@ -68,6 +69,7 @@ class FakeGraph:
         self.send_setpoint = True
         self.last_state_ns = 0
         self.last_setpoint_ns = 0
+        self.max_state_gap_ns = 0  #: longest time between two of this process's state publishes (reset by tests)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self.commands: list[Command] = []
@@ -90,6 +92,8 @@ class FakeGraph:
                 js.position = list(self.position)
                 js.velocity = [0.0] * 3
                 self.state_pub.publish(js)
+                if self.last_state_ns:
+                    self.max_state_gap_ns = max(self.max_state_gap_ns, now - self.last_state_ns)
                 self.last_state_ns = now
             if self.send_setpoint:
                 sp.header.stamp.sec, sp.header.stamp.nanosec = stamp_from_ns(now)
@@ -179,12 +183,26 @@ def test_stale_state_gives_zero_commands_within_50ms(graph: Any) -> None:
 
 def test_stale_setpoint_gives_hold_on_last_commanded(graph: Any) -> None:
     g, proc, _ = graph
-    g.poll(0.05)
-    anchor = list(g.setpoint)
-    g.send_setpoint = False
-    n = len(g.commands)
-    assert g.poll_until(lambda c: c.state == HOLD, 5.0), (
-        f"no HOLD after the setpoint stopped: {_states_seen(g.commands[n:])}; controller log:\n{proc.log_text()[-3000:]}")
+    for attempt in range(3):
+        assert g.poll_until(lambda c: c.state == RUN, 5.0)
+        g.poll(0.05)
+        anchor = list(g.setpoint)
+        g.max_state_gap_ns = 0
+        g.send_setpoint = False
+        n = len(g.commands)
+        if g.poll_until(lambda c: c.state == HOLD, 5.0):
+            break
+        # NEUTRAL instead is the state watchdog's right answer when this process's own state
+        # stream stalled past state_timeout (20 ms) in the same window (twice in full suites; the
+        # commands the test took there had a 210 ms gap): then the case is tried again, else it fails
+        seen = _states_seen(g.commands[n:])
+        assert g.max_state_gap_ns > STATE_TIMEOUT_NS, (
+            f"no HOLD after the setpoint stopped: {seen}, the test's state stream never stalled past "
+            f"state_timeout (longest gap {g.max_state_gap_ns / 1e6:.1f} ms); controller log:\n{proc.log_text()[-3000:]}")
+        print(f"attempt {attempt}: {seen}; the test's own state stream stalled {g.max_state_gap_ns / 1e6:.0f} ms")
+        g.send_setpoint = True
+    else:
+        pytest.fail("no HOLD in three tries, each with a stall of the test's own state stream")
     g.commands.clear()
     g.position = [X0[0] + 0.005, X0[1] + 0.001, X0[2]]  # the crane moves; the hold stays anchored
     g.poll(0.2)
