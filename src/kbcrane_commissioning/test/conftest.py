@@ -2,4 +2,4 @@
 
 from __future__ import annotations
 
-from kbcrane_base.testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
+from kbcrane_base.testing.fixtures import frozen_heap, launch, ros_isolated, test_node  # noqa: F401 (fixtures)

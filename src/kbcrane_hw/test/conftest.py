@@ -11,7 +11,7 @@ import can
 import pytest
 
 from kbcrane_base.params_file import load_node_params
-from kbcrane_base.testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
+from kbcrane_base.testing.fixtures import frozen_heap, launch, ros_isolated, test_node  # noqa: F401 (fixtures)
 from kbcrane_hw.bus import FaultControl
 from kbcrane_hw.codec import CmdMode, Codec, CodecConfig, CommandSample
 from kbcrane_hw.hw_core import CommandInput, HwConfig, HwCore, StepResult

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from kbcrane_base.testing.fixtures import launch, ros_isolated, test_node  # noqa: F401 (fixtures)
+from kbcrane_base.testing.fixtures import frozen_heap, launch, ros_isolated, test_node  # noqa: F401 (fixtures)
 from kbcrane_view.scene import CraneGeometry
 
 

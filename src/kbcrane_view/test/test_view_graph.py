@@ -195,7 +195,10 @@ def test_page_in_a_browser_follows_the_crane_and_stop_stops_the_goal(ros_isolate
                     seen.append(v)
                 if v is not None and v > start + 0.1 and text("status") == "MOVING":
                     break
-            assert seen and seen[-1] > start + 0.1, f"page slew {seen[-5:]} did not follow the goal"
+            assert seen and seen[-1] > start + 0.1, (
+                f"page slew {seen[-5:]} did not follow the goal; page status {text('status')!r}, "
+                f"last path_status {crane.latest_status(0.0)}\n{graph.logs()}"
+            )
             assert len(seen) >= 5  # it moved in steps, frame by frame
             assert np.all(np.diff(seen) > -0.01), seen  # slewing one way
             for n in ("main", "knuckle"):

@@ -6,6 +6,7 @@ ROS tests need the private network namespace that ``scripts/test.sh`` (or
 
 from __future__ import annotations
 
+import gc
 import os
 import time
 from pathlib import Path
@@ -29,7 +30,23 @@ def ros_isolated() -> None:
 
 
 @pytest.fixture
-def launch(ros_isolated: None, tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
+def frozen_heap() -> Iterator[None]:
+    """The test process's objects out of the garbage collector's walk while a ROS test runs.
+
+    A full collection walks every object of the pytest process, which grows over a suite, and
+    pauses every thread of it meanwhile: a pause longer than a node's watchdog timeout (the
+    controller's state_timeout 20 ms, the hw node's command_timeout 50 ms) stops the streams a
+    test publishes, and the nodes answer it as the fault it is (docs/measurements.md 'Pauses of
+    the test process'). ``gc.freeze`` moves the objects there are so far to a generation that
+    is never walked, as the nodes do at start; after the test they are collectable again.
+    """
+    gc.freeze()
+    yield
+    gc.unfreeze()
+
+
+@pytest.fixture
+def launch(ros_isolated: None, frozen_heap: None, tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
     """Start kbcrane executables as separate processes; all are stopped at teardown.
 
     ``launch("kbcrane_sim_node", ns="/t1", params=FILE, overrides={"x": 1}, args=[...])``;
@@ -131,7 +148,7 @@ class RosTestNode:
 
 
 @pytest.fixture
-def test_node(ros_isolated: None, request: pytest.FixtureRequest) -> Iterator[RosTestNode]:
+def test_node(ros_isolated: None, frozen_heap: None, request: pytest.FixtureRequest) -> Iterator[RosTestNode]:
     """A node named after the test in namespace ``/kbcrane``."""
     safe = "".join(c if c.isalnum() else "_" for c in request.node.name)[:40]
     node = RosTestNode(f"test_{safe}_{os.getpid()}", "/kbcrane")
