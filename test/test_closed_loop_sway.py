@@ -26,7 +26,7 @@ from kbcrane_sim.plant import CraneSim, SimParams
 ROPE = 3.0  #: [m]
 PAYLOAD = 200.0  #: [kg]
 SETTLE = 8.0  #: [s] after the plan's end, > 2 pendulum periods
-#: The hanging-load preset beside the crane file: spacing+zv_booms, ff_lead and the sway feedback.
+#: The hanging-load preset beside the crane file: spacing+zv_fit, ff_lead and the sway feedback.
 PRESET = "hanging_load.yaml"
 
 
@@ -152,7 +152,7 @@ def test_tracking_within_the_papers_bounds_with_a_hanging_load(runs) -> None:
 @pytest.mark.slow
 def test_sway_suppression_reduces_the_residual_sway(runs) -> None:
     """Measured (zvd, these 6 lists): 0.28 of the paper's worst at the waypoints, 0.24 after the
-    goal; the bound here is the regression guard, the issue's target is the xfail below."""
+    goal; the bound here is the regression guard, the issue's target is the preset's, below."""
     for key in ("at_waypoints", "after_goal"):
         assert _worst(runs, "suppressed", key) <= 0.4 * _worst(runs, "paper", key), key
     for r in runs:
@@ -162,41 +162,43 @@ def test_sway_suppression_reduces_the_residual_sway(runs) -> None:
 @pytest.mark.slow
 def test_issue_target_with_the_preset_quarter_sway_within_1_2x_the_plan_time(runs) -> None:
     """Issue #18's targets at once with the hanging-load preset (hanging_load.yaml:
-    spacing+zv_booms, ff_lead, the sway feedback): the worst sway at the waypoints and after the
+    spacing+zv_fit, ff_lead, the sway feedback): the worst sway at the waypoints and after the
     goal at most a quarter of the paper's, every plan at most 1.2x the paper's. Measured on
-    these lists: 0.17 and 0.13 of the paper's worst, plans 1.02-1.17x. On other lists it is
-    near the quarter, not always under it (test_preset_on_another_draw)."""
+    these lists: 0.17 and 0.13 of the paper's worst, plans at most 1.17x; other draws:
+    test_preset_on_other_draws, bench/results.md 'Hanging payload'."""
     for key in ("at_waypoints", "after_goal"):
         assert _worst(runs, "preset", key) <= 0.25 * _worst(runs, "paper", key), key
     for r in runs:
         assert r["preset"]["duration"] <= 1.2 * r["paper"]["duration"]
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "known: the preset's quarter does not hold on every draw: seed 7's list 2 leaves 0.27 of "
-    "the paper's sway at the waypoints (seed 7's six lists: 0.30; seed 29's: 0.27, and 0.27 "
-    "after the goal), radial: "
-    "the booms' ZV cancels their actuator-space ramps, not the tool's radial acceleration from "
-    "the linkage's curvature (v^2 terms) on large boom moves (a linear pendulum on the planned "
-    "tool motion keeps 0.028 rad there; zvd 0.009); zvd or spacing+zv meet it at up to 1.30x / "
-    "1.27x; README 'Hanging payload'"))
-def test_preset_on_another_draw(setup) -> None:
-    """The worst list of another draw (seed 7, list 2: the paper's worst sway at the waypoints
-    of that draw is this list's) against the quarter."""
+@pytest.mark.slow  # 6 lists x 2 runs: about 50 s per draw
+@pytest.mark.parametrize("seed", [7, 29])
+def test_preset_on_other_draws(setup, seed) -> None:
+    """The quarter and the 1.2x on the two draws spacing+zv_booms missed (0.30 and 0.27 of the
+    paper's worst sway at the waypoints: its booms' ZV in actuator space leaves the radial swing
+    of a long boom move, bench/results.md 'Hanging payload'): spacing+zv_fit shapes every
+    actuator there. Measured with the preset: seed 7 0.18 / 0.14, seed 29 0.15 / 0.11 of the
+    paper's worst at the waypoints / after the goal, plans at most 1.18x / 1.20x."""
     sim_params, paper = setup
     preset_path = dataclasses.replace(
         PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET])), rope_length=ROPE)
     preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
-    start, wps = random_lists(paper, LISTS, 3, 7)[2]
-    at_wp = {}
-    for name, cfg, ctrl in (("paper", paper, None), ("preset", preset_path, preset)):
-        plan = plan_waypoints(start, wps, cfg)
-        rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
-        run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
-        at_wp[name] = sway_figures(rec, plan.segment_times, plan.duration)[0]
-    print(at_wp)
-    assert at_wp["preset"] <= 0.25 * at_wp["paper"]
+    worst = {name: [0.0, 0.0] for name in ("paper", "preset")}
+    for start, wps in random_lists(paper, LISTS, 3, seed):
+        durations = {}
+        for name, cfg, ctrl in (("paper", paper, None), ("preset", preset_path, preset)):
+            plan = plan_waypoints(start, wps, cfg)
+            rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
+            r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
+            figures = sway_figures(rec, plan.segment_times, plan.duration)
+            worst[name] = [max(w, f) for w, f in zip(worst[name], figures)]
+            durations[name] = plan.duration
+            assert r.max_abs_e[0][0] < 0.04 and np.all(r.max_abs_e[0][1:] < 0.01), (name, r.max_abs_e[0])
+        assert durations["preset"] <= 1.2 * durations["paper"] * (1 + 1e-12), durations
+    print(worst)
+    for j, key in enumerate(("at the waypoints", "after the goal")):
+        assert worst["preset"][j] <= 0.25 * worst["paper"][j], (key, worst)
 
 
 class FlippedSensor(SwayRecorder):

@@ -244,7 +244,7 @@ def test_fifty_goals_per_second_for_twenty_seconds(graph):
 def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     """The demo's first two segments, with a 200 kg payload on a 3 m rope and the hanging-load
     preset (issue #18, hanging_load.yaml through the demo's overrides): the sim publishes
-    payload_state, the path node plans for the rope (spacing), the controller feeds the rope's
+    payload_state, the path node plans for the rope (spacing+zv_fit), the controller feeds the rope's
     tangential angle back to the slew (read back from the recorded valve commands), the
     recording has the sway and the plots draw it; the move tracks and finishes."""
     import subprocess
@@ -273,7 +273,7 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
     # The rope moved: the booms' accelerations swing the payload (the paper's segments would leave
     # up to ~0.07 rad here; the closed-loop figures are test_closed_loop_sway's).
     assert 0.002 < np.abs(run.payload_x).max() < 0.1
-    # The path node planned with the rope: the preset's spacing plan for 3 m, longer than the paper's.
+    # The path node planned with the rope: the preset's plan for 3 m, longer than the paper's.
     import dataclasses
 
     from kbcrane_base.params_file import load_node_params, load_with_overrides

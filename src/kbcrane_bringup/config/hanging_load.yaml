@@ -7,9 +7,12 @@
 #   ROS-free: load_with_overrides(node_name, None, ["hanging_load.yaml"])  (kbcrane_base.params_file)
 #
 # It turns on, beyond the paper:
-#   - the path generator's sway_suppression with sway_method spacing+zv_booms: the slew's
-#     slow-down a whole number of pendulum periods after its speed-up, the booms' trapezoids
-#     ZV-shaped within the same segment time (1.06x mean, 1.17x at most on the benchmark's lists);
+#   - the path generator's sway_suppression with sway_method spacing+zv_fit: each actuator's
+#     slow-down a whole number of pendulum periods after its speed-up, then the ZV shaper on
+#     every actuator (spacing+zv) while the plan stays within sway_time_factor (1.2) of the
+#     paper's time; past that, the shortest segments shape only the booms, within the slew's
+#     time (spacing+zv_booms). On a long boom move only ZV on every actuator cancels the radial
+#     swing; on a short one it would cost the most time (bench/results.md, 'Hanging payload');
 #   - the controller's acceleration feed-forward lead (issue 17's ff_lead): the slew and the
 #     booms follow a segment's start instead of being held back by their counterbalance valves;
 #   - the controller's sway feedback: the slew follows the load's tangential swing, which damps
@@ -21,7 +24,8 @@
 /**/kbcrane_path_node:
   ros__parameters:
     sway_suppression: true
-    sway_method: spacing+zv_booms
+    sway_method: spacing+zv_fit
+    sway_time_factor: 1.2
 
 /**/kbcrane_control_node:
   ros__parameters:

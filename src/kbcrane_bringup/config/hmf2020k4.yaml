@@ -97,9 +97,13 @@
     # How: zvd (default: ZVD shaper, +1 pendulum period per segment), zv (+1/2 period), ramps
     # (ramps of whole periods), ramps+zv, spacing (each actuator's ramps whole periods apart: the
     # least added time, the most sway left), spacing+zv, spacing+zv_booms (spacing on the slew,
-    # zv on the booms within the same time: hanging_load.yaml's); measured in the closed loop:
-    # README 'Hanging payload'.
+    # zv on the booms within the same time), spacing+zv_fit (spacing+zv while the plan stays
+    # within sway_time_factor of the paper's time, else spacing+zv_booms on its shortest
+    # segments: hanging_load.yaml's); measured in the closed loop: README 'Hanging payload'.
     sway_method: zvd
+    # spacing+zv_fit's bound on the plan's time, times the paper's [-], >= 1. ASSUMPTION: 1.2
+    # (issue 18's target). May be changed while running, taking effect at the next goal.
+    sway_time_factor: 1.2
     # Optional pump-flow budget (beyond the paper): 0 disables it.
     # ASSUMPTION: pump 60 L/min = 1.0e-3 m^3/s; cylinder areas area_out / area_in in /**.
     pump_flow_max: 0.0

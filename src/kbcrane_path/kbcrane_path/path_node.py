@@ -85,12 +85,15 @@ PARAMS: dict[str, str] = {
                    "(a winch), taking effect at the next goal",
     "sway_suppression": "plan segments that leave a pendulum of rope_length no residual sway (default false = "
                         "the paper); may change at run time, taking effect at the next goal",
-    "sway_method": "how sway_suppression shapes segments: zvd (default), zv, ramps, ramps+zv, spacing, spacing+zv, spacing+zv_booms (kbcrane_path.planner); "
-                   "may change at run time, taking effect at the next goal",
+    "sway_method": "how sway_suppression shapes segments: zvd (default), zv, ramps, ramps+zv, spacing, spacing+zv, "
+                   "spacing+zv_booms, spacing+zv_fit (kbcrane_path.planner); may change at run time, taking effect "
+                   "at the next goal",
+    "sway_time_factor": "spacing+zv_fit: ZV on every actuator while the plan stays within this many times the "
+                        "paper's time, else on the booms of the shortest segments [-], >= 1; may change at run time",
     **REALTIME_PARAMS,
 }
 #: Parameters a running node takes (from the next goal on); the others are read at start.
-_CHANGEABLE = frozenset({"rope_length", "sway_suppression", "sway_method"})
+_CHANGEABLE = frozenset({"rope_length", "sway_suppression", "sway_method", "sway_time_factor"})
 
 
 @dataclass
@@ -178,15 +181,16 @@ class PathNode(Node):
                                       "(controller watchdog, e-stop) is not detected")
 
     def _on_set_parameters(self, changes: list[Any]) -> SetParametersResult:
-        """rope_length / sway_suppression / sway_method: validated, then the next goal plans with them (a
+        """rope_length / sway_suppression / sway_method / sway_time_factor: validated, then the next goal plans with them (a
         running goal keeps its plan); every other parameter is refused (read at start)."""
         refusal = fixed_parameter_refusal(changes, self._fixed)
         if refusal is not None:
             return refusal
         values = {c.name: c.value for c in changes}
         try:
-            if "rope_length" in values:
-                values["rope_length"] = number(values, "rope_length")
+            for key in ("rope_length", "sway_time_factor"):
+                if key in values:
+                    values[key] = number(values, key)
             cfg = dataclasses.replace(self._cfg, **values)
         except (ConfigError, TypeError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))

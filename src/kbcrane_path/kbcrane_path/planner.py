@@ -63,6 +63,12 @@ pendulum no residual swing leaves none in sum. ``sway_method`` picks how:
   short segments; bench/results.md); ZV cancels each ramp within T_p / 2. The slew's gain, the
   tool's radius, changes far less, and its tangential rest the controller's sway feedback damps.
   Adds T_p / 2 only where a boom, not the slew, limits the segment.
+- ``spacing+zv_fit``: per segment ``spacing+zv`` or ``spacing+zv_booms``: ``spacing+zv`` on every
+  segment while the plan's total time stays within ``sway_time_factor`` times the paper's (eq
+  24's times); past that, the shortest segments by the paper take ``spacing+zv_booms`` first
+  (:func:`zv_everywhere_within`). On a long boom move the tool's radial acceleration follows the
+  changing Jacobian, which only ZV on every actuator cancels, and T_p / 2 is a small share of
+  the segment; on a short one the Jacobian barely changes and T_p / 2 costs the most.
 
 Every method keeps eq 24's synchronization (all actuators share one segment time and one
 shaper), v_max and a_max (a shaper's output is a convex combination of time-shifted copies of a
@@ -109,7 +115,10 @@ DEFAULT_MAX_WAYPOINTS = 10_000
 GRAVITY = 9.81
 
 #: The ways sway_suppression can shape segments (module docstring); the first is the default.
-SWAY_METHODS = ("zvd", "zv", "ramps", "ramps+zv", "spacing", "spacing+zv", "spacing+zv_booms")
+SWAY_METHODS = ("zvd", "zv", "ramps", "ramps+zv", "spacing", "spacing+zv", "spacing+zv_booms", "spacing+zv_fit")
+
+#: Methods that need the actuator named SLEW.
+_SLEW_METHODS = ("spacing+zv_booms", "spacing+zv_fit")
 
 #: The actuator ``spacing+zv_booms`` plans by spacing (the others it shapes by ZV).
 SLEW = "slew"
@@ -170,6 +179,9 @@ class PlannerConfig:
     sway_suppression: bool = False
     #: How (one of SWAY_METHODS, module docstring).
     sway_method: str = SWAY_METHODS[0]
+    #: ``spacing+zv_fit``: a segment takes ZV on every actuator while that keeps it within this
+    #: many times the paper's segment time (eq 24), else ZV on the booms only [-], >= 1.
+    sway_time_factor: float = 1.2
     # Per-direction limit vectors (N,), derived in __post_init__ so planning does no lookups.
     _v_pos: np.ndarray = field(init=False, repr=False, compare=False)
     _v_neg: np.ndarray = field(init=False, repr=False, compare=False)
@@ -226,9 +238,11 @@ class PlannerConfig:
             return f"sway_suppression must be true or false, got {self.sway_suppression!r}"
         if self.sway_method not in SWAY_METHODS:
             return f"sway_method must be one of {', '.join(SWAY_METHODS)}, got {self.sway_method!r}"
-        if self.sway_method == "spacing+zv_booms" and SLEW not in self.limits.names:
-            return (f"sway_method spacing+zv_booms needs an actuator named '{SLEW}', the actuators are "
+        if self.sway_method in _SLEW_METHODS and SLEW not in self.limits.names:
+            return (f"sway_method {self.sway_method} needs an actuator named '{SLEW}', the actuators are "
                     f"{list(self.limits.names)}")
+        if not (math.isfinite(self.sway_time_factor) and self.sway_time_factor >= 1.0):
+            return f"sway_time_factor must be >= 1 (times the paper's segment time), got {self.sway_time_factor}"
         if self.pump_flow_max > 0 and not self.has_areas:
             return "pump_flow_max > 0 needs area_out and area_in (one value per actuator each)"
         return None
@@ -271,6 +285,7 @@ class PlannerConfig:
             rope_length=rope,
             sway_suppression=raw_sway,
             sway_method=str(params.get("sway_method", SWAY_METHODS[0])),
+            sway_time_factor=number(params, "sway_time_factor", 1.2),
         )
 
     @property
@@ -338,7 +353,7 @@ class Plan:
         "start",
         "stopped_in_segment",
         "_shaper",
-        "_shaper_per_actuator",
+        "_shaper_rows",
         "sway_period",
         "unsuppressed_duration",
     )
@@ -364,10 +379,16 @@ class Plan:
         #: each segment's profile of the table is convolved with it, and ``segment_times``
         #: already include its length (the last impulse time). An amplitude may be one number
         #: per actuator (a tuple of N): ``spacing+zv_booms`` gives the slew 1, 0 and the booms
-        #: 1/2, 1/2, the slew's row lasting the whole segment time.
-        self._shaper = shaper
-        self._shaper_per_actuator = shaper is not None and isinstance(shaper[1][0], (tuple, list, np.ndarray))
+        #: 1/2, 1/2, the slew's row lasting the whole segment time; or one row per segment
+        #: (M, N): ``spacing+zv_fit`` chooses per segment.
         self._table = _frozen(table)
+        self._shaper = shaper
+        # Amplitudes per impulse as (M, N) rows for the scalar sampler: one number, one per
+        # actuator (N,) or one per segment and actuator (M, N) all become (M, N).
+        self._shaper_rows: list[list[list[float]]] | None = None
+        if shaper is not None:
+            m, n = table.shape[0], table.shape[1]
+            self._shaper_rows = [np.broadcast_to(np.asarray(a, dtype=float), (m, n)).tolist() for a in shaper[1]]
         self.n = int(table.shape[1])
         self.segment_times = _frozen(np.asarray(segment_times, dtype=float))
         starts = np.empty(len(segment_times) + 1)
@@ -497,12 +518,12 @@ class Plan:
         t = max(t, 0.0)
         k = self.segment_at(t)
         tau = t - self._starts_list[k]  # type: ignore[index]
-        times, amps = self._shaper  # type: ignore[misc]
-        per_actuator = self._shaper_per_actuator
+        times = self._shaper[0]  # type: ignore[index]
+        amps = [rows[k] for rows in self._shaper_rows]  # type: ignore[union-attr]
         for i, r in enumerate(self._rows(k)):
             x = v = 0.0
             for tj, aj in zip(times, amps):
-                a = aj[i] if per_actuator else aj  # type: ignore[index]
+                a = aj[i]
                 if a == 0.0:
                     continue
                 xj, vj = self._row_at(r, tau - tj)
@@ -598,7 +619,9 @@ class Plan:
         pos = np.zeros(g.shape[:2])
         vel = np.zeros(g.shape[:2])
         for tj, aj in zip(*self._shaper):  # type: ignore[misc]
-            aj = np.asarray(aj, dtype=float)  # a number, or one per actuator (N,)
+            aj = np.asarray(aj, dtype=float)  # a number, one per actuator (N,), or (M, N)
+            if aj.ndim == 2:
+                aj = aj[k]  # (T, N)
             tau = np.maximum((t - starts[k] - tj)[:, None], 0.0)
             rem = t3 - tau
             ph3 = tau >= t2
@@ -881,6 +904,36 @@ def spacing_slew_zv_booms(
     return t_hat, booms_time, tr_hat
 
 
+def zv_everywhere_within(every_time: np.ndarray, booms_time: np.ndarray, paper_time: np.ndarray,
+                         factor: float, shaper_length: float) -> np.ndarray:
+    """``spacing+zv_fit``'s choice per segment (M,): True where ZV shapes every actuator
+    (``spacing+zv``, unshaped time ``every_time`` (M,) [s]), False where only the booms
+    (``spacing+zv_booms``, ``booms_time`` (M,) [s]); both add the ZV shaper's ``shaper_length``
+    [s] to each segment.
+
+    Every segment takes ZV on all actuators while the plan's total time stays within ``factor``
+    times the paper's (eq 24's times ``paper_time`` (M,)); past that, the shortest segments by
+    the paper switch to ZV on the booms first, until the total fits (or none is left to switch).
+    Why the shortest: on a short move the linkage's Jacobian changes little, so the booms' own
+    ZV cancels their swing there (bench/results.md), and a shaper's fixed length costs most of
+    a short segment; on a long move the tool's radial acceleration follows the changing
+    Jacobian, which ZV on the booms in actuator space does not cancel, and the shaper's share
+    of the segment is small.
+    """
+    every = np.ones(every_time.shape, dtype=bool)
+    saving = np.maximum(every_time - booms_time, 0.0)
+    excess = float(every_time.sum() + shaper_length * every_time.size - factor * paper_time.sum())
+    if excess <= 0.0:
+        return every
+    order = [i for i in np.argsort(paper_time, kind="stable") if saving[i] > 0.0]
+    for i in order:
+        every[i] = False
+        excess -= saving[i]
+        if excess <= 0.0:
+            break
+    return every
+
+
 def plan_waypoints(
     start: Sequence[float] | np.ndarray,
     waypoints: Any,
@@ -916,16 +969,27 @@ def plan_waypoints(
         if cfg.sway_method.startswith("ramps"):
             t_hat, t_common = sway_free_timing(dx, v, a, period)
             tr_hat = sway_free_ramps(dx, v, a, period, t_common)
-        elif cfg.sway_method == "spacing+zv_booms":
+        elif cfg.sway_method in _SLEW_METHODS:
             slew = cfg.limits.names.index(SLEW)
+            paper_time = t_common
             t_hat, t_common, tr_hat = spacing_slew_zv_booms(dx, v, a, period, slew)
+            slew_whole = t_common > 0.0  # segments whose slew row lasts the whole segment
+            if cfg.sway_method == "spacing+zv_fit":
+                a_hat, a_common, a_tr = sway_free_spacing(dx, v, a, period)
+                every = zv_everywhere_within(a_common, t_common, paper_time, cfg.sway_time_factor, 0.5 * period)
+                t_hat = np.where(every[:, None], a_hat, t_hat)
+                t_common = np.where(every, a_common, t_common)
+                tr_hat = np.where(every[:, None], a_tr, tr_hat)
+                slew_whole &= ~every
         elif cfg.sway_method.startswith("spacing"):
             t_hat, t_common, tr_hat = sway_free_spacing(dx, v, a, period)
-        if cfg.sway_method == "spacing+zv_booms":
-            # per actuator: the slew 1, 0 (its spacing profile over the whole segment), the booms 1/2, 1/2
+        if cfg.sway_method in _SLEW_METHODS:
+            # per segment and actuator: a slew planned over the whole segment 1, 0 (its spacing
+            # profile unshaped); every other row 1/2, 1/2 (ZV)
             zt, za = zv_shaper(period)
-            booms = [0.0 if i == slew else 1.0 for i in range(n)]
-            shaper = (zt, (tuple(1.0 - b + b * za[0] for b in booms), tuple(b * za[1] for b in booms)))
+            first = np.full((m, n), za[0])
+            first[:, slew] = np.where(slew_whole, 1.0, za[0])
+            shaper = (zt, (first, 1.0 - first))
         elif cfg.sway_method in ("zv", "ramps+zv", "spacing+zv"):
             shaper = zv_shaper(period)
         elif cfg.sway_method == "zvd":
@@ -937,8 +1001,8 @@ def plan_waypoints(
     # Each actuator's row lasts the segment's unshaped time; with spacing+zv_booms the slew's
     # lasts the whole segment (its shaper amplitudes are 1, 0).
     row_time = np.repeat(t_common[:, None], n, axis=1)
-    if cfg.sway_method == "spacing+zv_booms" and period > 0.0:
-        row_time[:, slew] = np.where(t_common > 0.0, t_common + shaper[0][-1], 0.0)  # type: ignore[index]
+    if cfg.sway_method in _SLEW_METHODS and period > 0.0:
+        row_time[:, slew] = np.where(slew_whole, t_common + shaper[0][-1], row_time[:, slew])  # type: ignore[index]
     # eq 25; dx = 0 gives v^ = 0 (the 0/0 of an all-still segment included).
     denom = np.where(moving, row_time - tr_hat, 1.0)
     v_hat = np.where(moving, dx / denom, 0.0)

@@ -196,6 +196,9 @@ def test_goals_over_the_service(crane_node, capsys) -> None:
     res = crane.tn.set_parameter(node, "rope_length", -1.0)
     assert not res.successful and "rope_length" in res.reason
     assert crane.tn.set_parameter(node, "rope_length", 3.0).successful
+    res = crane.tn.set_parameter(node, "sway_time_factor", 0.5)
+    assert not res.successful and "sway_time_factor must be >= 1" in res.reason, res.reason
+    assert crane.tn.set_parameter(node, "sway_time_factor", 1.3).successful
     assert crane.tn.set_parameter(node, "sway_suppression", True).successful
     resp = crane.request([[0.12, 1.50, 1.40]])  # preempts goal 2: planned from where its stop ends
     # zvd (the crane file's sway_method) adds one pendulum period per segment, whatever the start.

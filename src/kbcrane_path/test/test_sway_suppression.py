@@ -139,7 +139,7 @@ def test_added_time_per_segment(paper, method) -> None:
     added = plan.segment_times - ref.segment_times
     print(f"{method}: demo path {ref.duration:.2f} s -> {plan.duration:.2f} s ({plan.duration / ref.duration:.3f}x)")
     shaper = {"zvd": period, "zv": 0.5 * period, "ramps": 0.0, "ramps+zv": 0.5 * period, "spacing": 0.0,
-              "spacing+zv": 0.5 * period, "spacing+zv_booms": 0.0}[method]
+              "spacing+zv": 0.5 * period, "spacing+zv_booms": 0.0, "spacing+zv_fit": 0.0}[method]
     timed = method.startswith(("ramps", "spacing"))
     assert np.all(added >= shaper - 1e-9)
     assert np.all(added <= shaper + (2.0 * period if timed else 0.0) + 1e-9)
@@ -263,3 +263,64 @@ def test_spacing_zv_booms_needs_a_slew(paper) -> None:
     with pytest.raises(ConfigError, match="needs an actuator named 'slew'"):
         dataclasses.replace(paper, limits=limits, rope_length=3.0, sway_suppression=True, sway_method="spacing+zv_booms")
 
+
+
+def test_zv_everywhere_within_switches_the_shortest_segments_first() -> None:
+    """spacing+zv_fit's choice: ZV on every actuator while the plan fits the factor; past it the
+    shortest segments by the paper take ZV on the booms only, no more of them than needed."""
+    from kbcrane_path.planner import zv_everywhere_within
+
+    paper_time = np.array([10.0, 2.0, 6.0, 3.0])
+    every_time = paper_time + 1.0  # ZV everywhere: +1 s each before the shaper
+    booms_time = paper_time + np.array([0.2, 0.0, 0.5, 0.0])
+    half = 0.5
+    # 1.6x fits everything: ZV on every segment
+    assert zv_everywhere_within(every_time, booms_time, paper_time, 1.6, half).all()
+    # total 27 s against 1.2 x 21 = 25.2 s: the shortest (2 s) saves 1 s, then the 3 s one 1 s
+    got = zv_everywhere_within(every_time, booms_time, paper_time, 1.2, half)
+    np.testing.assert_array_equal(got, [True, False, True, False])
+    chosen = np.where(got, every_time, booms_time) + half
+    assert chosen.sum() <= 1.2 * paper_time.sum()
+    # nothing fits: every segment that saves time switches, the others keep ZV everywhere
+    got = zv_everywhere_within(every_time, np.array([11.0, 2.5, 6.5, 4.0]), paper_time, 1.0, half)
+    np.testing.assert_array_equal(got, [True, False, False, True])
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 6), factor=st.floats(1.0, 1.6))
+def test_spacing_zv_fit_is_one_of_the_two_per_segment_and_fits_the_factor(paper, seed, m, factor) -> None:
+    """Each segment of spacing+zv_fit is that segment of spacing+zv or of spacing+zv_booms, the
+    plan within sway_time_factor times the paper's whenever spacing+zv_booms's is; all
+    spacing+zv where that fits, all spacing+zv_booms where nothing does."""
+    start, wps = _waypoints(paper, seed, m)
+    fit_cfg = dataclasses.replace(_suppressed(paper, 3.0, "spacing+zv_fit"), sway_time_factor=factor)
+    fit = plan_waypoints(start, wps, fit_cfg)
+    every = plan_waypoints(start, wps, _suppressed(paper, 3.0, "spacing+zv"))
+    booms = plan_waypoints(start, wps, _suppressed(paper, 3.0, "spacing+zv_booms"))
+    ref = plan_waypoints(start, wps, paper)
+    for k in range(fit.segment_count):
+        pick = every if fit.segment_times[k] == pytest.approx(every.segment_times[k], abs=1e-12) else booms
+        assert fit.segment_times[k] == pytest.approx(pick.segment_times[k], abs=1e-12)
+        # the same motion over the segment, local time from its start
+        tau = np.linspace(0.0, fit.segment_times[k], 97)
+        p_fit, v_fit = fit.sample_many(fit.segment_start_times[k] + tau)
+        p_pick, v_pick = pick.sample_many(pick.segment_start_times[k] + tau)
+        np.testing.assert_allclose(p_fit, p_pick, atol=1e-9)
+        np.testing.assert_allclose(v_fit, v_pick, atol=1e-9)
+    if every.duration <= factor * ref.duration:
+        np.testing.assert_array_equal(fit.segment_times, every.segment_times)
+    elif booms.duration <= factor * ref.duration:
+        assert fit.duration <= factor * ref.duration * (1 + 1e-12)
+    assert fit.duration <= max(every.duration, booms.duration) + 1e-9
+
+
+def test_sway_time_factor_is_validated(paper) -> None:
+    raw = dict(load_node_params("kbcrane_path_node"))
+    raw["sway_time_factor"] = 0.9
+    with pytest.raises(ConfigError, match="sway_time_factor must be >= 1"):
+        PlannerConfig.from_params(raw)
+    raw["sway_time_factor"] = "fast"
+    with pytest.raises(ConfigError, match="sway_time_factor"):
+        PlannerConfig.from_params(raw)
+    raw["sway_time_factor"] = 1.3
+    assert PlannerConfig.from_params(raw).sway_time_factor == 1.3
