@@ -67,8 +67,9 @@ pendulum no residual swing leaves none in sum. ``sway_method`` picks how:
   segment while the plan's total time stays within ``sway_time_factor`` times the paper's (eq
   24's times); past that, the shortest segments by the paper take ``spacing+zv_booms`` first
   (:func:`zv_everywhere_within`). On a long boom move the tool's radial acceleration follows the
-  changing Jacobian, which only ZV on every actuator cancels, and T_p / 2 is a small share of
-  the segment; on a short one the Jacobian barely changes and T_p / 2 costs the most.
+  changing Jacobian, whose swing ZV on the booms alone leaves and ``spacing+zv`` (spacing and
+  ZV on every actuator) leaves less of (measured, bench/results.md), and T_p / 2 is a small
+  share of the segment; on a short one the Jacobian barely changes and T_p / 2 costs the most.
 
 Every method keeps eq 24's synchronization (all actuators share one segment time and one
 shaper), v_max and a_max (a shaper's output is a convex combination of time-shifted copies of a
@@ -179,8 +180,9 @@ class PlannerConfig:
     sway_suppression: bool = False
     #: How (one of SWAY_METHODS, module docstring).
     sway_method: str = SWAY_METHODS[0]
-    #: ``spacing+zv_fit``: a segment takes ZV on every actuator while that keeps it within this
-    #: many times the paper's segment time (eq 24), else ZV on the booms only [-], >= 1.
+    #: ``spacing+zv_fit``: every segment takes ZV on every actuator while the plan's time stays
+    #: within this many times the paper's (eq 24's times), else the shortest ZV on the booms
+    #: only (:func:`zv_everywhere_within`) [-], >= 1.
     sway_time_factor: float = 1.2
     # Per-direction limit vectors (N,), derived in __post_init__ so planning does no lookups.
     _v_pos: np.ndarray = field(init=False, repr=False, compare=False)
@@ -242,7 +244,7 @@ class PlannerConfig:
             return (f"sway_method {self.sway_method} needs an actuator named '{SLEW}', the actuators are "
                     f"{list(self.limits.names)}")
         if not (math.isfinite(self.sway_time_factor) and self.sway_time_factor >= 1.0):
-            return f"sway_time_factor must be >= 1 (times the paper's segment time), got {self.sway_time_factor}"
+            return f"sway_time_factor must be >= 1 (the plan's time over the paper's), got {self.sway_time_factor}"
         if self.pump_flow_max > 0 and not self.has_areas:
             return "pump_flow_max > 0 needs area_out and area_in (one value per actuator each)"
         return None
