@@ -12,11 +12,15 @@ default, five periods. :class:`PeriodicLoop` sets the process's switch interval 
 (never longer than it was): with it the controller takes a new state on more of its ticks
 (figures: docs/measurements.md, 'The GIL switch interval of the loop thread').
 
+Garbage collection: a full collection walks every object of the process and holds the GIL
+meanwhile; :func:`freeze_long_lived` takes what a process built at start out of that walk.
+
 This module imports no rclpy: nodes and the CAN emulator share it.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import threading
@@ -27,6 +31,19 @@ from typing import Callable
 import numpy as np
 
 _NS = 1_000_000_000
+
+
+def freeze_long_lived() -> None:
+    """Collect, then move every object the process has to the collector's permanent generation.
+
+    Call it once at start, after building what lives as long as the process (modules, node,
+    buffers): a full collection then walks only what was made after it, not the whole heap, so
+    it does not pause a 1 kHz loop for longer than a watchdog's timeout (a full walk of a node
+    process: tens of ms, and more under load; docs ros-from-pypi, docs/measurements.md 'Pauses
+    of the test process').
+    """
+    gc.collect()
+    gc.freeze()
 
 
 @dataclass(frozen=True)

@@ -120,3 +120,21 @@ def test_loop_start_lowers_the_gil_switch_interval_to_half_a_period_and_never_ra
         assert sys.getswitchinterval() == pytest.approx(0.0001, rel=0.05)
     finally:
         sys.setswitchinterval(old)
+
+
+def test_freeze_long_lived_takes_the_heap_out_of_the_collectors_walk() -> None:
+    """What the nodes, the CAN emulator and kbcrane identify call at start: every object there is
+    goes to the permanent generation, so a full collection right after walks none of them."""
+    import gc
+
+    from kbcrane_base.realtime import freeze_long_lived
+
+    before = gc.get_freeze_count()
+    kept = [[i] for i in range(10_000)]  # tracked containers
+    try:
+        freeze_long_lived()
+        assert gc.get_freeze_count() >= before + len(kept)
+        assert all(gc.is_tracked(x) for x in kept[:10])
+        assert len(gc.get_objects(generation=2)) < len(kept)  # the oldest generation it walks is all but empty
+    finally:
+        gc.unfreeze()

@@ -59,6 +59,7 @@ def cmd_identify(args: argparse.Namespace, interrupt: threading.Event) -> int:
     source = Path(args.params) if args.params else default_crane_file()
     if out.exists() and out.resolve() == source.resolve():
         raise UsageError(f"--out {out} is the crane file identify reads (--params): write a new file")
+    from kbcrane_base.realtime import freeze_long_lived
     from kbcrane_commissioning.experiment import Identifier, Interrupted
     from kbcrane_commissioning.output import write_parameters, write_report
     from kbcrane_commissioning.plant_io import PlantFault
@@ -84,6 +85,9 @@ def cmd_identify(args: argparse.Namespace, interrupt: threading.Event) -> int:
             return EXIT_FAILED
         print(f"identifying {', '.join(cfg.names[i] for i in cfg.axes)} on {', '.join(facts.state_publishers)} "
               f"in {args.ns}", flush=True)
+        # The valve commands go out from this process: a collector pause longer than the hw
+        # node's command_timeout would put the valves in neutral in the middle of a measurement.
+        freeze_long_lived()
         io.drain()
         t0 = time.monotonic()
         try:

@@ -54,7 +54,7 @@ from kbcrane_base.node_params import declare_params
 from kbcrane_base.node_runner import run_node
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import STREAM_QOS
-from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.realtime import PeriodicLoop, freeze_long_lived
 from kbcrane_base.stamps import stamp_from_ns
 from kbcrane_msgs.msg import ActuatorSetpoint, ValveCommand
 
@@ -170,8 +170,7 @@ class ControlNode(Node):
         self._stats = self._loop.stats
         # Everything built so far lives as long as the node: move it out of the collector's
         # sight so a gen-2 pass does not walk it while the loop runs (docs ros-from-pypi).
-        gc.collect()
-        gc.freeze()
+        freeze_long_lived()
         self.gc_collections = [0, 0, 0]
         self.gc_max_pause_ms = 0.0
         self._gc_t0 = 0

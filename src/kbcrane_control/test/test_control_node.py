@@ -193,8 +193,9 @@ def test_stale_setpoint_gives_hold_on_last_commanded(graph: Any) -> None:
         if g.poll_until(lambda c: c.state == HOLD, 5.0):
             break
         # NEUTRAL instead is the state watchdog's right answer when this process's own state
-        # stream stalled past state_timeout (20 ms) in the same window (twice in full suites; the
-        # commands the test took there had a 210 ms gap): then the case is tried again, else it fails
+        # stream stalled past state_timeout (20 ms) in the same window (the pytest process's
+        # garbage collector did so twice in full suites before the frozen_heap fixture; a pause of
+        # the whole machine can still, docs/measurements.md): then the case is tried again, else it fails
         seen = _states_seen(g.commands[n:])
         assert g.max_state_gap_ns > STATE_TIMEOUT_NS, (
             f"no HOLD after the setpoint stopped: {seen}, the test's state stream never stalled past "

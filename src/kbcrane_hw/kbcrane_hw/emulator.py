@@ -437,7 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``kbcrane_can_emulator``."""
-    from kbcrane_base.realtime import PeriodicLoop
+    from kbcrane_base.realtime import PeriodicLoop, freeze_long_lived
 
     rest, ros_params_file, overrides = split_ros_args(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(rest)
@@ -509,6 +509,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"sensor frames every {cfg.sample_period * 1e3:g} ms, own command watchdog {cfg.cmd_timeout * 1e3:g} ms",
         flush=True,
     )
+    # A pause of this process longer than max_counter_jump sensor periods is lost frames to the
+    # hw node (sensor_corrupt: valves neutral), as from a real module; the sim plant's objects
+    # would make a full collection walk such a pause.
+    freeze_long_lived()
     loop.start()
     last_report = t0
     try:

@@ -22,7 +22,6 @@ Start: ``kbcrane_hw_node --ros-args --params-file config/hmf2020k4.yaml -p inter
 
 from __future__ import annotations
 
-import gc
 import math
 import sys
 from typing import Any
@@ -38,7 +37,7 @@ from kbcrane_base.node_runner import run_node
 from kbcrane_base.param_values import number
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import STREAM_QOS
-from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.realtime import PeriodicLoop, freeze_long_lived
 from kbcrane_base.services import add_estop_services
 from kbcrane_hw.bus import BusParams
 from kbcrane_hw.codec import Codec, CodecConfig
@@ -112,8 +111,7 @@ class HwNode(Node):
         self._loop = PeriodicLoop(loop.period_s, self._tick, name=NODE_NAME, rt_priority=loop.rt_priority,
                                   cpu=loop.cpu_affinity, on_error=self._on_loop_error)
         self._loop_error = ""
-        gc.collect()
-        gc.freeze()  # long-lived objects out of the collector's walk (docs ros-from-pypi)
+        freeze_long_lived()
         self._loop.start()
         self.get_logger().info(
             f"CAN {self._hardware_id} at {self._bus_params.bitrate} bit/s, DBC {codec.config.dbc_path}: "

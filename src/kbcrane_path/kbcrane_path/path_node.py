@@ -29,7 +29,6 @@ to the loop through the executive's one-slot hand-off.
 from __future__ import annotations
 
 import dataclasses
-import gc
 import itertools
 import math
 import time
@@ -52,7 +51,7 @@ from kbcrane_base.node_params import declare_params, fixed_parameter_refusal
 from kbcrane_base.node_runner import run_node
 from kbcrane_base.param_values import ConfigError, number
 from kbcrane_base.qos import SERVICE_QOS, STATUS_QOS, STREAM_QOS
-from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.realtime import PeriodicLoop, freeze_long_lived
 from kbcrane_base.stamps import StampClock, stamp_from_ns
 from kbcrane_msgs.action import FollowWaypoints
 from kbcrane_msgs.msg import ActuatorSetpoint, PathStatus
@@ -162,8 +161,7 @@ class PathNode(Node):
         )
         # Everything built so far lives as long as the node: keep it out of the collector's
         # gen-2 passes, which otherwise stall the loop thread (docs ros-from-pypi).
-        gc.collect()
-        gc.freeze()
+        freeze_long_lived()
         self._loop.start()
         self.get_logger().info(
             f"path generator for {self._names}: setpoints at {s.loop.rate_hz:g} Hz, "

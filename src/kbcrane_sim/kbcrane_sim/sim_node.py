@@ -26,7 +26,6 @@ Start: ``kbcrane_sim_node --ros-args --params-file config/hmf2020k4.yaml``.
 
 from __future__ import annotations
 
-import gc
 import sys
 import threading
 import time
@@ -48,7 +47,7 @@ from kbcrane_base.node_runner import run_node
 from kbcrane_base.param_values import ConfigError
 from kbcrane_base.polled import PolledSubscription
 from kbcrane_base.qos import SERVICE_QOS, STREAM_QOS
-from kbcrane_base.realtime import PeriodicLoop
+from kbcrane_base.realtime import PeriodicLoop, freeze_long_lived
 from kbcrane_base.services import add_estop_services
 from kbcrane_msgs.msg import ValveCommand
 from kbcrane_sim.plant import CraneSim, SimParams
@@ -140,8 +139,7 @@ class SimNode(Node):
         self._loop_error = ""
         self._loop = PeriodicLoop(loop.period_s, self._tick, name=NODE_NAME, rt_priority=loop.rt_priority,
                                   cpu=loop.cpu_affinity, on_error=self._on_loop_error)
-        gc.collect()
-        gc.freeze()  # long-lived objects out of the collector's walk (docs ros-from-pypi)
+        freeze_long_lived()
         self._loop.start()
         self.get_logger().info(
             f"simulating {', '.join(self._names)} at {loop.rate_hz:g} Hz, dt {p.dt * 1e3:g} ms; "
