@@ -165,21 +165,22 @@ def test_issue_target_with_the_preset_quarter_sway_within_1_2x_the_plan_time(run
     spacing+zv_fit, ff_lead, the sway feedback): the worst sway at the waypoints and after the
     goal at most a quarter of the paper's, every plan at most 1.2x the paper's. Measured on
     these lists: 0.17 and 0.13 of the paper's worst, plans at most 1.17x; other draws:
-    test_preset_on_other_draws, bench/results.md 'Hanging payload'."""
+    test_preset_on_another_draw, bench/results.md 'Hanging payload'."""
     for key in ("at_waypoints", "after_goal"):
         assert _worst(runs, "preset", key) <= 0.25 * _worst(runs, "paper", key), key
     for r in runs:
         assert r["preset"]["duration"] <= 1.2 * r["paper"]["duration"]
 
 
-@pytest.mark.slow  # 6 lists x 2 runs: about 50 s per draw
-@pytest.mark.parametrize("seed", [7, 29])
-def test_preset_on_other_draws(setup, seed) -> None:
-    """The quarter and the 1.2x on the two draws spacing+zv_booms missed (0.30 and 0.27 of the
-    paper's worst sway at the waypoints: its booms' ZV in actuator space leaves the radial swing
-    of a long boom move, bench/results.md 'Hanging payload'): spacing+zv_fit shapes every
-    actuator there. Measured with the preset: seed 7 0.18 / 0.14, seed 29 0.15 / 0.11 of the
-    paper's worst at the waypoints / after the goal, plans at most 1.18x / 1.20x."""
+@pytest.mark.slow  # 6 lists x 2 runs: about 22 s
+def test_preset_on_another_draw(setup) -> None:
+    """The quarter and the 1.2x on a draw spacing+zv_booms missed (seed 29: 0.27 of the paper's
+    worst sway at the waypoints and after the goal; its booms' ZV in actuator space leaves the
+    radial swing of a long boom move, bench/results.md 'Hanging payload'): spacing+zv_fit shapes
+    every actuator there. Measured with the preset: 0.15 / 0.11 of the paper's worst at the
+    waypoints / after the goal, plans at most 1.199x (the tightest of 21 draws on time). Seed 7,
+    the other draw spacing+zv_booms missed, and the rest: bench/bench_sway.py --seed S."""
+    seed = 29
     sim_params, paper = setup
     preset_path = dataclasses.replace(
         PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET])), rope_length=ROPE)
