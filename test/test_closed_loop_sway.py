@@ -107,23 +107,22 @@ def setup():
 LISTS = 6  #: random waypoint lists, 3 waypoints each (seed 18; bench/bench_sway.py draws the same)
 
 
-@pytest.fixture(scope="module")
-def runs(setup) -> list[dict]:
-    """Per list: the paper's plan and the suppressed one (the crane file's sway_method, zvd),
-    each through the closed loop with the paper's controller, and the hanging-load preset
-    (``preset``: its planner and controller): plan time, sway at the waypoints and after the
-    goal, max |e|. (zvd with the controller's ff_lead alone, 0.24 / 0.19 of the paper's at
-    1.25x / 1.68x, is bench_sway's, README 'Hanging payload'.)"""
-    sim_params, paper = setup
-    suppressed = dataclasses.replace(paper, rope_length=ROPE, sway_suppression=True)
-    preset_path = PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET]))
-    preset_path = dataclasses.replace(preset_path, rope_length=ROPE)
-    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
-    assert preset.sway_feedback and preset_path.sway_suppression
+def _preset() -> tuple[PlannerConfig, ControllerConfig]:
+    """The hanging-load preset's planner (for ROPE) and controller."""
+    path = PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET]))
+    ctrl = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
+    assert ctrl.sway_feedback and path.sway_suppression
+    return dataclasses.replace(path, rope_length=ROPE), ctrl
+
+
+def _run_lists(sim_params, paper: PlannerConfig, seed: int,
+               methods: tuple[tuple[str, PlannerConfig, ControllerConfig | None], ...]) -> list[dict]:
+    """Per random list of draw ``seed`` and per (name, planner, controller): the closed loop's
+    plan time, sway at the waypoints and after the goal, max |e|."""
     out = []
-    for start, wps in random_lists(paper, LISTS, 3, 18):
+    for start, wps in random_lists(paper, LISTS, 3, seed):
         row = {}
-        for name, cfg, ctrl in (("paper", paper, None), ("suppressed", suppressed, None), ("preset", preset_path, preset)):
+        for name, cfg, ctrl in methods:
             plan = plan_waypoints(start, wps, cfg)
             rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
             r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
@@ -134,6 +133,20 @@ def runs(setup) -> list[dict]:
                   f"{after:.4f} rad, max|e| {r.max_abs_e[0].round(4).tolist()}")
         out.append(row)
     return out
+
+
+@pytest.fixture(scope="module")
+def runs(setup) -> list[dict]:
+    """Per list: the paper's plan and the suppressed one (the crane file's sway_method, zvd),
+    each through the closed loop with the paper's controller, and the hanging-load preset
+    (``preset``: its planner and controller): plan time, sway at the waypoints and after the
+    goal, max |e|. (zvd with the controller's ff_lead alone, 0.24 / 0.19 of the paper's at
+    1.25x / 1.68x, is bench_sway's, README 'Hanging payload'.)"""
+    sim_params, paper = setup
+    suppressed = dataclasses.replace(paper, rope_length=ROPE, sway_suppression=True)
+    preset_path, preset = _preset()
+    return _run_lists(sim_params, paper, 18, (("paper", paper, None), ("suppressed", suppressed, None),
+                                              ("preset", preset_path, preset)))
 
 
 def _worst(runs: list[dict], name: str, key: str) -> float:
@@ -180,26 +193,16 @@ def test_preset_on_another_draw(setup) -> None:
     every actuator there. Measured with the preset: 0.15 / 0.11 of the paper's worst at the
     waypoints / after the goal, plans at most 1.199x (the tightest of 21 draws on time). Seed 7,
     the other draw spacing+zv_booms missed, and the rest: bench/bench_sway.py --seed S."""
-    seed = 29
     sim_params, paper = setup
-    preset_path = dataclasses.replace(
-        PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET])), rope_length=ROPE)
-    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
-    worst = {name: [0.0, 0.0] for name in ("paper", "preset")}
-    for start, wps in random_lists(paper, LISTS, 3, seed):
-        durations = {}
-        for name, cfg, ctrl in (("paper", paper, None), ("preset", preset_path, preset)):
-            plan = plan_waypoints(start, wps, cfg)
-            rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
-            r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
-            figures = sway_figures(rec, plan.segment_times, plan.duration)
-            worst[name] = [max(w, f) for w, f in zip(worst[name], figures)]
-            durations[name] = plan.duration
-            assert r.max_abs_e[0][0] < 0.04 and np.all(r.max_abs_e[0][1:] < 0.01), (name, r.max_abs_e[0])
-        assert durations["preset"] <= 1.2 * durations["paper"] * (1 + 1e-12), durations
-    print(worst)
-    for j, key in enumerate(("at the waypoints", "after the goal")):
-        assert worst["preset"][j] <= 0.25 * worst["paper"][j], (key, worst)
+    preset_path, preset = _preset()
+    rows = _run_lists(sim_params, paper, 29, (("paper", paper, None), ("preset", preset_path, preset)))
+    for r in rows:
+        for name in ("paper", "preset"):
+            e = r[name]["max_abs_e"]
+            assert e[0] < 0.04 and np.all(e[1:] < 0.01), (name, e)
+        assert r["preset"]["duration"] <= 1.2 * r["paper"]["duration"] * (1 + 1e-12)
+    for key in ("at_waypoints", "after_goal"):
+        assert _worst(rows, "preset", key) <= 0.25 * _worst(rows, "paper", key), key
 
 
 class FlippedSensor(SwayRecorder):
@@ -214,9 +217,7 @@ def test_a_sensor_with_the_wrong_sign_is_stopped_at_the_maximum_angle(setup) -> 
     """With the tangential sign flipped the feedback drives the swing (0.45 rad measured
     without the stop); the controller's stop at sway_feedback_max_angle keeps it near that."""
     sim_params, paper = setup
-    preset_path = dataclasses.replace(
-        PlannerConfig.from_params(load_with_overrides("kbcrane_path_node", None, [PRESET])), rope_length=ROPE)
-    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, [PRESET]))
+    preset_path, preset = _preset()
     start, wps = random_lists(paper, LISTS, 3, 18)[5]  # the list of short segments: 17 s
     peaks = {}
     for name, cls in (("right", SwayRecorder), ("flipped", FlippedSensor)):

@@ -385,12 +385,13 @@ class Plan:
         #: (M, N): ``spacing+zv_fit`` chooses per segment.
         self._table = _frozen(table)
         self._shaper = shaper
-        # Amplitudes per impulse as (M, N) rows for the scalar sampler: one number, one per
-        # actuator (N,) or one per segment and actuator (M, N) all become (M, N).
+        # For the scalar sampler, per segment: one amplitude list (N,) per impulse. One number,
+        # one per actuator (N,) or one per segment and actuator (M, N) all become this.
         self._shaper_rows: list[list[list[float]]] | None = None
         if shaper is not None:
             m, n = table.shape[0], table.shape[1]
-            self._shaper_rows = [np.broadcast_to(np.asarray(a, dtype=float), (m, n)).tolist() for a in shaper[1]]
+            amps = np.stack([np.broadcast_to(np.asarray(a, dtype=float), (m, n)) for a in shaper[1]], axis=1)
+            self._shaper_rows = amps.tolist()  # [segment][impulse][actuator]
         self.n = int(table.shape[1])
         self.segment_times = _frozen(np.asarray(segment_times, dtype=float))
         starts = np.empty(len(segment_times) + 1)
@@ -521,7 +522,7 @@ class Plan:
         k = self.segment_at(t)
         tau = t - self._starts_list[k]  # type: ignore[index]
         times = self._shaper[0]  # type: ignore[index]
-        amps = [rows[k] for rows in self._shaper_rows]  # type: ignore[union-attr]
+        amps = self._shaper_rows[k]  # type: ignore[index]
         for i, r in enumerate(self._rows(k)):
             x = v = 0.0
             for tj, aj in zip(times, amps):
