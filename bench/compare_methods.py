@@ -2,7 +2,7 @@
 
 Methods: the paper's (eq 29 + eq 34, Table 4 gains), each option of
 :class:`kbcrane_control.controller.ControllerConfig` alone (smooth deadband band, deadband
-adaptation, acceleration feed-forward) and the preset ``beyond_paper.yaml`` (kbcrane_bringup's
+adaptation, acceleration feed-forward, error filter) and the preset ``beyond_paper.yaml`` (kbcrane_bringup's
 config/, beside the crane file). Paths: the demo path and seeded random waypoint lists in the
 position box. Cranes: the crane file with payload 0 / 250 / 500 kg, the valves' deadbands off
 from the controller's (Table 5) by seeded draws up to +-0.03, friction (static, Coulomb, viscous)
@@ -89,6 +89,7 @@ def controllers() -> dict[str, ControllerConfig]:
     out["adaptation"] = paper.replace(deadband_adapt_rate=preset.deadband_adapt_rate,
                                       deadband_adapt_max=preset.deadband_adapt_max)
     out["accel FF"] = paper.replace(ff_lead=preset.ff_lead)
+    out["error filter"] = paper.replace(error_filter=preset.error_filter)
     out["preset"] = preset
     assert not paper.beyond_paper and paper.replace(ff_lead=zero) == paper
     return out
@@ -152,6 +153,7 @@ def _run(x_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: 
     u = np.zeros((k, n))
     last = np.zeros((k, n))
     d = np.zeros((k, n, 2))
+    ef = np.full((k, n), np.nan)
     closed = np.ones((k, n), dtype=np.bool_)
     fig = np.zeros((k, n, 5 + n_seg))
     for j in range(k):
@@ -162,7 +164,7 @@ def _run(x_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: 
     for t in range(n_t):
         x_true = batch.true_positions(sim)
         x_meas = batch.measured_positions(sim)
-        control_step_beyond(x_ref[t], ff[t], x_meas, gains, c, o, d, em, ur, u)
+        control_step_beyond(x_ref[t], ff[t], x_meas, gains, c, o, d, ef, em, ur, u)
         s = seg[t]
         for j in range(k):
             all_in = True

@@ -114,6 +114,16 @@ class Beyond(NamedTuple):
     adapt: NDArray[np.float64]  #: deadband adaptation rate gamma [1/(rad s), 1/(m s)] (0: off)
     adapt_max: NDArray[np.float64]  #: bound of the adapted offsets |d+|, |d-| [-]
     dt: float  #: control period [s], the adaptation's integration step
+    #: weight of the newest error in the error filter, dt / (tau + dt) for ``error_filter`` tau
+    #: [-] (1: off, eq 29 on the unfiltered error)
+    error_alpha: NDArray[np.float64]
+
+
+def error_alpha(tau: ArrayLike, dt: float) -> NDArray[np.float64]:
+    """The weight dt / (tau + dt) of a first-order low-pass with time constant ``tau`` [s]
+    stepped every ``dt`` [s] (backward Euler; exact 1 at tau = 0: no filter)."""
+    t = np.asarray(tau, dtype=float)
+    return np.ascontiguousarray(dt / (t + dt))
 
 
 def beyond(cfg: ControllerConfig, dt: float = 0.001, enabled: bool | Sequence[bool] | None = None) -> Beyond:
@@ -124,6 +134,7 @@ def beyond(cfg: ControllerConfig, dt: float = 0.001, enabled: bool | Sequence[bo
         np.ascontiguousarray(np.where(on, cfg.deadband_adapt_rate, 0.0), dtype=float),
         np.ascontiguousarray(cfg.deadband_adapt_max, dtype=float),
         float(dt),
+        error_alpha(cfg.error_filter, dt),
     )
 
 
@@ -144,7 +155,7 @@ def feed_forward_lead(v_ref: ArrayLike, a_ref: ArrayLike, cfg: ControllerConfig)
 @jit(inline=True)
 def control_step_beyond(
     x_ref: np.ndarray, ff: np.ndarray, x: np.ndarray, k_p: np.ndarray, c: Eq34, o: Beyond,
-    d: np.ndarray, e_out: np.ndarray, u_raw_out: np.ndarray, u_out: np.ndarray,
+    d: np.ndarray, ef: np.ndarray, e_out: np.ndarray, u_raw_out: np.ndarray, u_out: np.ndarray,
 ) -> None:
     """One cycle of eq 29 + the deadband inverse beyond the paper for K copies (K, N).
 
@@ -157,14 +168,28 @@ def control_step_beyond(
       with d+ (d-) integrating gamma * e * dt while eq 34's "out" ("in") line is in use and
       u_raw is not saturated (anti-windup), bounded by ``o.adapt_max``. A valve whose real
       edge lies beyond the assumed one leaves an error e = (edge mismatch) / (k_p (1 - u+))
-      that a P controller keeps (eq 29); the adaptation moves the edge until it is gone.
+      that a P controller keeps (eq 29); the adaptation moves the edge until it is gone;
+    - error filter (``o.error_alpha`` < 1): eq 29's P term and the adaptation take a
+      first-order low-pass of e instead of e. The position sensor's white noise, times k_p,
+      moves u_raw every cycle, and inside the smooth band the slope (u+ + (1 - u+) w) / (w - u~)
+      multiplies it several times over into valve activity; a filter of a few ms takes most of
+      it out while its lag stays far below the loop's time constant 1 / (k_p v_max), near a
+      second on the booms and the slew.
 
     :param d: adapted offsets (K, N, 2) [-]: [..., 0] on u+, [..., 1] on u-; updated in place.
+    :param ef: the filtered errors (K, N) [rad, m], in place; NaN (at the start) takes the
+        first error as it is. Unused where the filter is off.
+    :param e_out: the error eq 29 used: e, or its filtered value where the filter is on.
     """
     k, n = x.shape
     for j in range(k):
         for i in range(n):
             e = x_ref[i] - x[j, i]
+            alpha = o.error_alpha[i]
+            if alpha < 1.0:
+                f = ef[j, i]
+                e = e if f != f else f + alpha * (e - f)  # f != f: NaN, the first sample
+                ef[j, i] = e
             e_out[j, i] = e
             u = e * k_p[j, i] + ff[i]
             sat = False

@@ -73,7 +73,11 @@ NODE_NAME = "kbcrane_control_node"
 ACCEL_BASELINE = 0.02
 
 #: The options' defaults (off; the adaptation bound is only used when the rate is on).
-_OPTION_DEFAULTS = (("deadband_band", 0.0), ("deadband_adapt_rate", 0.0), ("deadband_adapt_max", 0.05), ("ff_lead", 0.0))
+_OPTION_DEFAULTS = (("deadband_band", 0.0), ("deadband_adapt_rate", 0.0), ("deadband_adapt_max", 0.05), ("ff_lead", 0.0),
+                    ("error_filter", 0.0))
+
+#: Largest error_filter [s]: beyond it the filter's lag nears the loop's own time constant.
+ERROR_FILTER_MAX = 0.1
 
 #: The options beyond the paper (issue 17): parameter name -> description. Absent: off.
 OPTION_PARAMS: dict[str, str] = {
@@ -81,6 +85,7 @@ OPTION_PARAMS: dict[str, str] = {
     "deadband_adapt_rate": "beyond the paper: deadband adaptation rate per actuator [1/(rad s), 1/(m s)] (0: off)",
     "deadband_adapt_max": "beyond the paper: bound of the adapted deadband offsets per actuator [-]",
     "ff_lead": "beyond the paper: acceleration feed-forward lead per actuator [s] (0: off)",
+    "error_filter": "beyond the paper: time constant of a low-pass on eq 29's position error per actuator [s] (0: off)",
 }
 
 
@@ -147,6 +152,9 @@ class ControllerConfig:
     deadband_adapt_max: tuple[float, ...] = ()
     #: acceleration feed-forward lead tau [s]: eq 29's v_ref becomes v_ref + tau * a_ref; 0: off
     ff_lead: tuple[float, ...] = ()
+    #: error filter tau [s]: eq 29's P term and the adaptation use a first-order low-pass of
+    #: x_ref - x (the sensor noise out of the valve command); 0: off
+    error_filter: tuple[float, ...] = ()
     # -- sway feedback (issue 18, kbcrane_control.sway_feedback); off at 0 --
     #: slew velocity reference added per rad of the rope's tangential angle [1/s]
     sway_feedback_gain: float = 0.0
@@ -167,7 +175,7 @@ class ControllerConfig:
     @property
     def beyond_paper(self) -> bool:
         """True when any option beyond the paper is on."""
-        return any(self.deadband_band) or any(self.deadband_adapt_rate) or any(self.ff_lead)
+        return any(self.deadband_band) or any(self.deadband_adapt_rate) or any(self.ff_lead) or any(self.error_filter)
 
     @property
     def sway_feedback(self) -> bool:
@@ -201,7 +209,7 @@ class ControllerConfig:
         if reason is not None:
             return reason
         for key, hi in (("deadband_band", 0.5), ("deadband_adapt_rate", math.inf), ("deadband_adapt_max", 0.3),
-                        ("ff_lead", 1.0)):
+                        ("ff_lead", 1.0), ("error_filter", ERROR_FILTER_MAX)):
             for name, v in zip(self.names, getattr(self, key)):
                 if not (math.isfinite(v) and 0.0 <= v <= hi):
                     return f"{key} of '{name}' must be finite and in [0, {hi}], got {v}"
@@ -318,7 +326,8 @@ class ControlOutput:
     u_raw: NDArray[np.float64]
     x_ref: NDArray[np.float64]  #: reference used [rad, m]; NaN in NEUTRAL
     v_ref: NDArray[np.float64]  #: velocity reference used (0 in HOLD / NEUTRAL)
-    #: e = x_ref - x of eq 29 on the measured position used [rad, m]; NaN in NEUTRAL
+    #: e = x_ref - x of eq 29 on the measured position used (before the error filter, the
+    #: option error_filter) [rad, m]; NaN in NEUTRAL
     error: NDArray[np.float64]
     status: Status = Status.NEUTRAL
     reason: Reason = Reason.NO_STATE
@@ -347,8 +356,8 @@ class WatchdogCounters:
 class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
-    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "k_p", "lead", "n", "slew", "tol", "u_minus",
-                 "u_plus", "v_ff_in", "v_ff_out", "zeros")
+    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "error_tau", "filtered", "k_p", "lead", "n",
+                 "slew", "tol", "u_minus", "u_plus", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -370,6 +379,8 @@ class _Arrays:
         self.adapt = np.array(cfg.deadband_adapt_rate, dtype=float)
         self.adapt_max = np.array(cfg.deadband_adapt_max, dtype=float)
         self.lead = np.array(cfg.ff_lead, dtype=float)
+        self.error_tau = np.array(cfg.error_filter, dtype=float)
+        self.filtered = bool(np.any(self.error_tau > 0.0))
         # Sway feedback (issue 18): the slew's index.
         self.slew = list(cfg.names).index(SLEW) if SLEW in cfg.names else -1
 
@@ -430,6 +441,7 @@ class Controller:
         self._sp_hist: deque[tuple[float, NDArray[np.float64]]] = deque()
         self._a_ref = np.zeros(self._a.n)
         self._t_prev = math.nan
+        self._ef = np.full(self._a.n, np.nan)  # the error filter's state [rad, m]; NaN: restart
         # Sway feedback: the newest valid rope sample, and whether the last cycle applied it.
         self._sway: SwaySample | None = None
         self._sway_seen: object = None
@@ -572,10 +584,15 @@ class Controller:
             # the setpoints' velocities (piecewise constant on eq 28's trapezoids, so exact
             # between the corners); 0 when the setpoint is not extrapolated.
             a_ref = self._acceleration(sp) if reason == Reason.OK else a.zeros
-            control_law(x_ref, v_ff + a.lead * a_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
-            dt = now - self._t_prev if math.isfinite(self._t_prev) else 0.0
+            dt = min(max(now - self._t_prev if math.isfinite(self._t_prev) else 0.0, 0.0), cfg.state_timeout)
+            e = x_ref - x
+            x_used = x
+            if a.filtered:  # control_step_beyond's error filter, with this cycle's dt
+                e = self._filter_error(e, dt)
+                x_used = x_ref - e
+            control_law(x_ref, v_ff + a.lead * a_ref, x_used, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
-                                         x_ref - x, a.adapt, a.adapt_max, min(max(dt, 0.0), cfg.state_timeout), a.comp)
+                                         e, a.adapt, a.adapt_max, dt, a.comp)
             self._t_prev = now
         else:
             control_law(x_ref, v_ff, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
@@ -588,6 +605,16 @@ class Controller:
         return out
 
     # -- helpers -------------------------------------------------------------------------------
+    def _filter_error(self, e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """The error filter (option error_filter): ef += dt / (tau + dt) (e - ef), where tau > 0;
+        e itself where tau is 0 and on the first cycle of a RUN (ef NaN)."""
+        tau = self._a.error_tau
+        ef = self._ef
+        with np.errstate(invalid="ignore", divide="ignore"):
+            alpha = np.where(tau > 0.0, dt / (tau + dt), 1.0)
+        np.copyto(ef, np.where(np.isnan(ef), e, ef + alpha * (e - ef)))
+        return ef.copy()
+
     def _with_sway(self, now: float, v_ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """v_ref plus the sway feedback on the slew (kbcrane_control.sway_feedback), or v_ref
         when payload_state is missing or older than sway_timeout (counted once per outage), or
@@ -645,6 +672,7 @@ class Controller:
         self._status = Status.NEUTRAL
         self._reason = reason
         self._t_prev = math.nan
+        self._ef[:] = np.nan
         self._sway_on = False
         out.u[:] = 0.0
         out.u_raw[:] = 0.0
@@ -666,6 +694,7 @@ class Controller:
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.band, self._d,
                                          self._x_hold - x, a.zeros, a.adapt_max, 0.0, a.comp)
             self._t_prev = math.nan
+            self._ef[:] = np.nan  # HOLD is the paper's P on the raw error; RUN restarts the filter
         else:
             out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.comp)
         out.x_ref[:] = self._x_hold

@@ -98,7 +98,7 @@ def test_compiled_options_step_equals_the_numpy_twin(c: dict) -> None:
     node's Controller): the same valve inputs and the same adapted offsets, cycle after cycle."""
     coeffs = eq34(c["u_plus"], c["u_minus"], c["u_tilde"], c["enabled"])
     on = c["enabled"]
-    o = Beyond(np.where(on, c["band"], 0.0), np.where(on, c["adapt"], 0.0), c["adapt_max"], 0.001)
+    o = Beyond(np.where(on, c["band"], 0.0), np.where(on, c["adapt"], 0.0), c["adapt_max"], 0.001, np.ones(N))
     d_c = np.zeros((1, N, 2))
     d_n = np.zeros((N, 2))
     e_out, ur_out, u_out = (np.full((1, N), np.nan) for _ in range(3))
@@ -108,7 +108,7 @@ def test_compiled_options_step_equals_the_numpy_twin(c: dict) -> None:
         u = compensate_beyond(u_raw, c["u_plus"], c["u_minus"], c["u_tilde"], c["band"], d_n, c["x_ref"] - x[0],
                               c["adapt"], c["adapt_max"], 0.001, on)
         ff = c["v_ref"] * np.where(c["v_ref"] >= 0.0, c["v_ff_out"], c["v_ff_in"])
-        control_step_beyond(c["x_ref"], ff, x, c["k_p"], coeffs, o, d_c, e_out, ur_out, u_out)
+        control_step_beyond(c["x_ref"], ff, x, c["k_p"], coeffs, o, d_c, np.full((1, N), np.nan), e_out, ur_out, u_out)
         np.testing.assert_array_equal(ur_out[0], u_raw)
         np.testing.assert_array_equal(u_out[0], u)
         np.testing.assert_array_equal(d_c[0], d_n)
@@ -124,8 +124,8 @@ def test_options_off_is_the_papers_step(c: dict) -> None:
     a = [np.full((k, N), np.nan) for _ in range(3)]
     b = [np.full((k, N), np.nan) for _ in range(3)]
     control_step(c["x_ref"], ff, c["x"], c["k_p"], coeffs, *a)
-    off = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001)
-    control_step_beyond(c["x_ref"], ff, c["x"], c["k_p"], coeffs, off, np.zeros((k, N, 2)), *b)
+    off = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001, np.ones(N))
+    control_step_beyond(c["x_ref"], ff, c["x"], c["k_p"], coeffs, off, np.zeros((k, N, 2)), np.full((k, N), np.nan), *b)
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
 
@@ -150,3 +150,48 @@ def test_smooth_band_is_continuous_and_adaptation_moves_the_edge() -> None:
     d0 = d.copy()
     compensate_beyond(np.full(N, 1.0), up, um, 0.01, band, d, np.full(N, 0.1), np.full(N, 2.0), np.full(N, 0.05), 0.001)
     np.testing.assert_array_equal(d, d0)  # saturated: anti-windup
+
+
+def _filter_step(alpha: np.ndarray, x: np.ndarray, ef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One control_step_beyond cycle with only the error filter on (weights ``alpha``), at
+    x_ref = 0, k_p = 1 and no feed-forward: returns (e_out, u_raw)."""
+    o = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001, alpha)
+    e, ur, u = (np.full((1, N), np.nan) for _ in range(3))
+    control_step_beyond(np.zeros(N), np.zeros(N), x[None, :], np.ones((1, N)), eq34([0.2] * 3, [-0.3] * 3, 0.0),
+                        o, np.zeros((1, N, 2)), ef, e, ur, u)
+    return e[0], ur[0]
+
+
+def test_error_filter_is_a_first_order_low_pass_of_the_error() -> None:
+    """error_filter: the first error passes as it is; after it, ef += alpha (e - ef), so a step
+    of the error reaches 1 - (1 - alpha)^n after n cycles; alpha = 1 (tau 0) is no filter."""
+    from kbcrane_control.control_step import error_alpha
+
+    alpha = error_alpha([0.01, 0.0, 0.05], 0.001)
+    np.testing.assert_allclose(alpha, [1 / 11, 1.0, 1 / 51])
+    ef = np.full((1, N), np.nan)
+    e, ur = _filter_step(alpha, np.array([-0.001, -0.001, -0.001]), ef)
+    np.testing.assert_array_equal(e, [0.001, 0.001, 0.001])  # the first sample, unfiltered
+    step = np.array([-0.002, -0.002, -0.002])  # the error steps from 1 mm to 2 mm
+    for n in range(1, 11):
+        e, ur = _filter_step(alpha, step, ef)
+        np.testing.assert_allclose(e, 0.002 - 0.001 * (1 - alpha) ** n, rtol=1e-12)
+        np.testing.assert_array_equal(ur, e)  # eq 29's P term takes the filtered error
+    assert e[1] == 0.002 and np.isnan(ef[0, 1])  # tau 0: unfiltered, its state untouched
+
+
+def test_error_filter_takes_the_sensor_noise_out_of_the_valve_command() -> None:
+    """White position noise: the valve input's cycle-to-cycle change (RMS du/dt) falls to
+    alpha / sqrt(2 - alpha) of the unfiltered one's (a tenth at tau = 10 ms), within sampling
+    error."""
+    rng = np.random.default_rng(3)
+    noise = rng.normal(0.0, 5e-6, (20000, N))
+    alpha = np.array([1 / 11, 1.0, 1 / 3])
+    ef = np.full((1, N), np.nan)
+    u = np.array([_filter_step(alpha, x, ef)[1] for x in noise])
+    du = np.sqrt(np.mean(np.diff(u, axis=0) ** 2, axis=0))
+    raw = du[1]
+    # A first-order filter y += a (x - y) on white x: var(y) = a / (2 - a) var(x) and
+    # var(dy) = a^2 (var(x) + var(y)) = 2 a^2 / (2 - a) var(x); unfiltered, var(dx) = 2 var(x).
+    np.testing.assert_allclose(du / raw, alpha / np.sqrt(2 - alpha), rtol=0.03)
+    assert du[0] < 0.1 * raw

@@ -369,7 +369,7 @@ def test_options_step_smooth_band_adaptation_and_hold() -> None:
     use, HOLD keeps the adapted edge without adapting, and the result equals compensate_beyond."""
     from kbcrane_control.deadband import compensate_beyond
 
-    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), extrapolation_horizon=0.005)
+    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), error_filter=(0.0, 0.0, 0.0), extrapolation_horizon=0.005)
     c = running(cfg)
     x = X0 - np.array([0.002, 0.0005, 0.0002])  # u_raw = k_p e: 0.012, 0.0075, 0.005
     out = c.step(0.001, state(0.001, x), sp(0.001))
@@ -394,6 +394,50 @@ def test_options_step_smooth_band_adaptation_and_hold() -> None:
     assert out.status == Status.HOLD
     np.testing.assert_array_equal(c.adapted_deadband, edges)
     assert out.u[1] == pytest.approx(edges[1, 0] + (1 - edges[1, 0]) * out.u_raw[1])
+
+
+def test_error_filter_in_the_node_equals_the_compiled_step() -> None:
+    """error_filter: the node's Controller gives the compiled step's (control_step_beyond, the
+    closed loop's and the tuner's) valve inputs cycle after cycle at 1 kHz on noisy states; the
+    published error stays the unfiltered x_ref - x; a tau outside [0, 0.1] s is refused by name."""
+    from kbcrane_control.control_step import beyond, control_step_beyond, eq34_of
+
+    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), deadband_adapt_rate=(0.0, 0.0, 0.0))
+    assert cfg.error_filter == (0.01, 0.01, 0.01)
+    c = running(cfg)
+    x_ref = X0 + np.array([0.003, 0.0004, -0.0003])  # u_raw across the band and the line
+    rng = np.random.default_rng(1)
+    o = beyond(cfg, 0.001)
+    coeffs = eq34_of(cfg)
+    d = np.zeros((1, 3, 2))
+    ef = np.zeros((1, 3))  # running() took one cycle on the setpoint at X0: the filter starts at e = 0
+    e, ur, u = (np.empty((1, 3)) for _ in range(3))
+    for i in range(1, 400):
+        t = i * 0.001
+        x = X0 + rng.normal(0.0, 5e-5, 3)
+        out = c.step(t, state(t, x), sp(t, x_ref))
+        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, e, ur, u)
+        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
+        np.testing.assert_array_equal(out.error, x_ref - x)
+    assert np.abs(out.u_raw - np.array(cfg.k_p) * (x_ref - x)).max() > 1e-4  # it did filter
+    for bad in ((-0.01, 0.0, 0.0), (0.0, 0.2, 0.0)):
+        assert "error_filter of" in (cfg.replace(error_filter=bad).validate() or "")
+
+
+def test_error_filter_restarts_after_hold() -> None:
+    """HOLD is the paper's P on the raw error; back in RUN the filter starts again from the
+    first error rather than from a value a stale setpoint left."""
+    cfg = CFG.replace(error_filter=(0.05, 0.05, 0.05))
+    c = running(cfg)
+    for i in range(1, 50):
+        c.step(i * 0.001, state(i * 0.001), sp(i * 0.001))
+    t = 0.049 + cfg.setpoint_timeout + 0.01
+    assert c.step(t, state(t), None).status == Status.HOLD
+    far = X0 + np.array([0.0, 0.002, 0.0])  # within resume_tolerance of the measured position
+    out = c.step(t + 0.001, state(t + 0.001), sp(t + 0.001, far))
+    assert out.status == Status.RUN
+    assert out.u_raw[1] == pytest.approx(cfg.k_p[1] * 0.002)  # unfiltered: the first sample of a RUN
 
 
 def test_acceleration_feed_forward_from_the_setpoints() -> None:

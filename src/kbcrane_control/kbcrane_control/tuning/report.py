@@ -45,6 +45,7 @@ OPTION_COMMENTS = {
     "deadband_adapt_rate": "deadband adaptation rate [1/(rad s), 1/(m s), 1/(m s)], tuned (GA gene)",
     "ff_lead": "acceleration feed-forward lead [s], tuned (GA gene)",
     "deadband_adapt_max": "bound of the adapted deadband offsets [-]: not a gene, the starting file's",
+    "error_filter": "low-pass time constant of eq 29's error [s]: not a gene, the starting file's",
 }
 
 
@@ -254,7 +255,7 @@ def report_markdown(data: ReportData) -> str:
             "## Option genes (beyond the paper)",
             "",
             "The options' own gains, tuned with k_p (bounds: docs/tuning.md, 'Tuning the options beyond the "
-            "paper'); generation 0 starts from the starting file's values. deadband_adapt_max is not a gene.",
+            "paper'); generation 0 starts from the starting file's values. deadband_adapt_max and error_filter are not genes.",
             "",
             _row(["gene", "unit", "lower bound", "upper bound", "start", "tuned"]),
             _row(["---"] * 6),
