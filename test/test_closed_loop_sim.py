@@ -86,21 +86,44 @@ def _check_preset_on_a_mismatched_crane(seed: int) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [5, 11])
+@pytest.mark.parametrize("seed", [5, 10, 11])
 def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
-    """Issue 17's "Must show" on the ROS-free closed loop, two seeded draws."""
+    """Issue 17's "Must show" on the ROS-free closed loop, three seeded draws (seed 10 was the
+    worst draw before the error filter: the main 5.2 mm, the knuckle 10 valve entries)."""
     _check_preset_on_a_mismatched_crane(seed)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1, 10, 28])
+@pytest.mark.parametrize("seed", [25, 28, 49])
 @pytest.mark.xfail(strict=True, reason=(
-    "known (issue 17): bench/bench_preset_draws.py --seeds 30 meets every limit on 23 of 30 draws; "
-    "the misses: main 5.23 / 5.48 / 5.70 mm (seeds 10, 25, 28; limit 5 mm), knuckle 10 and 3 valve "
-    "entries per segment (seeds 10, 0; limit 2), not within goal_tolerance in goal_time (seed 28), "
-    "RMS du/dt over half the paper's on one actuator the paper's method barely moves (seeds 1, 12, "
-    "13). Seed 10: the main oscillates about 4 mm at 0.7 s while lowering 300 kg slowly with its "
-    "valve held open, and the knuckle hunts after the goal; seed 28: the main rises 2 mm as its "
-    "lowering restarts at a waypoint. bench/results.md, 'The preset on 30 draws'"))
+    "known (issue 17): bench/bench_preset_draws.py --seeds 60 meets every limit on 53 of 60 draws; "
+    "the misses: main 5.58 / 5.29 / 5.35 / 5.13 mm (seeds 25, 28, 44, 49; limit 5 mm), 3 to 30 valve "
+    "entries per segment (knuckle: seeds 44, 49, 51; main: 50, 59; limit 2), not within goal_tolerance "
+    "in goal_time (seed 28). The main lags while it lowers 300 kg at 0.2-1.5 mm/s through its "
+    "counterbalance valve, which opens and shuts at 1-2 Hz; the deadband adaptation then takes that "
+    "lag for an edge offset and over-compensates, and the valve hunts (seed 49: the knuckle's edge "
+    "adapted 0.06 above a real edge 0.007 below Table 5's). bench/results.md, 'The preset on 60 draws'"))
 def test_preset_on_draws_it_misses(seed: int) -> None:
     _check_preset_on_a_mismatched_crane(seed)
+
+
+@pytest.mark.slow
+def test_error_filter_takes_the_noise_out_of_the_presets_valve_activity() -> None:
+    """The preset's error filter (10 ms) on draw 13 (a slow two-segment move, where the preset
+    without it missed the RMS du/dt limit): every valve's RMS du/dt falls to under half of
+    the same preset's without the filter, and the tracking stays within the issue's limits."""
+    from kbcrane_base.params_file import load_node_params, load_with_overrides
+    from kbcrane_control.controller import ControllerConfig
+
+    draws = _preset_draws()
+    case = draws.draw(13)
+    preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, ("beyond_paper.yaml",)))
+    assert preset.error_filter == (0.01, 0.01, 0.01)
+    settle = float(load_node_params("kbcrane_path_node")["goal_time"])
+    runs = {name: run_closed_loop(controller=cfg, sim_params=case.sim, start=case.start, waypoints=case.waypoints,
+                                  settle=settle, seed=13)
+            for name, cfg in (("filter", preset), ("none", preset.replace(error_filter=(0.0, 0.0, 0.0))))}
+    with_filter, without = runs["filter"].rms_du_dt[0], runs["none"].rms_du_dt[0]
+    print("RMS du/dt with / without the filter:", with_filter.round(3), without.round(3))
+    assert np.all(with_filter < 0.5 * without)
+    assert np.all(runs["filter"].max_abs_e[0] <= [0.02, 0.005, 0.005])

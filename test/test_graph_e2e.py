@@ -406,9 +406,9 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     assert e2[0] <= 0.04 and e2[1] <= 0.01 and e2[2] <= 0.01, e2
     if e1[1] > 0.005 or entries1.max() > 2:
         # Known defect, not strict: on the sim graph the preset misses limits it meets ROS-free
-        # (compare_methods' 12 seeded lists on this crane: main 4.996 mm, at most 2 entries; the
-        # ROS-free test's draw: 23 of 30 meet every limit, bench_preset_draws). Measured in five
-        # graph runs on the shared 2-core machine: main 4.3-5.2 mm; entries per segment at most
+        # (compare_methods' 12 seeded lists on this crane: main 4.9 mm, at most 2 entries; the
+        # ROS-free test's draw: 53 of 60 meet every limit, bench_preset_draws). Measured in five
+        # graph runs (before the error filter) on the shared 2-core machine: main 4.3-5.2 mm; entries per segment at most
         # 2 with no setpoint-stream stall, 3 and 7 with 4 and 17 stalls >= 15 ms per goal (a
         # knuckle reversing at a segment end with u_raw about +-0.02 on the 0.05 band's steep
         # ramp crossed the 0.1 threshold again). The paper's method: 12-17 / 2-4 / 44-57 there.

@@ -20,15 +20,25 @@
     # error a mismatched deadband leaves while the adaptation catches up.
     k_p: [6.0, 16.0, 25.0]
     # Smooth band of the deadband inverse [-]: for u~ < |u| < w the valve input ramps from 0 to
-    # eq 34's line at w instead of jumping from 0 to the deadband edge at u~.
-    deadband_band: [0.1, 0.05, 0.05]
+    # eq 34's line at w instead of jumping from 0 to the deadband edge at u~. The ramp's slope
+    # is (u+ + (1 - u+) w) / (w - u~), several times eq 34's: the knuckle's 0.1 (0.05 before)
+    # halves it, and the knuckle stopped hunting about its goal on the draws where it did; a
+    # wider band leaves the error of a small move inside it (0.15: 10 draws not at the goal).
+    deadband_band: [0.1, 0.05, 0.1]
     # Deadband adaptation [1/(rad s), 1/(m s)]: the edge in use moves by gamma * e * dt per cycle
     # while its side of eq 34 is in use, so a valve whose real edge differs from Table 5 leaves
     # no offset (a P controller keeps e = mismatch / (k_p (1 - u+))). The slew's 2.0 (0.5 before):
     # with 0.5 the slew stood just outside its goal tolerance at the end of goal_time on
-    # mismatched cranes (bench/bench_preset_draws.py; bench/results.md).
-    deadband_adapt_rate: [2.0, 2.0, 5.0]
+    # mismatched cranes (bench/bench_preset_draws.py; bench/results.md). The main's 4.0 (2.0
+    # before): the main lags most while it lowers 300 kg slowly through its counterbalance valve.
+    deadband_adapt_rate: [2.0, 4.0, 5.0]
     # Bound of the adapted edge offsets [-] (the issue's mismatches are up to 0.03).
     deadband_adapt_max: [0.06, 0.06, 0.06]
     # Acceleration feed-forward lead [s]: eq 29's v_ref becomes v_ref + tau * a_ref.
     ff_lead: [0.45, 0.05, 0.05]
+    # Error filter [s]: eq 29's P term and the adaptation take a first-order low-pass of the
+    # position error. The sensor's white noise times k_p moved the valve input every cycle,
+    # and the smooth band's slope multiplied it: most of the preset's valve activity (RMS du/dt)
+    # on a steady slow move was noise. 10 ms takes most of it out; the loop's own time constant
+    # 1 / (k_p v_max) is 0.85-1.7 s.
+    error_filter: [0.01, 0.01, 0.01]
