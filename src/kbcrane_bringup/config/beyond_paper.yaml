@@ -23,7 +23,7 @@
     # eq 34's line at w instead of jumping from 0 to the deadband edge at u~. The ramp's slope
     # is (u+ + (1 - u+) w) / (w - u~), several times eq 34's: the knuckle's 0.1 (0.05 before)
     # halves it, and the knuckle stopped hunting about its goal on the draws where it did; a
-    # wider band leaves the error of a small move inside it (0.15: 10 draws not at the goal).
+    # wider band leaves the error of a small move inside it (0.15: 8 of 40 draws not at the goal).
     deadband_band: [0.1, 0.05, 0.1]
     # Deadband adaptation [1/(rad s), 1/(m s)]: the edge in use moves by gamma * e * dt per cycle
     # while its side of eq 34 is in use, so a valve whose real edge differs from Table 5 leaves
