@@ -357,7 +357,7 @@ class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
     __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "error_tau", "filtered", "k_p", "lead", "n",
-                 "slew", "tol", "u_minus", "u_plus", "v_ff_in", "v_ff_out", "zeros")
+                 "slew", "tol", "u_minus", "u_plus", "unfiltered", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -380,7 +380,8 @@ class _Arrays:
         self.adapt_max = np.array(cfg.deadband_adapt_max, dtype=float)
         self.lead = np.array(cfg.ff_lead, dtype=float)
         self.error_tau = np.array(cfg.error_filter, dtype=float)
-        self.filtered = bool(np.any(self.error_tau > 0.0))
+        self.unfiltered = self.error_tau <= 0.0
+        self.filtered = not bool(self.unfiltered.all())
         # Sway feedback (issue 18): the slew's index.
         self.slew = list(cfg.names).index(SLEW) if SLEW in cfg.names else -1
 
@@ -586,11 +587,11 @@ class Controller:
             a_ref = self._acceleration(sp) if reason == Reason.OK else a.zeros
             dt = min(max(now - self._t_prev if math.isfinite(self._t_prev) else 0.0, 0.0), cfg.state_timeout)
             e = x_ref - x
-            x_used = x
-            if a.filtered:  # control_step_beyond's error filter, with this cycle's dt
+            if a.filtered:  # control_step_beyond's error filter, with this cycle's dt; eq 29 on it
                 e = self._filter_error(e, dt)
-                x_used = x_ref - e
-            control_law(x_ref, v_ff + a.lead * a_ref, x_used, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+                control_law(e, v_ff + a.lead * a_ref, a.zeros, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            else:
+                control_law(x_ref, v_ff + a.lead * a_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
                                          e, a.adapt, a.adapt_max, dt, a.comp)
             self._t_prev = now
@@ -606,14 +607,15 @@ class Controller:
 
     # -- helpers -------------------------------------------------------------------------------
     def _filter_error(self, e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
-        """The error filter (option error_filter): ef += dt / (tau + dt) (e - ef), where tau > 0;
-        e itself where tau is 0 and on the first cycle of a RUN (ef NaN)."""
-        tau = self._a.error_tau
+        """The error filter (option error_filter), in place: ef += dt / (tau + dt) (e - ef) where
+        tau > 0; exactly e where tau is 0 and on the first cycle of a RUN (ef NaN), as
+        control_step_beyond. Returns the filter's state (read it within this cycle)."""
+        a = self._a
         ef = self._ef
-        with np.errstate(invalid="ignore", divide="ignore"):
-            alpha = np.where(tau > 0.0, dt / (tau + dt), 1.0)
-        np.copyto(ef, np.where(np.isnan(ef), e, ef + alpha * (e - ef)))
-        return ef.copy()
+        if dt > 0.0:
+            ef += dt / (a.error_tau + dt) * (e - ef)  # NaN stays NaN
+        np.copyto(ef, e, where=a.unfiltered | np.isnan(ef))
+        return ef
 
     def _with_sway(self, now: float, v_ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """v_ref plus the sway feedback on the slew (kbcrane_control.sway_feedback), or v_ref

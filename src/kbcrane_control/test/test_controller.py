@@ -421,6 +421,17 @@ def test_error_filter_in_the_node_equals_the_compiled_step() -> None:
         np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(out.error, x_ref - x)
     assert np.abs(out.u_raw - np.array(cfg.k_p) * (x_ref - x)).max() > 1e-4  # it did filter
+    # An actuator with tau 0 beside filtered ones takes its error exactly, as the compiled step.
+    mixed = cfg.replace(error_filter=(0.01, 0.0, 0.01))
+    c, o = running(mixed), beyond(mixed, 0.001)
+    ef = np.zeros((1, 3))
+    for i in range(1, 50):
+        t = i * 0.001
+        x = X0 + rng.normal(0.0, 5e-5, 3)
+        out = c.step(t, state(t, x), sp(t, x_ref))
+        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([mixed.k_p]), coeffs, o, d, ef, e, ur, u)
+        assert out.u_raw[1] == ur[0, 1] and out.u[1] == u[0, 1]
+        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
     for bad in ((-0.01, 0.0, 0.0), (0.0, 0.2, 0.0)):
         assert "error_filter of" in (cfg.replace(error_filter=bad).validate() or "")
 
