@@ -311,7 +311,8 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
 
 
 def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
-    """max |e| (moving + 1 s) and the valve entries per segment of one goal of a recording."""
+    """max |e| (moving + 1 s), the valve entries per segment and the number of setpoint-stream
+    gaps >= 15 ms of one goal of a recording."""
     from kbcrane_base.params_file import load_node_params
     from kbcrane_cli.summary import summarize
     from kbcrane_path.planner import PlannerConfig, plan_waypoints
@@ -335,9 +336,10 @@ def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
         near |= (run.cmd_t >= g - 0.005) & (run.cmd_t <= g + 0.05)
     raw = valve_entries_per_segment(run.cmd_t[keep], run.cmd_u[keep], edges)
     entries = valve_entries_per_segment(run.cmd_t[keep & ~near], run.cmd_u[keep & ~near], edges)
-    print(f"valve entries per segment {raw.tolist()}, without the {int(np.sum((gaps >= t0) & (gaps <= t_end)))} "
-          f"setpoint-stream gaps >= 15 ms: {entries.tolist()}")
-    return np.array([s.max_abs_e for s in summary.actuators]), entries
+    stalls = int(np.sum((gaps >= t0) & (gaps <= t_end)))
+    print(f"valve entries per segment {raw.tolist()}, without the {stalls} setpoint-stream gaps >= 15 ms: "
+          f"{entries.tolist()}")
+    return np.array([s.max_abs_e for s in summary.actuators]), entries, stalls
 
 
 def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
@@ -398,9 +400,9 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
         graph.stop()
     run = load_run(tmp_path / "run.mcap")
     moving1 = run.sp_t[run.sp_moving.astype(bool) & (run.sp_goal == res.goal_id)]
-    e1, entries1 = _goal_figures(run, res.goal_id, start, wps1, float(moving1[-1]) + 1.0)
+    e1, entries1, stalls1 = _goal_figures(run, res.goal_id, start, wps1, float(moving1[-1]) + 1.0)
     print("preset: max |e|", e1, "valve entries per segment", entries1.tolist())
-    e2, entries2 = _goal_figures(run, res2.goal_id, np.array(wps1[-1]), wps2, float(run.cmd_t[-1]))
+    e2, entries2, _ = _goal_figures(run, res2.goal_id, np.array(wps1[-1]), wps2, float(run.cmd_t[-1]))
     print("paper's method: max |e|", e2, "valve entries per segment", entries2.tolist())
     assert e1[0] <= 0.02 and e1[2] <= 0.005 and e1[1] <= 0.006, e1
     assert e2[0] <= 0.04 and e2[1] <= 0.01 and e2[2] <= 0.01, e2
@@ -412,5 +414,8 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
         # 2 with no setpoint-stream stall, 3 and 7 with 4 and 17 stalls >= 15 ms per goal (a
         # knuckle reversing at a segment end with u_raw about +-0.02 on the 0.05 band's steep
         # ramp crossed the 0.1 threshold again). The paper's method: 12-17 / 2-4 / 44-57 there.
+        # The figures that name the run's conditions go into the reason: pytest shows it in the
+        # suite's summary, where the printed lines above are not kept.
         pytest.xfail(f"known defect (issue 17) on the sim graph: main max |e| {e1[1] * 1e3:.2f} mm "
-                     f"(limit 5 mm), valve entries per segment up to {entries1.max()} (limit 2)")
+                     f"(limit 5 mm), valve entries per segment up to {entries1.max()} (limit 2; per segment "
+                     f"{entries1.tolist()}), {stalls1} setpoint-stream gaps >= 15 ms in the goal")
