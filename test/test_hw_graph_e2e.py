@@ -32,13 +32,8 @@ def hw_graph(ros_isolated, tmp_path):
     g.stop()
 
 
-# Was a non-strict xfail: in the whole suite, after test_graph_e2e, this test failed in 2 of 3
-# full runs on 2026-12-17 (path tolerance on main at 13 s) with the CAN path far below 1 kHz (the
-# emulator counted 2612 sensor and 621 command frames in the first 5 s, against 5000 each). Since
-# then (the emulator freezes its heap at start since 2026-12-18) it passed in 4 of 4 full runs on
-# fresh clones and in one run after test_graph_e2e alone. What starved the CAN path is not shown:
-# a 40 ms collection pause explains a counter jump, not half the frames missing for 5 s. The mark
-# is gone so that a recurrence fails the suite and can be looked at.
+# No xfail mark: a CAN path starved below 1 kHz after the other graph tests (seen on 2026-12-17,
+# cause not shown; README, 'Limits and known gaps') must fail the suite so it can be looked at.
 def test_move_through_can_and_the_emulator_tracks_like_the_sim(hw_graph, tmp_path):
     rec = hw_graph.start_recorder(tmp_path / "hw.mcap")
     with e2e_client(hw_graph.ns) as client:

@@ -587,11 +587,10 @@ class Controller:
             a_ref = self._acceleration(sp) if reason == Reason.OK else a.zeros
             dt = min(max(now - self._t_prev if math.isfinite(self._t_prev) else 0.0, 0.0), cfg.state_timeout)
             e = x_ref - x
-            if a.filtered:  # control_step_beyond's error filter, with this cycle's dt; eq 29 on it
+            if a.filtered:  # control_step_beyond's error filter, with this cycle's dt
                 e = self._filter_error(e, dt)
-                control_law(e, v_ff + a.lead * a_ref, a.zeros, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
-            else:
-                control_law(x_ref, v_ff + a.lead * a_ref, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            # eq 29 on e (x = 0: e - 0 is e exactly, so unfiltered it is eq 29 on x_ref - x bit for bit)
+            control_law(e, v_ff + a.lead * a_ref, a.zeros, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
                                          e, a.adapt, a.adapt_max, dt, a.comp)
             self._t_prev = now
