@@ -129,6 +129,7 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         ff = np.ascontiguousarray(feed_forward_lead(vel, plan_acceleration(plan, ts, dt), ctrl))
     adapted = np.zeros((1, pos.shape[1], 2))  # control_step_beyond's adapted deadband offsets
     filtered = np.full(adapted.shape[:2], np.nan)
+    last_u = np.zeros(adapted.shape[:2])  # control_step_beyond's last valve commands
     n = pos.shape[1]
     xm, vm, fm = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
     em, ur, u = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
@@ -154,7 +155,7 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         if opts is None:
             control_step(pos[j], ff_j, xm, gains, coeffs, em, ur, u)
         else:
-            control_step_beyond(pos[j], ff_j, xm, gains, coeffs, opts, adapted, filtered, em, ur, u)
+            control_step_beyond(pos[j], ff_j, xm, gains, coeffs, opts, adapted, filtered, last_u, em, ur, u)
         sim.step(u)
     if trace is not None:
         trace.update(t=ts, angle=angle, moving=np.abs(vel).max(axis=1) > 0)

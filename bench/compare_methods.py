@@ -90,6 +90,8 @@ def controllers() -> dict[str, ControllerConfig]:
                                       deadband_adapt_max=preset.deadband_adapt_max)
     out["accel FF"] = paper.replace(ff_lead=preset.ff_lead)
     out["error filter"] = paper.replace(error_filter=preset.error_filter)
+    out["at rest"] = paper.replace(rebound_in=preset.rebound_in, rebound_out=preset.rebound_out,
+                                   rest_window=preset.rest_window)
     out["preset"] = preset
     assert not paper.beyond_paper and paper.replace(ff_lead=zero) == paper
     return out
@@ -154,6 +156,7 @@ def _run(x_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: 
     last = np.zeros((k, n))
     d = np.zeros((k, n, 2))
     ef = np.full((k, n), np.nan)
+    up = np.zeros((k, n))
     closed = np.ones((k, n), dtype=np.bool_)
     fig = np.zeros((k, n, 5 + n_seg))
     for j in range(k):
@@ -164,7 +167,7 @@ def _run(x_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: 
     for t in range(n_t):
         x_true = batch.true_positions(sim)
         x_meas = batch.measured_positions(sim)
-        control_step_beyond(x_ref[t], ff[t], x_meas, gains, c, o, d, ef, em, ur, u)
+        control_step_beyond(x_ref[t], ff[t], x_meas, gains, c, o, d, ef, up, em, ur, u)
         s = seg[t]
         for j in range(k):
             all_in = True

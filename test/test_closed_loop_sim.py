@@ -94,11 +94,57 @@ def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("seed", [50, 51, 59])
+def test_rest_options_stop_the_valves_hunting_at_the_goal(seed: int) -> None:
+    """The preset's rebound_in and rest_window on the draws where, without them, a valve entered
+    open more than twice in a segment at the goal (the main springing back 1-2 mm each time its
+    lowering valve closed above the goal): with them every limit holds, without them not."""
+    draws = _preset_draws()
+    figures = draws.run_draw(seed)
+    print(json.dumps(figures))
+    assert figures["misses"] == [], figures["misses"]
+    without = draws.run_draw(seed, {"rebound_in": [0.0, 0.0, 0.0], "rest_window": [0.0, 0.0, 0.0]})
+    print(json.dumps(without))
+    assert "entries > 2" in without["misses"], without["misses"]
+
+
+@pytest.mark.slow
+def test_a_lowered_boom_springs_back_when_its_valve_closes() -> None:
+    """The plant behind rebound_in: the main lowered open loop (300 kg, valve at -0.3 for 1 s),
+    then its valve shut: the boom rises 0.5-3 mm in the next second (the counterbalance valve's
+    pilot line vents and the piston side's oil expands, eqs 4-5 and 10-13). Raised the same way
+    it does not drop back (the main's only counterbalance valve is on its piston side)."""
+    from kbcrane_base.params_file import load_node_params
+    from kbcrane_control.tuning.closed_loop import default_plant
+    from kbcrane_sim.plant import SimParams
+
+    params = SimParams.from_params(load_node_params("kbcrane_sim_node")).replace(payload_mass=300.0)
+    moved = {}
+    for direction in (-1.0, 1.0):
+        plant = default_plant(1, 0, params)
+        plant.reset(np.array([0.0, 1.5, 1.4]))
+        u = np.zeros((1, 3))
+        for _ in range(500):  # settle
+            plant.step(u)
+        u[0, 1] = 0.3 * direction
+        for _ in range(1000):
+            plant.step(u)
+        u[:] = 0.0
+        at_close = float(plant.position[0, 1])
+        for _ in range(1000):
+            plant.step(u)
+        moved[direction] = float(plant.position[0, 1]) - at_close
+    print("after closing [mm]: lowered", moved[-1.0] * 1e3, "raised", moved[1.0] * 1e3)
+    assert 0.0005 < moved[-1.0] < 0.003
+    assert moved[1.0] > -0.0002
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [25, 28, 49])
 @pytest.mark.xfail(strict=True, reason=(
-    "known (issue 17): bench/bench_preset_draws.py --seeds 60 meets every limit on 53 of 60 draws; "
-    "the misses: main 5.58 / 5.29 / 5.35 / 5.13 mm (seeds 25, 28, 44, 49; limit 5 mm), 3 to 30 valve "
-    "entries per segment (knuckle: seeds 44, 49, 51; main: 50, 59; limit 2), not within goal_tolerance "
+    "known (issue 17): bench/bench_preset_draws.py --seeds 60 meets every limit on 56 of 60 draws; "
+    "the misses: main 5.58 / 5.29 / 5.35 / 5.13 mm (seeds 25, 28, 44, 49; limit 5 mm), 7 and 30 valve "
+    "entries per segment (knuckle: seeds 44, 49; limit 2), not within goal_tolerance "
     "in goal_time (seed 28). The main lags while it lowers 300 kg at 0.2-1.5 mm/s through its "
     "counterbalance valve, which opens and shuts at 1-2 Hz; the deadband adaptation then takes that "
     "lag for an edge offset and over-compensates, and the valve hunts (seed 49: the knuckle's edge "

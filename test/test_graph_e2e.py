@@ -22,6 +22,7 @@ from kbcrane_cli.client import CraneClient
 from kbcrane_cli.recording import load_run
 from kbcrane_cli.summary import valve_entries_per_segment
 from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
+from kbcrane_control.controller import OPTION_PARAMS
 
 pytestmark = [pytest.mark.e2e]
 
@@ -386,7 +387,8 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
             assert final.state_name == "DONE", final.describe()
             client.spin_for(1.5)  # the preset's window (the plan + 1 s) ends before the switch
             # The paper's method on the same crane: the crane file's controller values.
-            back = {k: paper[k] for k in ("k_p",)} | {k: [0.0] * 3 for k in ("deadband_band", "deadband_adapt_rate", "ff_lead")}
+            # Every option beyond the paper off (the adaptation's bound is unused without its rate).
+            back = {"k_p": paper["k_p"]} | {k: [0.0] * 3 for k in OPTION_PARAMS if k != "deadband_adapt_max"}
             set_res = client.set_parameters("kbcrane_control_node", back)
             assert set_res.success, set_res.message
             res2 = client.move(wps2)
@@ -409,7 +411,7 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     if e1[1] > 0.005 or entries1.max() > 2:
         # Known defect, not strict: on the sim graph the preset misses limits it meets ROS-free
         # (compare_methods' 12 seeded lists on this crane: main 4.9 mm, at most 2 entries; the
-        # ROS-free test's draw: 53 of 60 meet every limit, bench_preset_draws). Measured in five
+        # ROS-free test's draw: 56 of 60 meet every limit, bench_preset_draws). Measured in five
         # graph runs (before the error filter) on the shared 2-core machine: main 4.3-5.2 mm; entries per segment at most
         # 2 with no setpoint-stream stall, 3 and 7 with 4 and 17 stalls >= 15 ms per goal (a
         # knuckle reversing at a segment end with u_raw about +-0.02 on the 0.05 band's steep

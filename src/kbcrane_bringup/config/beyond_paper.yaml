@@ -42,3 +42,13 @@
     # on a steady slow move was noise. 10 ms takes most of it out; the loop's own time constant
     # 1 / (k_p v_max) is 0.85-1.7 s.
     error_filter: [0.01, 0.01, 0.01]
+    # At planned rest (kbcrane_control.rest_target): a boom lowered through its counterbalance
+    # valve springs back up when its valve closes (the pilot line vents and the piston side's
+    # oil expands: 1-2 mm on the main with 300 kg, measured on the sim), and a P correction that
+    # lowers again springs back as far, so the main hunted above its goal. rebound_in: while the
+    # valve is open moving in at rest, eq 29 aims this far below the reference [rad, m, m];
+    # rest_window: a closed valve stays shut while the actuator is within this of its reference.
+    # Only the main: its counterbalance valve is on one side, so lowering is always "in".
+    rebound_in: [0.0, 0.0015, 0.0]
+    rebound_out: [0.0, 0.0, 0.0]
+    rest_window: [0.0, 0.002, 0.0]

@@ -31,6 +31,10 @@ from kbcrane_base.jit import jit
 
 from .control_law import feed_forward_gain
 from .controller import ControllerConfig
+from .rest_target import rest_target
+
+#: :func:`kbcrane_control.rest_target.rest_target` compiled and inlined into the steps.
+_rest_target = jit(rest_target, inline=True)
 
 
 class Eq34(NamedTuple):
@@ -117,6 +121,11 @@ class Beyond(NamedTuple):
     #: weight of the newest error in the error filter, dt / (tau + dt) for ``error_filter`` tau
     #: [-] (1: off, eq 29 on the unfiltered error)
     error_alpha: NDArray[np.float64]
+    #: counterbalance spring-back moving in / out, and the in-position window at planned rest
+    #: [rad, m] (:mod:`kbcrane_control.rest_target`; 0: off)
+    rebound_in: NDArray[np.float64]
+    rebound_out: NDArray[np.float64]
+    rest_window: NDArray[np.float64]
 
 
 def error_alpha(tau: ArrayLike, dt: float) -> NDArray[np.float64]:
@@ -135,6 +144,9 @@ def beyond(cfg: ControllerConfig, dt: float = 0.001, enabled: bool | Sequence[bo
         np.ascontiguousarray(cfg.deadband_adapt_max, dtype=float),
         float(dt),
         error_alpha(cfg.error_filter, dt),
+        np.ascontiguousarray(cfg.rebound_in, dtype=float),
+        np.ascontiguousarray(cfg.rebound_out, dtype=float),
+        np.ascontiguousarray(cfg.rest_window, dtype=float),
     )
 
 
@@ -155,7 +167,7 @@ def feed_forward_lead(v_ref: ArrayLike, a_ref: ArrayLike, cfg: ControllerConfig)
 @jit(inline=True)
 def control_step_beyond(
     x_ref: np.ndarray, ff: np.ndarray, x: np.ndarray, k_p: np.ndarray, c: Eq34, o: Beyond,
-    d: np.ndarray, ef: np.ndarray, e_out: np.ndarray, u_raw_out: np.ndarray, u_out: np.ndarray,
+    d: np.ndarray, ef: np.ndarray, up: np.ndarray, e_out: np.ndarray, u_raw_out: np.ndarray, u_out: np.ndarray,
 ) -> None:
     """One cycle of eq 29 + the deadband inverse beyond the paper for K copies (K, N).
 
@@ -174,17 +186,23 @@ def control_step_beyond(
       moves u_raw every cycle, and inside the smooth band the slope (u+ + (1 - u+) w) / (w - u~)
       multiplies it several times over into valve activity; a filter of a few ms takes most of
       it out while its lag stays far below the loop's time constant 1 / (k_p v_max), near a
-      second on the booms and the slew.
+      second on the booms and the slew;
+    - at planned rest (``ff`` 0), eq 29 aims past the counterbalance spring-back while a valve
+      is open in its direction, and inside the in-position window it sees no error
+      (``o.rebound_in``, ``o.rebound_out``, ``o.rest_window``;
+      :func:`kbcrane_control.rest_target.rest_target`).
 
     :param d: adapted offsets (K, N, 2) [-]: [..., 0] on u+, [..., 1] on u-; updated in place.
     :param ef: the filtered errors (K, N) [rad, m], in place; NaN (at the start) takes the
         first error as it is. Unused where the filter is off.
+    :param up: the valve commands of the previous cycle (K, N) [-], in place (0 at the start).
     :param e_out: the error eq 29 used: e, or its filtered value where the filter is on.
     """
     k, n = x.shape
     for j in range(k):
         for i in range(n):
-            e = x_ref[i] - x[j, i]
+            e = _rest_target(x_ref[i], ff[i], x[j, i], up[j, i], o.rebound_in[i], o.rebound_out[i],
+                             o.rest_window[i]) - x[j, i]
             alpha = o.error_alpha[i]
             if alpha < 1.0:
                 f = ef[j, i]
@@ -226,3 +244,4 @@ def control_step_beyond(
                     d[j, i, 1] = m if z > m else (-m if z < -m else z)
             else:
                 u_out[j, i] = 0.0
+            up[j, i] = u_out[j, i]

@@ -55,6 +55,7 @@ from kbcrane_base.param_values import ConfigError, number, numbers
 
 from .control_law import control_law, hold_law
 from .deadband import U_TILDE, compensate, compensate_beyond, validate_deadband
+from .rest_target import rest_target
 from .sway_feedback import (
     DEFAULT_LIMIT,
     DEFAULT_MAX_ANGLE,
@@ -74,7 +75,11 @@ ACCEL_BASELINE = 0.02
 
 #: The options' defaults (off; the adaptation bound is only used when the rate is on).
 _OPTION_DEFAULTS = (("deadband_band", 0.0), ("deadband_adapt_rate", 0.0), ("deadband_adapt_max", 0.05), ("ff_lead", 0.0),
-                    ("error_filter", 0.0))
+                    ("error_filter", 0.0), ("rebound_in", 0.0), ("rebound_out", 0.0), ("rest_window", 0.0))
+
+#: The options at planned rest (kbcrane_control.rest_target), bounded per actuator by its
+#: resume_tolerance: a spring-back or a window that large is a fault, not a setting.
+REST_OPTIONS = ("rebound_in", "rebound_out", "rest_window")
 
 #: Largest error_filter [s]: beyond it the filter's lag nears the loop's own time constant.
 ERROR_FILTER_MAX = 0.1
@@ -86,6 +91,11 @@ OPTION_PARAMS: dict[str, str] = {
     "deadband_adapt_max": "beyond the paper: bound of the adapted deadband offsets per actuator [-]",
     "ff_lead": "beyond the paper: acceleration feed-forward lead per actuator [s] (0: off)",
     "error_filter": "beyond the paper: time constant of a low-pass on eq 29's position error per actuator [s] (0: off)",
+    "rebound_in": "beyond the paper: counterbalance spring-back after a valve closes from moving in, per actuator "
+                  "[rad, m]; at planned rest eq 29 aims that far below the reference while the valve is open in (0: off)",
+    "rebound_out": "beyond the paper: the same after moving out [rad, m]; eq 29 aims that far above (0: off)",
+    "rest_window": "beyond the paper: in-position window at planned rest per actuator [rad, m]; within it the valve "
+                   "stays shut (0: off)",
 }
 
 
@@ -155,6 +165,12 @@ class ControllerConfig:
     #: error filter tau [s]: eq 29's P term and the adaptation use a first-order low-pass of
     #: x_ref - x (the sensor noise out of the valve command); 0: off
     error_filter: tuple[float, ...] = ()
+    #: counterbalance spring-back moving in / out [rad, m]: at planned rest eq 29 aims that far
+    #: past the reference while the valve is open in that direction (kbcrane_control.rest_target)
+    rebound_in: tuple[float, ...] = ()
+    rebound_out: tuple[float, ...] = ()
+    #: in-position window at planned rest [rad, m]: within it the valve stays shut
+    rest_window: tuple[float, ...] = ()
     # -- sway feedback (issue 18, kbcrane_control.sway_feedback); off at 0 --
     #: slew velocity reference added per rad of the rope's tangential angle [1/s]
     sway_feedback_gain: float = 0.0
@@ -175,7 +191,8 @@ class ControllerConfig:
     @property
     def beyond_paper(self) -> bool:
         """True when any option beyond the paper is on."""
-        return any(self.deadband_band) or any(self.deadband_adapt_rate) or any(self.ff_lead) or any(self.error_filter)
+        return (any(self.deadband_band) or any(self.deadband_adapt_rate) or any(self.ff_lead) or any(self.error_filter)
+                or any(self.rebound_in) or any(self.rebound_out) or any(self.rest_window))
 
     @property
     def sway_feedback(self) -> bool:
@@ -213,6 +230,10 @@ class ControllerConfig:
             for name, v in zip(self.names, getattr(self, key)):
                 if not (math.isfinite(v) and 0.0 <= v <= hi):
                     return f"{key} of '{name}' must be finite and in [0, {hi}], got {v}"
+        for key in REST_OPTIONS:
+            for name, v, tol in zip(self.names, getattr(self, key), self.resume_tolerance):
+                if not (math.isfinite(v) and 0.0 <= v <= tol):
+                    return f"{key} of '{name}' must be finite and in [0, resume_tolerance {tol}], got {v}"
         for name, up, um, m in zip(self.names, self.deadband_out, self.deadband_in, self.deadband_adapt_max):
             if up + m >= 1.0 or um - m <= -1.0:
                 return f"deadband_adapt_max of '{name}' lets an adapted edge reach a full valve opening"
@@ -357,7 +378,7 @@ class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
     __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "error_tau", "filtered", "k_p", "lead", "n",
-                 "slew", "tol", "u_minus", "u_plus", "unfiltered", "v_ff_in", "v_ff_out", "zeros")
+                 "rest", "slew", "tol", "u_minus", "u_plus", "unfiltered", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -382,6 +403,9 @@ class _Arrays:
         self.error_tau = np.array(cfg.error_filter, dtype=float)
         self.unfiltered = self.error_tau <= 0.0
         self.filtered = not bool(self.unfiltered.all())
+        # The options at planned rest: (actuator, rebound_in, rebound_out, window) where any is on.
+        self.rest = tuple((i, ri, ro, w) for i, (ri, ro, w) in enumerate(zip(cfg.rebound_in, cfg.rebound_out, cfg.rest_window))
+                          if ri or ro or w)
         # Sway feedback (issue 18): the slew's index.
         self.slew = list(cfg.names).index(SLEW) if SLEW in cfg.names else -1
 
@@ -443,6 +467,7 @@ class Controller:
         self._a_ref = np.zeros(self._a.n)
         self._t_prev = math.nan
         self._ef = np.full(self._a.n, np.nan)  # the error filter's state [rad, m]; NaN: restart
+        self._u_prev = np.zeros(self._a.n)  # the last valve command (the options at planned rest)
         # Sway feedback: the newest valid rope sample, and whether the last cycle applied it.
         self._sway: SwaySample | None = None
         self._sway_seen: object = None
@@ -586,13 +611,15 @@ class Controller:
             # between the corners); 0 when the setpoint is not extrapolated.
             a_ref = self._acceleration(sp) if reason == Reason.OK else a.zeros
             dt = min(max(now - self._t_prev if math.isfinite(self._t_prev) else 0.0, 0.0), cfg.state_timeout)
-            e = x_ref - x
+            v_eq29 = v_ff + a.lead * a_ref
+            e = x_ref - x if not a.rest else self._rest_error(x_ref, v_eq29, x)
             if a.filtered:  # control_step_beyond's error filter, with this cycle's dt
                 e = self._filter_error(e, dt)
             # eq 29 on e (x = 0: e - 0 is e exactly, so unfiltered it is eq 29 on x_ref - x bit for bit)
-            control_law(e, v_ff + a.lead * a_ref, a.zeros, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            control_law(e, v_eq29, a.zeros, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
                                          e, a.adapt, a.adapt_max, dt, a.comp)
+            self._u_prev[:] = out.u
             self._t_prev = now
         else:
             control_law(x_ref, v_ff, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
@@ -605,6 +632,17 @@ class Controller:
         return out
 
     # -- helpers -------------------------------------------------------------------------------
+    def _rest_error(self, x_ref: NDArray[np.float64], v_eq29: NDArray[np.float64],
+                    x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """x_ref - x with the options at planned rest (kbcrane_control.rest_target, the function
+        control_step_beyond compiles). ``v_eq29``: the velocity eq 29's feed-forward is formed
+        from; 0 exactly where that feed-forward is 0 (planned rest)."""
+        e = x_ref - x
+        up = self._u_prev
+        for i, ri, ro, w in self._a.rest:
+            e[i] = rest_target(float(x_ref[i]), float(v_eq29[i]), float(x[i]), float(up[i]), ri, ro, w) - x[i]
+        return e
+
     def _filter_error(self, e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
         """The error filter (option error_filter), in place: ef += dt / (tau + dt) (e - ef) where
         tau > 0; exactly e where tau is 0 and on the first cycle of a RUN (ef NaN), as
@@ -674,6 +712,7 @@ class Controller:
         self._reason = reason
         self._t_prev = math.nan
         self._ef[:] = np.nan
+        self._u_prev[:] = 0.0
         self._sway_on = False
         out.u[:] = 0.0
         out.u_raw[:] = 0.0
@@ -696,6 +735,7 @@ class Controller:
                                          self._x_hold - x, a.zeros, a.adapt_max, 0.0, a.comp)
             self._t_prev = math.nan
             self._ef[:] = np.nan  # HOLD is the paper's P on the raw error; RUN restarts the filter
+            self._u_prev[:] = out.u
         else:
             out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.comp)
         out.x_ref[:] = self._x_hold

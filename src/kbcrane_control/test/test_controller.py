@@ -411,12 +411,13 @@ def test_error_filter_in_the_node_equals_the_compiled_step() -> None:
     coeffs = eq34_of(cfg)
     d = np.zeros((1, 3, 2))
     ef = np.zeros((1, 3))  # running() took one cycle on the setpoint at X0: the filter starts at e = 0
+    up = np.zeros((1, 3))  # and its valve commands were 0
     e, ur, u = (np.empty((1, 3)) for _ in range(3))
     for i in range(1, 400):
         t = i * 0.001
         x = X0 + rng.normal(0.0, 5e-5, 3)
         out = c.step(t, state(t, x), sp(t, x_ref))
-        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, e, ur, u)
+        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, e, ur, u)
         np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(out.error, x_ref - x)
@@ -425,15 +426,57 @@ def test_error_filter_in_the_node_equals_the_compiled_step() -> None:
     mixed = cfg.replace(error_filter=(0.01, 0.0, 0.01))
     c, o = running(mixed), beyond(mixed, 0.001)
     ef = np.zeros((1, 3))
+    up = np.zeros((1, 3))
     for i in range(1, 50):
         t = i * 0.001
         x = X0 + rng.normal(0.0, 5e-5, 3)
         out = c.step(t, state(t, x), sp(t, x_ref))
-        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([mixed.k_p]), coeffs, o, d, ef, e, ur, u)
+        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([mixed.k_p]), coeffs, o, d, ef, up, e, ur, u)
         assert out.u_raw[1] == ur[0, 1] and out.u[1] == u[0, 1]
         np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
     for bad in ((-0.01, 0.0, 0.0), (0.0, 0.2, 0.0)):
         assert "error_filter of" in (cfg.replace(error_filter=bad).validate() or "")
+
+
+def test_rest_options_in_the_node_equal_the_compiled_step() -> None:
+    """rebound_in and rest_window: the node's Controller gives the compiled step's valve inputs
+    cycle after cycle, through a lowering at planned rest (aimed past the spring-back), the
+    spring-back (inside the window: shut), a move (the reference as it is) and HOLD; values
+    outside [0, resume_tolerance] are refused by name."""
+    from kbcrane_control.control_step import beyond, control_step_beyond, eq34_of
+
+    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), rebound_in=(0.0, 0.0015, 0.0), rest_window=(0.0, 0.002, 0.0))
+    c = running(cfg)
+    o, coeffs = beyond(cfg, 0.001), eq34_of(cfg)
+    d, ef, up = np.zeros((1, 3, 2)), np.zeros((1, 3)), np.zeros((1, 3))
+    e, ur, u = (np.empty((1, 3)) for _ in range(3))
+    rng = np.random.default_rng(2)
+    x = X0.copy()
+    seen = {"aimed past": 0, "window": 0, "moving": 0}
+    for i in range(1, 1500):
+        t = i * 0.001
+        v = np.array([0.0, -0.002, 0.0]) if 900 <= i < 1100 else np.zeros(3)
+        # the main 4 mm above its reference, lowered by its valve; then 1.2 mm (a spring-back)
+        x[1] += -0.00002 * (u[0, 1] < -0.05) + (0.0012 / 100 if 600 <= i < 700 else 0.0)
+        xm = x + rng.normal(0.0, 5e-6, 3)
+        x_ref = X0 - np.array([0.0, 0.004, 0.0]) + v * t
+        out = c.step(t, state(t, xm), sp(t, x_ref, tuple(v)))
+        ff = v * np.where(v >= 0.0, cfg.v_ff_out, cfg.v_ff_in)
+        was_open = up[0, 1] <= -0.05
+        control_step_beyond(x_ref, ff, xm[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, e, ur, u)
+        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
+        np.testing.assert_array_equal(out.error, x_ref - xm)
+        if v[1] != 0.0:
+            seen["moving"] += 1
+        elif was_open:
+            seen["aimed past"] += 1
+        elif abs(x_ref[1] - xm[1]) < 0.002:
+            seen["window"] += out.u[1] == 0.0  # shut once the error filter has let go
+    assert min(seen.values()) > 50, seen
+    for key in ("rebound_in", "rebound_out", "rest_window"):
+        assert f"{key} of 'main'" in (cfg.replace(**{key: (0.0, 0.006, 0.0)}).validate() or "")
+        assert f"{key} of 'slew'" in (cfg.replace(**{key: (-0.001, 0.0, 0.0)}).validate() or "")
 
 
 def test_error_filter_restarts_after_hold() -> None:

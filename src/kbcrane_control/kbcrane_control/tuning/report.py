@@ -46,6 +46,9 @@ OPTION_COMMENTS = {
     "ff_lead": "acceleration feed-forward lead [s], tuned (GA gene)",
     "deadband_adapt_max": "bound of the adapted deadband offsets [-]: not a gene, the starting file's",
     "error_filter": "low-pass time constant of eq 29's error [s]: not a gene, the starting file's",
+    "rebound_in": "counterbalance spring-back aimed past at rest, moving in [rad, m, m]: not a gene, the starting file's",
+    "rebound_out": "the same moving out [rad, m, m]: not a gene, the starting file's",
+    "rest_window": "in-position window at planned rest [rad, m, m]: not a gene, the starting file's",
 }
 
 
@@ -255,7 +258,8 @@ def report_markdown(data: ReportData) -> str:
             "## Option genes (beyond the paper)",
             "",
             "The options' own gains, tuned with k_p (bounds: docs/tuning.md, 'Tuning the options beyond the "
-            "paper'); generation 0 starts from the starting file's values. deadband_adapt_max and error_filter are not genes.",
+            "paper'); generation 0 starts from the starting file's values. deadband_adapt_max, error_filter and the "
+            "options at rest (rebound_in, rebound_out, rest_window) are not genes.",
             "",
             _row(["gene", "unit", "lower bound", "upper bound", "start", "tuned"]),
             _row(["---"] * 6),

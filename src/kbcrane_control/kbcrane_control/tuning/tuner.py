@@ -231,12 +231,13 @@ def _kernel_impl(
     last = np.zeros((n_k, n))
     adapted = np.zeros((n_k, n, 2))  # the adapted deadband offsets (options beyond the paper)
     filtered = np.full((n_k, n), np.nan)  # the error filter's state
+    last_u = np.zeros((n_k, n))  # the last valve commands (the options at planned rest)
     head = sim.head
     for t in range(n_t):
         x_true = batch.true_positions(sim)
         # With every option off (the paper's method) this is control_step bit for bit.
-        control_step_beyond(x_ref[t], ff[t], batch.measured_positions(sim), gains, c, o, adapted, filtered, em, ur,
-                            u)
+        control_step_beyond(x_ref[t], ff[t], batch.measured_positions(sim), gains, c, o, adapted, filtered, last_u, em,
+                            ur, u)
         _accumulate(t, stride, x_ref[t], x_true, em, ur, last, se, sdu, max_e, max_u, rec_x, rec_u)
         head = batch.advance(u, sim, head)
     return head
@@ -267,6 +268,7 @@ def _kernel_options_impl(
     last = np.zeros((n_k, n))
     adapted = np.zeros((n_k, n, 2))
     filtered = np.full((n_k, n), np.nan)
+    last_u = np.zeros((n_k, n))
     ff = np.empty(n)
     head = sim.head
     for t in range(n_t):
@@ -276,9 +278,9 @@ def _kernel_options_impl(
             for i in range(n):
                 v = v_ref[t, i] + lead[k, i] * a_ref[t, i]
                 ff[i] = v * (v_ff_out[i] if v >= 0.0 else v_ff_in[i])
-            ok = Beyond(band[k], adapt[k], o.adapt_max, o.dt, o.error_alpha)
+            ok = Beyond(band[k], adapt[k], o.adapt_max, o.dt, o.error_alpha, o.rebound_in, o.rebound_out, o.rest_window)
             control_step_beyond(x_ref[t], ff, x_meas[k:k + 1], gains[k:k + 1], c, ok, adapted[k:k + 1], filtered[k:k + 1],
-                                em[k:k + 1], ur[k:k + 1], u[k:k + 1])
+                                last_u[k:k + 1], em[k:k + 1], ur[k:k + 1], u[k:k + 1])
         _accumulate(t, stride, x_ref[t], x_true, em, ur, last, se, sdu, max_e, max_u, rec_x, rec_u)
         head = batch.advance(u, sim, head)
     return head
@@ -657,7 +659,8 @@ def write_run(
         options = {key: tuned_params[key] for key in ("deadband_band", "deadband_adapt_rate", "ff_lead")}
         # Not genes, written so the file carries every option value it was tuned with.
         options["deadband_adapt_max"] = [float(v) for v in problem.controller.deadband_adapt_max]
-        options["error_filter"] = [float(v) for v in problem.controller.error_filter]
+        for key in ("error_filter", "rebound_in", "rebound_out", "rest_window"):
+            options[key] = [float(v) for v in getattr(problem.controller, key)]
     gains_path = write_gains_fragment(d / GAINS_FILE, tuned_params["k_p"], header, options=options)
     info = {
         "path": problem.path_label,
