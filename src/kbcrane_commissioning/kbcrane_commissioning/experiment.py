@@ -10,7 +10,14 @@ Per actuator (the others held neutral), from motion alone:
    (:func:`~kbcrane_commissioning.estimators.fit_deadband`): the deadband edge is the zero
    crossing; the top speed is the velocity measured at full opening (Table 2's definition), or
    ``g (1 - u_db)`` when ``--speed-cap`` keeps the valve below it.
-3. **ring-down** at two or more poses (:attr:`IdentifyConfig.ring_poses`) in both directions:
+3. **spring-back**, per direction: a creep just past the fitted edge (``creep_fraction`` of the
+   opening, ``creep_run`` seconds), valve neutral, record ``creep_record``; the spring-back is
+   how far the actuator then moves back against the motion [rad, m]. A boom lowered through its
+   counterbalance valve rises when the valve closes (the pilot line vents and the piston side's
+   oil expands, eqs 4-5 and 10-13): the controller option ``rebound_in`` (``rebound_out``) of
+   ``beyond_paper.yaml`` aims past it at rest (kbcrane_control.rest_target). At a creep the
+   actuator coasts little, so the figure is the spring-back the controller meets at a stop.
+4. **ring-down** at two or more poses (:attr:`IdentifyConfig.ring_poses`) in both directions:
    run at ``ring_fraction`` through the pose, valve to neutral, record ``ring_time``; fit the
    free response of a second-order mode, under- or overdamped
    (:func:`~kbcrane_commissioning.estimators.fit_ringdown`). Main and knuckle share the arm's
@@ -97,6 +104,9 @@ class IdentifyConfig:
     window: tuple[float, ...] = (4.0, 2.0, 2.0)  #: per actuator [s] (slew: stick-slip averaged)
     noise_time: float = 1.0
     ring_fraction: float = 0.8
+    creep_fraction: float = 0.05  #: opening past the fitted edge for the spring-back [-]
+    creep_run: float = 2.0  #: creep before the stop [s]
+    creep_record: float = 1.5  #: record after the stop [s]
     ring_run: tuple[float, ...] = (3.0, 1.2, 1.2)  #: run before the stop [s]
     ring_time: tuple[float, ...] = (5.0, 3.0, 3.0)  #: record after the stop [s]
     #: stop poses per actuator as fractions of its guarded range (the knuckle near its ends,
@@ -259,6 +269,11 @@ def plan_motions(cfg: IdentifyConfig) -> list[PlannedMotion]:
                 t = cfg.settle[i] + cfg.window[i]
                 out.append(PlannedMotion(name, "velocity", u, t, d * cfg.expected_speed(i, u) * t,
                                          f"settle {cfg.settle[i]:g} s, window {cfg.window[i]:g} s"))
+        for d in (1, -1):
+            u = cfg.u_for(i, d, cfg.creep_fraction)
+            out.append(PlannedMotion(name, "spring-back", u, cfg.creep_run + cfg.creep_record,
+                                     d * cfg.expected_speed(i, u) * cfg.creep_run,
+                                     f"creep {cfg.creep_run:g} s just past the fitted edge, record {cfg.creep_record:g} s"))
         lo, hi = cfg.guard(i)
         partner = cfg.partner(i)
         if partner is not None:
@@ -292,6 +307,10 @@ class DirectionResult:
     top_speed: float = math.nan  #: at full opening [per s] (a speed, > 0)
     top_speed_measured: bool = False  #: False: extrapolated along the fit (speed cap < 1)
     reason: str = ""
+    #: how far the actuator moved back against this direction after its valve closed from a
+    #: creep [rad, m] (> 0: back; the controller's rebound_in / rebound_out); NaN: not measured
+    spring_back: float = math.nan
+    spring_back_reason: str = ""
 
     @property
     def edge(self) -> float:
@@ -499,6 +518,7 @@ class Identifier:
             ax.noise = noise_std(xs[:, i])
             self.progress(f"{ax.name}: noise {ax.noise:.3g} {ax.unit}")
             self._velocity_curve(ax)
+            self._spring_backs(ax)
             self._ring_downs(ax)
         self.rest(0.1)
         result.plant_time = self._t_last - (self._t_first or self._t_last)
@@ -553,6 +573,36 @@ class Identifier:
             dr.top_speed = fit.gain * (1.0 - fit.edge)
         self.progress(f"{ax.name} {'out' if d > 0 else 'in'}: deadband {dr.edge:+.3f}, top speed "
                       f"{dr.top_speed:.4f} {ax.unit}/s{'' if dr.top_speed_measured else ' (extrapolated)'}")
+
+    def _spring_backs(self, ax: AxisResult) -> None:
+        """Creep just past the fitted edge, valve neutral, and how far the actuator comes back."""
+        cfg = self.cfg
+        i = ax.index
+        lo, hi = cfg.guard(i)
+        for dr in (ax.out, ax.inward):
+            d = dr.direction
+            name = f"{ax.name} {'out' if d > 0 else 'in'}"
+            if dr.fit is None:
+                dr.spring_back_reason = "no fitted edge to creep past"
+                continue
+            edge = dr.edge
+            u = float(np.clip(edge + d * (1.0 - abs(edge)) * cfg.creep_fraction, -cfg.speed_cap, cfg.speed_cap))
+            creep = dr.fit.gain * abs(u - edge)
+            travel = creep * 1.5 * cfg.creep_run + 0.02 * (hi - lo)
+            room = hi - self.x[i] if d > 0 else self.x[i] - lo
+            if room < travel:
+                self.move_to(i, hi - travel if d > 0 else lo + travel)
+            self.rest(cfg.creep_record)  # the last run's swing dies out before a creep is told from it
+            ts, xs, _ = self.hold(i, u, cfg.creep_run)
+            x_stop = float(xs[-1])
+            _, after = self.rest(cfg.creep_record)
+            moved = float(xs[-1] - xs[0])
+            if abs(moved) < 10.0 * ax.noise or moved * d <= 0.0:
+                dr.spring_back_reason = f"did not creep at u = {u:+.3f} ({moved:+.2g} in {cfg.creep_run:g} s)"
+                self.progress(f"{name}: spring-back not measured: {dr.spring_back_reason}")
+                continue
+            dr.spring_back = float(-d * (after[-1, i] - x_stop))
+            self.progress(f"{name}: spring-back {dr.spring_back:+.3g} {ax.unit} after a creep at u = {u:+.3f}")
 
     def _ring_downs(self, ax: AxisResult) -> None:
         cfg = self.cfg

@@ -178,6 +178,10 @@ def comparison_rows(result: IdentifyResult) -> list[tuple[str, str, str, str]]:
             change = "-" if not math.isfinite(new) else (f"{new - old:+.3f}" if "deadband" in label
                                                          else f"{(new / old - 1) * 100:+.1f} %")
             rows.append((label, _fmt(old), _fmt(new), change))
+        for dr in (ax.out, ax.inward):
+            key = "rebound_out" if dr.direction > 0 else "rebound_in"
+            rows.append((f"{ax.name} spring-back {'out' if dr.direction > 0 else 'in'} [{u}] ({key})", "-",
+                         _fmt(dr.spring_back, 3), "-"))
         rows.append((f"{ax.name} sensor noise [{u}]", "-", _fmt(ax.noise, 3), "-"))
     return rows
 
@@ -249,6 +253,8 @@ def write_report(result: IdentifyResult, folder: str | Path, stem: str, params_f
             pts = ", ".join(f"{u:+.3f}: {v:+.5f}" for u, v in zip(dr.u, dr.v))
             lines.append(f"- {'out' if dr.direction > 0 else 'in'}: u: v [{ax.unit}/s] = {pts}"
                          + (f"; residual {dr.fit.residual:.2g}" if dr.fit else f"; {dr.reason}"))
+            lines.append(f"- spring-back after a creep {'out' if dr.direction > 0 else 'in'}: "
+                         + (f"{dr.spring_back:+.3g} {ax.unit}" if math.isfinite(dr.spring_back) else dr.spring_back_reason))
         for r in ax.rings:
             what = (f"omega_n {r.fit.omega_n:.2f} rad/s, zeta {r.fit.zeta:.2f}, amplitude {r.fit.amplitude:.3g}"
                     if r.fit.ok else r.fit.reason)

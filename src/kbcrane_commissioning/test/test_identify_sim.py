@@ -84,3 +84,25 @@ def test_a_speed_cap_extrapolates_the_top_speed() -> None:
     assert max(abs(u) for u in ax.out.u + ax.inward.u) <= 0.8
     assert ax.out.top_speed == pytest.approx(sp.limits.v_max_out[1], rel=0.05)
     assert abs(ax.out.edge - sp.valve_deadband_out[1]) < 0.02
+
+
+@pytest.mark.slow
+def test_a_lowered_mains_spring_back_is_measured_and_falls_with_the_payload() -> None:
+    """The spring-back after a creep in (rebound_in of beyond_paper.yaml): the main, lowered
+    through its counterbalance valve, comes back up 0.5-3 mm, less with a heavier payload (the
+    pilot pressure that lowering needs, (p_crack - F / A_a) / (rho + A_b / A_a), falls as the
+    load's pressure rises); raised, it moves on instead (a negative spring-back). The report
+    has a row for each."""
+    from kbcrane_commissioning.output import comparison_rows
+
+    back = {}
+    for mass in (0.0, 500.0):
+        sp = hidden_sim_params(1).replace(payload_mass=mass)
+        res = Identifier(SimPlantIO(sp, seed=1), _config(axes=["main"])).run()
+        main = res.axes["main"]
+        back[mass] = main.inward.spring_back
+        assert main.out.spring_back < 0.0, main.out.spring_back
+    print("main spring-back in [m], 0 / 500 kg:", back)
+    assert 0.0005 < back[500.0] < back[0.0] < 0.003
+    labels = [row[0] for row in comparison_rows(res)]
+    assert "main spring-back in [m] (rebound_in)" in labels and "main spring-back out [m] (rebound_out)" in labels

@@ -112,7 +112,7 @@ def test_dry_run_plan_names_every_experiment() -> None:
     cfg = _config()
     motions = plan_motions(cfg)
     kinds = {(m.axis, m.kind) for m in motions}
-    assert kinds == {(a, k) for a in ("slew", "main", "knuckle") for k in ("noise", "velocity", "ring")} | {
+    assert kinds == {(a, k) for a in ("slew", "main", "knuckle") for k in ("noise", "velocity", "spring-back", "ring")} | {
         ("main", "position")}  # held retracted for the knuckle's ring-downs
     assert all(abs(m.u) <= 1 for m in motions)
 
