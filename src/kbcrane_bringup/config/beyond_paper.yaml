@@ -44,11 +44,14 @@
     error_filter: [0.01, 0.01, 0.01]
     # At planned rest (kbcrane_control.rest_target): a boom lowered through its counterbalance
     # valve springs back up when its valve closes (the pilot line vents and the piston side's
-    # oil expands: 1-2 mm on the main with 300 kg, measured on the sim), and a P correction that
-    # lowers again springs back as far, so the main hunted above its goal. rebound_in: while the
-    # valve is open moving in at rest, eq 29 aims this far below the reference [rad, m, m];
-    # rest_window: a closed valve stays shut while the actuator is within this of its reference.
-    # Only the main: its counterbalance valve is on one side, so lowering is always "in".
-    rebound_in: [0.0, 0.0015, 0.0]
+    # oil expands), and a P correction that lowers again springs back as far, so the main hunted
+    # above its goal. rebound_in: while the valve is open moving in at rest, eq 29 aims this far
+    # below the reference [rad, m, m]; the main's 1.3 mm is what `kbcrane identify` measures
+    # (its report's rebound_in row) on the sim crane with 300 kg and friction x 1.3 of
+    # bench/bench_preset_draws.py (1.31-1.35 mm); measure it on your crane. rest_window: a closed
+    # valve stays shut while the actuator is within this of its reference (below the main's
+    # goal tolerance, 3 mm). Only the main: its counterbalance valve is on one side, so lowering
+    # is always "in".
+    rebound_in: [0.0, 0.0013, 0.0]
     rebound_out: [0.0, 0.0, 0.0]
     rest_window: [0.0, 0.002, 0.0]
