@@ -294,6 +294,17 @@ def test_kbcrane_param_changes_gains_and_names_refusals(graph: Any, tmp_path: Pa
     g.commands.clear()
     assert g.poll_until(lambda c: c.state == RUN and np.allclose(c.u_raw, target, atol=1e-9), 5.0)
 
+    # An option beyond the paper at runtime (issue 17): the setpoint stands (planned rest), so an
+    # in-position window wider than each error shuts every valve (eq 29 sees no error there);
+    # one past resume_tolerance is refused, named.
+    assert np.all(np.abs(err) < [0.012, 0.0045, 0.0025])
+    window = kbcrane("param", "set", "control", "rest_window=[0.012, 0.0045, 0.0025]")
+    assert window.returncode == 0, window.stdout + window.stderr
+    g.commands.clear()
+    assert g.poll_until(lambda c: c.state == RUN and np.all(np.asarray(c.u_raw) == 0.0) and np.all(np.asarray(c.u) == 0.0), 5.0)
+    wide = kbcrane("param", "set", "control", "rest_window=[0.0, 0.05, 0.0]")
+    assert wide.returncode == 1 and "rest_window of 'main'" in wide.stdout, wide.stdout
+
 
 def params_file_with(tmp_path: Path, **values: Any) -> Path:
     """The crane file with ``values`` put into the controller's own section.
