@@ -130,6 +130,7 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
     adapted = np.zeros((1, pos.shape[1], 2))  # control_step_beyond's adapted deadband offsets
     filtered = np.full(adapted.shape[:2], np.nan)
     last_u = np.zeros(adapted.shape[:2])  # control_step_beyond's last valve commands
+    holds = np.zeros(adapted.shape[:2])  # and its valve holds
     n = pos.shape[1]
     xm, vm, fm = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
     em, ur, u = np.empty((1, n)), np.empty((1, n)), np.empty((1, n))
@@ -155,7 +156,7 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         if opts is None:
             control_step(pos[j], ff_j, xm, gains, coeffs, em, ur, u)
         else:
-            control_step_beyond(pos[j], ff_j, xm, gains, coeffs, opts, adapted, filtered, last_u, em, ur, u)
+            control_step_beyond(pos[j], vel[j], ff_j, xm, gains, coeffs, opts, adapted, filtered, last_u, holds, em, ur, u)
         sim.step(u)
     if trace is not None:
         trace.update(t=ts, angle=angle, moving=np.abs(vel).max(axis=1) > 0)

@@ -92,6 +92,7 @@ def controllers() -> dict[str, ControllerConfig]:
     out["error filter"] = paper.replace(error_filter=preset.error_filter)
     out["at rest"] = paper.replace(rebound_in=preset.rebound_in, rebound_out=preset.rebound_out,
                                    rest_window=preset.rest_window)
+    out["motion hold"] = paper.replace(motion_hold=preset.motion_hold, valve_rate_limit=preset.valve_rate_limit)
     out["preset"] = preset
     assert not paper.beyond_paper and paper.replace(ff_lead=zero) == paper
     return out
@@ -142,7 +143,7 @@ def random_paths(rng: np.random.Generator, planner: PlannerConfig, count: int,
 
 # ------------------------------------------------------------------ the compiled run
 @jit
-def _run(x_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: np.ndarray, c: Eq34,
+def _run(x_ref: np.ndarray, v_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: np.ndarray, c: Eq34,
          o: Beyond, sim: batch.BatchState, end: np.ndarray, t_plan: int, path_tol: np.ndarray,
          goal_tol: np.ndarray, stride: int, rec_u: np.ndarray, rec_e: np.ndarray) -> np.ndarray:
     """One closed-loop run for the copies of ``sim``; returns the figures (K, N, 5 + n_seg):
@@ -157,6 +158,7 @@ def _run(x_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: 
     d = np.zeros((k, n, 2))
     ef = np.full((k, n), np.nan)
     up = np.zeros((k, n))
+    hs = np.zeros((k, n))
     closed = np.ones((k, n), dtype=np.bool_)
     fig = np.zeros((k, n, 5 + n_seg))
     for j in range(k):
@@ -167,7 +169,7 @@ def _run(x_ref: np.ndarray, ff: np.ndarray, seg: np.ndarray, n_seg: int, gains: 
     for t in range(n_t):
         x_true = batch.true_positions(sim)
         x_meas = batch.measured_positions(sim)
-        control_step_beyond(x_ref[t], ff[t], x_meas, gains, c, o, d, ef, up, em, ur, u)
+        control_step_beyond(x_ref[t], v_ref[t], ff[t], x_meas, gains, c, o, d, ef, up, hs, em, ur, u)
         s = seg[t]
         for j in range(k):
             all_in = True
@@ -230,7 +232,7 @@ def run(cfg: ControllerConfig, sim_params: SimParams, planner: PlannerConfig, pa
     n = cfg.n
     n_rec = (steps + stride - 1) // stride if stride else 0
     rec_u, rec_e = np.zeros((n_rec, 1, n)), np.zeros((n_rec, 1, n))
-    fig = _run(np.ascontiguousarray(pos), np.ascontiguousarray(ff), seg.astype(np.int64), plan.segment_count,
+    fig = _run(np.ascontiguousarray(pos), np.ascontiguousarray(vel), np.ascontiguousarray(ff), seg.astype(np.int64), plan.segment_count,
                np.ascontiguousarray(np.atleast_2d(cfg.k_p), dtype=float), eq34_of(cfg), beyond(cfg, dt), state,
                np.asarray(plan.end, dtype=float), t_plan, np.asarray(path_params["path_tolerance"], dtype=float),
                np.asarray(path_params["goal_tolerance"], dtype=float), stride, rec_u, rec_e)[0]

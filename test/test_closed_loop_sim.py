@@ -93,17 +93,25 @@ def test_preset_beyond_the_paper_on_a_mismatched_crane(seed: int) -> None:
     _check_preset_on_a_mismatched_crane(seed)
 
 
+#: The preset's valve hold in the direction of motion off (the preset before it), and its
+#: options at planned rest off.
+NO_HOLD = {"motion_hold": [0.0] * 3, "valve_rate_limit": [0.0] * 3}
+NO_REST = {"rebound_in": [0.0] * 3, "rest_window": [0.0] * 3}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [50, 51, 59])
 def test_rest_options_stop_the_valves_hunting_at_the_goal(seed: int) -> None:
-    """The preset's rebound_in and rest_window on the draws where, without them, a valve entered
-    open more than twice in a segment at the goal (the main springing back 1-2 mm each time its
-    lowering valve closed above the goal): with them every limit holds, without them not."""
+    """The preset's rebound_in and rest_window, with the valve hold off, on draws where without
+    them a valve entered open more than twice in a segment at the goal (the main springing back
+    1-2 mm each time its lowering valve closed above the goal): with them every limit holds,
+    without them not. (With the hold the preset meets every limit on these draws either way.)"""
     draws = _preset_draws()
-    figures = draws.run_draw(seed)
+    base = NO_HOLD
+    figures = draws.run_draw(seed, base)
     print(json.dumps(figures))
     assert figures["misses"] == [], figures["misses"]
-    without = draws.run_draw(seed, {"rebound_in": [0.0, 0.0, 0.0], "rest_window": [0.0, 0.0, 0.0]})
+    without = draws.run_draw(seed, {**base, **NO_REST})
     print(json.dumps(without))
     assert "entries > 2" in without["misses"], without["misses"]
 
@@ -141,23 +149,28 @@ def test_a_lowered_boom_springs_back_when_its_valve_closes() -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [25, 28, 49])
-@pytest.mark.xfail(strict=True, reason=(
-    "known (issue 17): bench/bench_preset_draws.py --seeds 60 meets every limit on 56 of 60 draws; "
-    "the misses: main 5.58 / 5.29 / 5.35 / 5.13 mm (seeds 25, 28, 44, 49; limit 5 mm), 7 and 30 valve "
-    "entries per segment (knuckle: seeds 44, 49; limit 2), not within goal_tolerance "
-    "in goal_time (seed 28). The main lags while it lowers 300 kg at 0.2-1.5 mm/s through its "
-    "counterbalance valve, which opens and shuts at 1-2 Hz; the deadband adaptation then takes that "
-    "lag for an edge offset and over-compensates, and the valve hunts (seed 49: the knuckle's edge "
-    "adapted 0.06 above a real edge 0.007 below Table 5's). bench/results.md, 'The preset on 60 draws'"))
-def test_preset_on_draws_it_misses(seed: int) -> None:
-    _check_preset_on_a_mismatched_crane(seed)
+def test_motion_hold_takes_in_the_draws_the_preset_missed(seed: int) -> None:
+    """The valve held open in the direction of motion (motion_hold, valve_rate_limit) on draws
+    the preset missed without it (bench_preset_draws: 56 of 60 then, 60 of 60 with it): the main
+    5.58 / 5.29 / 5.13 mm while it lowered 300 kg slowly through its counterbalance valve, the
+    valve closing and the boom springing back in a 1-2 Hz cycle; seed 28 also short of its goal,
+    seed 49 with 30 knuckle entries. With it every limit holds; without it they miss again."""
+    draws = _preset_draws()
+    figures = draws.run_draw(seed)
+    print(json.dumps(figures))
+    assert figures["misses"] == [], figures["misses"]
+    without = draws.run_draw(seed, NO_HOLD)
+    print(json.dumps(without))
+    assert "main > 5 mm" in without["misses"], without["misses"]
 
 
 @pytest.mark.slow
 def test_error_filter_takes_the_noise_out_of_the_presets_valve_activity() -> None:
     """The preset's error filter (10 ms) on draw 13 (a slow two-segment move, where the preset
-    without it missed the RMS du/dt limit): every valve's RMS du/dt falls to under half of
-    the same preset's without the filter, and the tracking stays within the issue's limits."""
+    without it missed the RMS du/dt limit), with the smooth band it was built for (the valve hold
+    and its rate limit off: the held valve follows eq 34's line, whose slope does not multiply
+    the noise as the band's does): every valve's RMS du/dt falls to under half of the same
+    controller's without the filter, and the tracking stays within the issue's limits."""
     from kbcrane_base.params_file import load_node_params, load_with_overrides
     from kbcrane_control.controller import ControllerConfig
 
@@ -165,6 +178,7 @@ def test_error_filter_takes_the_noise_out_of_the_presets_valve_activity() -> Non
     case = draws.draw(13)
     preset = ControllerConfig.from_params(load_with_overrides("kbcrane_control_node", None, ("beyond_paper.yaml",)))
     assert preset.error_filter == (0.01, 0.01, 0.01)
+    preset = preset.replace(**NO_HOLD)
     settle = float(load_node_params("kbcrane_path_node")["goal_time"])
     runs = {name: run_closed_loop(controller=cfg, sim_params=case.sim, start=case.start, waypoints=case.waypoints,
                                   settle=settle, seed=13)

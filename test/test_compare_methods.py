@@ -32,7 +32,8 @@ def test_smoke_run_writes_every_method(tmp_path: Path) -> None:
     assert cm.main(["--smoke", "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     sec = res["mismatched_random"]
-    assert list(sec) == ["paper", "smooth band", "adaptation", "accel FF", "error filter", "at rest", "preset"]
+    assert list(sec) == ["paper", "smooth band", "adaptation", "accel FF", "error filter", "at rest", "motion hold",
+                         "preset"]
     for a in sec.values():
         assert len(a["max_abs_e"]) == 3 and a["runs"] == 1
         assert all(np.isfinite(a["rms_dudt"])) and all(v >= 0 for v in a["entries_per_segment_max"])

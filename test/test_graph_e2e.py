@@ -22,7 +22,7 @@ from kbcrane_cli.client import CraneClient
 from kbcrane_cli.recording import load_run
 from kbcrane_cli.summary import valve_entries_per_segment
 from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
-from kbcrane_control.controller import OPTION_PARAMS
+from kbcrane_control.controller import OPTIONS_OFF
 
 pytestmark = [pytest.mark.e2e]
 
@@ -312,8 +312,9 @@ def test_demo_runs_in_short_form(ros_isolated, tmp_path):
 
 
 def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
-    """max |e| (moving + 1 s), the valve entries per segment and the number of setpoint-stream
-    gaps >= 15 ms of one goal of a recording."""
+    """max |e| (moving + 1 s), the valve entries per segment, the number of setpoint-stream
+    gaps >= 15 ms and the valve inputs' RMS du/dt [1/s] (of u, after the deadband inverse, as
+    bench/compare_methods.py) of one goal of a recording."""
     from kbcrane_base.params_file import load_node_params
     from kbcrane_cli.summary import summarize
     from kbcrane_path.planner import PlannerConfig, plan_waypoints
@@ -340,7 +341,10 @@ def _goal_figures(run, goal_id: int, start, waypoints, t_end: float):
     stalls = int(np.sum((gaps >= t0) & (gaps <= t_end)))
     print(f"valve entries per segment {raw.tolist()}, without the {stalls} setpoint-stream gaps >= 15 ms: "
           f"{entries.tolist()}")
-    return np.array([s.max_abs_e for s in summary.actuators]), entries, stalls
+    u = run.cmd_u[keep]
+    rms_du_dt = np.sqrt(np.mean(np.diff(u, axis=0) ** 2, axis=0)) / float(np.median(np.diff(run.cmd_t[keep])))
+    print("valve RMS du/dt [1/s]", rms_du_dt.round(3).tolist())
+    return np.array([s.max_abs_e for s in summary.actuators]), entries, stalls, rms_du_dt
 
 
 def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
@@ -348,9 +352,10 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     0.03 (a seeded draw), with 300 kg and 30 % more friction. The preset beyond_paper.yaml on a
     seeded random waypoint list: DONE, max |e| within 0.02 rad / 5 mm / 5 mm, at most 2 valve
     entries into open per segment and actuator. Then the paper's method (the crane file's
-    controller, set at runtime) on a second list: still within 0.04 rad / 0.01 m. The main
-    cylinder's 5 mm and the 2 entries are a non-strict known defect here (XFAIL with the figures
-    when over; the main's hard limit 6 mm)."""
+    controller, set at runtime) on a second list: still within 0.04 rad / 0.01 m, and the
+    preset's RMS du/dt of the valve inputs at most half the paper method's. (Before the valve
+    hold in the direction of motion the main's 5 mm and the 2 entries were a known defect here:
+    main 4.3-5.2 mm, 3 and 7 entries in runs with setpoint-stream stalls.)"""
     from kbcrane_base.params_file import load_node_params
     from kbcrane_base.share import config_file
 
@@ -388,7 +393,7 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
             client.spin_for(1.5)  # the preset's window (the plan + 1 s) ends before the switch
             # The paper's method on the same crane: the crane file's controller values.
             # Every option beyond the paper off (the adaptation's bound is unused without its rate).
-            back = {"k_p": paper["k_p"]} | {k: [0.0] * 3 for k in OPTION_PARAMS if k != "deadband_adapt_max"}
+            back = {"k_p": paper["k_p"]} | {k: [v] * 3 for k, v in OPTIONS_OFF.items()}
             set_res = client.set_parameters("kbcrane_control_node", back)
             assert set_res.success, set_res.message
             res2 = client.move(wps2)
@@ -402,22 +407,13 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
         graph.stop()
     run = load_run(tmp_path / "run.mcap")
     moving1 = run.sp_t[run.sp_moving.astype(bool) & (run.sp_goal == res.goal_id)]
-    e1, entries1, stalls1 = _goal_figures(run, res.goal_id, start, wps1, float(moving1[-1]) + 1.0)
+    e1, entries1, stalls1, dudt1 = _goal_figures(run, res.goal_id, start, wps1, float(moving1[-1]) + 1.0)
     print("preset: max |e|", e1, "valve entries per segment", entries1.tolist())
-    e2, entries2, _ = _goal_figures(run, res2.goal_id, np.array(wps1[-1]), wps2, float(run.cmd_t[-1]))
+    e2, entries2, _, dudt2 = _goal_figures(run, res2.goal_id, np.array(wps1[-1]), wps2, float(run.cmd_t[-1]))
     print("paper's method: max |e|", e2, "valve entries per segment", entries2.tolist())
-    assert e1[0] <= 0.02 and e1[2] <= 0.005 and e1[1] <= 0.006, e1
+    # Issue 17's limits for the preset; its RMS du/dt against the paper's method on the same
+    # crane (on the second list: the paper's valves chatter there, 12-49 entries per segment).
+    assert e1[0] <= 0.02 and e1[1] <= 0.005 and e1[2] <= 0.005, e1
+    assert entries1.max() <= 2, (entries1.tolist(), f"{stalls1} setpoint-stream gaps >= 15 ms")
+    assert np.all(dudt1 <= 0.5 * dudt2), (dudt1, dudt2)
     assert e2[0] <= 0.04 and e2[1] <= 0.01 and e2[2] <= 0.01, e2
-    if e1[1] > 0.005 or entries1.max() > 2:
-        # Known defect, not strict: on the sim graph the preset misses limits it meets ROS-free
-        # (compare_methods' 12 seeded lists on this crane: main 4.9 mm, at most 2 entries; the
-        # ROS-free test's draw: 56 of 60 meet every limit, bench_preset_draws). Measured in five
-        # graph runs (before the error filter) on the shared 2-core machine: main 4.3-5.2 mm; entries per segment at most
-        # 2 with no setpoint-stream stall, 3 and 7 with 4 and 17 stalls >= 15 ms per goal (a
-        # knuckle reversing at a segment end with u_raw about +-0.02 on the 0.05 band's steep
-        # ramp crossed the 0.1 threshold again). The paper's method: 12-17 / 2-4 / 44-57 there.
-        # The figures that name the run's conditions go into the reason: pytest shows it in the
-        # suite's summary, where the printed lines above are not kept.
-        pytest.xfail(f"known defect (issue 17) on the sim graph: main max |e| {e1[1] * 1e3:.2f} mm "
-                     f"(limit 5 mm), valve entries per segment up to {entries1.max()} (limit 2; per segment "
-                     f"{entries1.tolist()}), {stalls1} setpoint-stream gaps >= 15 ms in the goal")

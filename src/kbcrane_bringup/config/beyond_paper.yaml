@@ -55,3 +55,20 @@
     rebound_in: [0.0, 0.0013, 0.0]
     rebound_out: [0.0, 0.0, 0.0]
     rest_window: [0.0, 0.002, 0.0]
+    # While the reference moves, the valve stays open in its direction (kbcrane_control.motion_hold):
+    # eq 34's line on the adapted edge, never below that edge, the adaptation learning that edge
+    # from the error whatever its sign. In the smooth band a slow move needed u_raw near w to
+    # reach the edge (the boom lagged about w / k_p), and a lowering valve that closed let the
+    # boom spring back, the two making a 1-2 Hz cycle on slow lowerings (bench/results.md).
+    # motion_hold [s]: once the reference stands, the hold goes on while the actuator is behind
+    # it, at most this long (2 s: the slew reaches its goal tolerance; 0.5 s left one of
+    # compare_methods' lists not DONE, the slew 11.6 mrad short).
+    motion_hold: [2.0, 2.0, 2.0]
+    # The held edge's adaptation this many times faster while the actuator is ahead of its
+    # reference (the edge too wide): with 1, an edge adapted too wide carried the main 5.8 mm
+    # ahead on one of compare_methods' lists.
+    motion_hold_retreat: [4.0, 4.0, 4.0]
+    # Largest rate of change of the valve input [1/s]: the held valve opens to its edge in about
+    # 50 ms instead of one cycle (without it the jump to the edge at each start puts RMS du/dt
+    # over half the paper's on 56 of 60 draws). Not in HOLD or NEUTRAL: a fault still shuts at once.
+    valve_rate_limit: [5.0, 5.0, 5.0]

@@ -31,10 +31,16 @@ from kbcrane_base.jit import jit
 
 from .control_law import feed_forward_gain
 from .controller import ControllerConfig
+from .motion_hold import held_adapt_rate, held_input, hold_state, rate_limited
 from .rest_target import rest_target
 
-#: :func:`kbcrane_control.rest_target.rest_target` compiled and inlined into the steps.
+# kbcrane_control.rest_target's and kbcrane_control.motion_hold's functions (the node's too),
+# compiled and inlined into the step.
 _rest_target = jit(rest_target, inline=True)
+_hold_state = jit(hold_state, inline=True)
+_held_input = jit(held_input, inline=True)
+_held_adapt_rate = jit(held_adapt_rate, inline=True)
+_rate_limited = jit(rate_limited, inline=True)
 
 
 class Eq34(NamedTuple):
@@ -126,6 +132,13 @@ class Beyond(NamedTuple):
     rebound_in: NDArray[np.float64]
     rebound_out: NDArray[np.float64]
     rest_window: NDArray[np.float64]
+    #: the valve held open in the reference's direction while it moves and this long after [s]
+    #: (:mod:`kbcrane_control.motion_hold`; 0: off)
+    motion_hold: NDArray[np.float64]
+    #: largest change of the valve input per cycle, valve_rate_limit * dt [-] (< 0: off)
+    rate_step: NDArray[np.float64]
+    #: the held edge's adaptation this many times faster while the actuator is ahead [-]
+    retreat: NDArray[np.float64]
 
 
 def error_alpha(tau: ArrayLike, dt: float) -> NDArray[np.float64]:
@@ -147,7 +160,17 @@ def beyond(cfg: ControllerConfig, dt: float = 0.001, enabled: bool | Sequence[bo
         np.ascontiguousarray(cfg.rebound_in, dtype=float),
         np.ascontiguousarray(cfg.rebound_out, dtype=float),
         np.ascontiguousarray(cfg.rest_window, dtype=float),
+        np.ascontiguousarray(np.where(on, cfg.motion_hold, 0.0), dtype=float),
+        rate_steps(cfg.valve_rate_limit, dt),
+        np.ascontiguousarray(cfg.motion_hold_retreat, dtype=float),
     )
+
+
+def rate_steps(rate: ArrayLike, dt: float) -> NDArray[np.float64]:
+    """The valve input's largest change per cycle, ``rate`` [1/s] times ``dt`` [s]; -1 (no
+    limit) where the rate is 0 (off)."""
+    r = np.asarray(rate, dtype=float)
+    return np.ascontiguousarray(np.where(r > 0.0, r * dt, -1.0))
 
 
 def feed_forward_lead(v_ref: ArrayLike, a_ref: ArrayLike, cfg: ControllerConfig) -> NDArray[np.float64]:
@@ -166,8 +189,9 @@ def feed_forward_lead(v_ref: ArrayLike, a_ref: ArrayLike, cfg: ControllerConfig)
 
 @jit(inline=True)
 def control_step_beyond(
-    x_ref: np.ndarray, ff: np.ndarray, x: np.ndarray, k_p: np.ndarray, c: Eq34, o: Beyond,
-    d: np.ndarray, ef: np.ndarray, up: np.ndarray, e_out: np.ndarray, u_raw_out: np.ndarray, u_out: np.ndarray,
+    x_ref: np.ndarray, v_ref: np.ndarray, ff: np.ndarray, x: np.ndarray, k_p: np.ndarray, c: Eq34, o: Beyond,
+    d: np.ndarray, ef: np.ndarray, up: np.ndarray, hs: np.ndarray, e_out: np.ndarray, u_raw_out: np.ndarray,
+    u_out: np.ndarray,
 ) -> None:
     """One cycle of eq 29 + the deadband inverse beyond the paper for K copies (K, N).
 
@@ -190,12 +214,17 @@ def control_step_beyond(
     - at planned rest (``ff`` 0), eq 29 aims past the counterbalance spring-back while a valve
       is open in its direction, and inside the in-position window it sees no error
       (``o.rebound_in``, ``o.rebound_out``, ``o.rest_window``;
-      :func:`kbcrane_control.rest_target.rest_target`).
+      :func:`kbcrane_control.rest_target.rest_target`);
+    - while the reference moves and ``o.motion_hold`` seconds after, eq 34's line of its
+      direction on the adapted edge, never below that edge, the adaptation on that edge
+      (:mod:`kbcrane_control.motion_hold`); then the valve input's rate limit ``o.rate_step``.
 
+    :param v_ref: the reference's velocity (N,) [rad/s, m/s] (its sign: the held direction).
     :param d: adapted offsets (K, N, 2) [-]: [..., 0] on u+, [..., 1] on u-; updated in place.
     :param ef: the filtered errors (K, N) [rad, m], in place; NaN (at the start) takes the
         first error as it is. Unused where the filter is off.
     :param up: the valve commands of the previous cycle (K, N) [-], in place (0 at the start).
+    :param hs: the holds (K, N) [s], in place (0 at the start; :func:`~kbcrane_control.motion_hold.hold_state`).
     :param e_out: the error eq 29 used: e, or its filtered value where the filter is on.
     """
     k, n = x.shape
@@ -220,7 +249,24 @@ def control_step_beyond(
             u_raw_out[j, i] = u
             ut = c.u_t[i]
             w = o.band[i]
-            if u > ut:
+            held = 0.0
+            if o.motion_hold[i] > 0.0:
+                held = _hold_state(hs[j, i], v_ref[i], e, o.motion_hold[i], o.dt)
+                hs[j, i] = held
+            if held != 0.0:
+                side = 0 if held > 0.0 else 1
+                if held > 0.0:
+                    a = c.a_p[i] + d[j, i, 0]
+                    b = c.b_p[i] - d[j, i, 0]
+                else:
+                    a = c.a_m[i] + d[j, i, 1]
+                    b = c.b_m[i] + d[j, i, 1]
+                u_out[j, i] = _held_input(u, held, ut, a, b)
+                if o.adapt[i] > 0.0 and not sat:
+                    z = d[j, i, side] + _held_adapt_rate(o.adapt[i], e, held, o.retreat[i]) * e * o.dt
+                    m = o.adapt_max[i]
+                    d[j, i, side] = m if z > m else (-m if z < -m else z)
+            elif u > ut:
                 a = c.a_p[i] + d[j, i, 0]
                 b = c.b_p[i] - d[j, i, 0]
                 if u < w:
@@ -244,4 +290,5 @@ def control_step_beyond(
                     d[j, i, 1] = m if z > m else (-m if z < -m else z)
             else:
                 u_out[j, i] = 0.0
+            u_out[j, i] = _rate_limited(u_out[j, i], up[j, i], o.rate_step[i])
             up[j, i] = u_out[j, i]

@@ -55,6 +55,7 @@ from kbcrane_base.param_values import ConfigError, number, numbers
 
 from .control_law import control_law, hold_law
 from .deadband import U_TILDE, compensate, compensate_beyond, validate_deadband
+from .motion_hold import held_adapt_rate, held_input, hold_state, rate_limited
 from .rest_target import rest_target
 from .sway_feedback import (
     DEFAULT_LIMIT,
@@ -75,7 +76,11 @@ ACCEL_BASELINE = 0.02
 
 #: The options' defaults (off; the adaptation bound is only used when the rate is on).
 _OPTION_DEFAULTS = (("deadband_band", 0.0), ("deadband_adapt_rate", 0.0), ("deadband_adapt_max", 0.05), ("ff_lead", 0.0),
-                    ("error_filter", 0.0), ("rebound_in", 0.0), ("rebound_out", 0.0), ("rest_window", 0.0))
+                    ("error_filter", 0.0), ("rebound_in", 0.0), ("rebound_out", 0.0), ("rest_window", 0.0),
+                    ("motion_hold", 0.0), ("valve_rate_limit", 0.0), ("motion_hold_retreat", 1.0))
+
+#: Every option beyond the paper at its off value (what the crane file's absent keys give).
+OPTIONS_OFF: dict[str, float] = {key: value for key, value in _OPTION_DEFAULTS if key != "deadband_adapt_max"}
 
 #: The options at planned rest (kbcrane_control.rest_target), bounded per actuator by its
 #: resume_tolerance: a spring-back or a window that large is a fault, not a setting.
@@ -83,6 +88,15 @@ REST_OPTIONS = ("rebound_in", "rebound_out", "rest_window")
 
 #: Largest error_filter [s]: beyond it the filter's lag nears the loop's own time constant.
 ERROR_FILTER_MAX = 0.1
+
+#: Largest motion_hold [s]: longer, a valve would stay open long after its reference stood.
+MOTION_HOLD_MAX = 5.0
+
+#: Largest motion_hold_retreat [-].
+RETREAT_MAX = 20.0
+
+#: Largest valve_rate_limit [1/s] (a spool crosses its whole stroke in 1 ms).
+VALVE_RATE_MAX = 1000.0
 
 #: The options beyond the paper (issue 17): parameter name -> description. Absent: off.
 OPTION_PARAMS: dict[str, str] = {
@@ -96,6 +110,12 @@ OPTION_PARAMS: dict[str, str] = {
     "rebound_out": "beyond the paper: the same after moving out [rad, m]; eq 29 aims that far above (0: off)",
     "rest_window": "beyond the paper: in-position window at planned rest per actuator [rad, m]; within it the valve "
                    "stays shut (0: off)",
+    "motion_hold": "beyond the paper: while the reference moves and this long after it stops [s], the valve stays "
+                   "open in its direction, eq 34's line on the adapted edge, never below that edge (0: off)",
+    "valve_rate_limit": "beyond the paper: largest rate of change of the valve input per actuator [1/s] (0: off); "
+                        "not in HOLD or NEUTRAL",
+    "motion_hold_retreat": "beyond the paper: with motion_hold, the held edge's adaptation this many times faster "
+                           "while the actuator is ahead of its reference [-] (1: the same; in [1, 20])",
 }
 
 
@@ -171,6 +191,13 @@ class ControllerConfig:
     rebound_out: tuple[float, ...] = ()
     #: in-position window at planned rest [rad, m]: within it the valve stays shut
     rest_window: tuple[float, ...] = ()
+    #: hold [s]: while the reference moves and this long after, the valve stays open in its
+    #: direction (kbcrane_control.motion_hold); 0: off
+    motion_hold: tuple[float, ...] = ()
+    #: largest rate of change of the valve input in RUN [1/s]; 0: off
+    valve_rate_limit: tuple[float, ...] = ()
+    #: with motion_hold: the held edge's adaptation this many times faster while ahead [-]
+    motion_hold_retreat: tuple[float, ...] = ()
     # -- sway feedback (issue 18, kbcrane_control.sway_feedback); off at 0 --
     #: slew velocity reference added per rad of the rope's tangential angle [1/s]
     sway_feedback_gain: float = 0.0
@@ -192,7 +219,8 @@ class ControllerConfig:
     def beyond_paper(self) -> bool:
         """True when any option beyond the paper is on."""
         return (any(self.deadband_band) or any(self.deadband_adapt_rate) or any(self.ff_lead) or any(self.error_filter)
-                or any(self.rebound_in) or any(self.rebound_out) or any(self.rest_window))
+                or any(self.rebound_in) or any(self.rebound_out) or any(self.rest_window) or any(self.motion_hold)
+                or any(self.valve_rate_limit))
 
     @property
     def sway_feedback(self) -> bool:
@@ -226,10 +254,14 @@ class ControllerConfig:
         if reason is not None:
             return reason
         for key, hi in (("deadband_band", 0.5), ("deadband_adapt_rate", math.inf), ("deadband_adapt_max", 0.3),
-                        ("ff_lead", 1.0), ("error_filter", ERROR_FILTER_MAX)):
+                        ("ff_lead", 1.0), ("error_filter", ERROR_FILTER_MAX), ("motion_hold", MOTION_HOLD_MAX),
+                        ("valve_rate_limit", VALVE_RATE_MAX), ("motion_hold_retreat", RETREAT_MAX)):
             for name, v in zip(self.names, getattr(self, key)):
                 if not (math.isfinite(v) and 0.0 <= v <= hi):
                     return f"{key} of '{name}' must be finite and in [0, {hi}], got {v}"
+        for name, v in zip(self.names, self.motion_hold_retreat):
+            if not v >= 1.0:
+                return f"motion_hold_retreat of '{name}' must be in [1, {RETREAT_MAX}], got {v}"
         for key in REST_OPTIONS:
             for name, v, tol in zip(self.names, getattr(self, key), self.resume_tolerance):
                 if not (math.isfinite(v) and 0.0 <= v <= tol):
@@ -377,8 +409,8 @@ class WatchdogCounters:
 class _Arrays:
     """The configuration as numpy arrays, rebuilt once per configuration change."""
 
-    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "error_tau", "filtered", "k_p", "lead", "n",
-                 "rest", "slew", "tol", "u_minus", "u_plus", "unfiltered", "v_ff_in", "v_ff_out", "zeros")
+    __slots__ = ("adapt", "adapt_max", "band", "beyond", "cfg", "comp", "error_tau", "filtered", "held", "k_p", "lead",
+                 "n", "rate", "rest", "slew", "tol", "u_minus", "u_plus", "unfiltered", "v_ff_in", "v_ff_out", "zeros")
 
     def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
@@ -406,6 +438,11 @@ class _Arrays:
         # The options at planned rest: (actuator, rebound_in, rebound_out, window) where any is on.
         self.rest = tuple((i, ri, ro, w) for i, (ri, ro, w) in enumerate(zip(cfg.rebound_in, cfg.rebound_out, cfg.rest_window))
                           if ri or ro or w)
+        # The valve held in the direction of motion (where eq 34 is on, as control_step.beyond)
+        # and the rate limit: (actuator, hold [s]) and (actuator, rate [1/s]) where on.
+        self.held = tuple((i, h) for i, (h, on) in enumerate(zip(cfg.motion_hold, cfg.deadband_compensation))
+                          if h > 0.0 and on)
+        self.rate = tuple((i, r) for i, r in enumerate(cfg.valve_rate_limit) if r > 0.0)
         # Sway feedback (issue 18): the slew's index.
         self.slew = list(cfg.names).index(SLEW) if SLEW in cfg.names else -1
 
@@ -467,7 +504,9 @@ class Controller:
         self._a_ref = np.zeros(self._a.n)
         self._t_prev = math.nan
         self._ef = np.full(self._a.n, np.nan)  # the error filter's state [rad, m]; NaN: restart
-        self._u_prev = np.zeros(self._a.n)  # the last valve command (the options at planned rest)
+        self._u_prev = np.zeros(self._a.n)  # the last valve command (the options at planned rest, the rate limit)
+        self._hs = np.zeros(self._a.n)  # the valve holds in the direction of motion [s] (motion_hold)
+        self._d0 = np.zeros((self._a.n, 2))  # the adapted offsets before this cycle's update
         # Sway feedback: the newest valid rope sample, and whether the last cycle applied it.
         self._sway: SwaySample | None = None
         self._sway_seen: object = None
@@ -617,9 +656,16 @@ class Controller:
                 e = self._filter_error(e, dt)
             # eq 29 on e (x = 0: e - 0 is e exactly, so unfiltered it is eq 29 on x_ref - x bit for bit)
             control_law(e, v_eq29, a.zeros, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
+            if a.held:
+                np.copyto(self._d0, self._d)
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
                                          e, a.adapt, a.adapt_max, dt, a.comp)
-            self._u_prev[:] = out.u
+            if a.held:
+                self._motion_hold(out, e, v_ref, dt)
+            up = self._u_prev
+            for i, r in a.rate:
+                out.u[i] = rate_limited(float(out.u[i]), float(up[i]), r * dt)
+            up[:] = out.u
             self._t_prev = now
         else:
             control_law(x_ref, v_ff, x, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
@@ -642,6 +688,32 @@ class Controller:
         for i, ri, ro, w in self._a.rest:
             e[i] = rest_target(float(x_ref[i]), float(v_eq29[i]), float(x[i]), float(up[i]), ri, ro, w) - x[i]
         return e
+
+    def _motion_hold(self, out: ControlOutput, e: NDArray[np.float64], v_ref: NDArray[np.float64], dt: float) -> None:
+        """The valve held open in the reference's direction (option motion_hold; the functions
+        control_step_beyond compiles): on each held actuator eq 34's line of that direction on
+        the adapted edge, never below it, and the adaptation on that edge alone (``self._d0``:
+        the offsets before compensate_beyond's update of this cycle)."""
+        a = self._a
+        cfg = a.cfg
+        d, d0, u_t = self._d, self._d0, cfg.u_tilde
+        for i, hold_time in a.held:
+            h = hold_state(float(self._hs[i]), float(v_ref[i]), float(e[i]), hold_time, dt)
+            self._hs[i] = h
+            if h == 0.0:
+                continue
+            d[i] = d0[i]
+            side = 0 if h > 0.0 else 1
+            if h > 0.0:
+                edge, slope = a.u_plus[i] + d0[i, 0], 1.0 - a.u_plus[i] - d0[i, 0]
+            else:
+                edge, slope = a.u_minus[i] + d0[i, 1], 1.0 + a.u_minus[i] + d0[i, 1]
+            u_raw = float(out.u_raw[i])
+            out.u[i] = held_input(u_raw, h, u_t, float(edge), float(slope))
+            if a.adapt[i] > 0.0 and abs(u_raw) < 1.0:
+                m = a.adapt_max[i]
+                rate = held_adapt_rate(float(a.adapt[i]), float(e[i]), h, float(cfg.motion_hold_retreat[i]))
+                d[i, side] = min(max(d0[i, side] + rate * e[i] * dt, -m), m)
 
     def _filter_error(self, e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
         """The error filter (option error_filter), in place: ef += dt / (tau + dt) (e - ef) where
@@ -713,6 +785,7 @@ class Controller:
         self._t_prev = math.nan
         self._ef[:] = np.nan
         self._u_prev[:] = 0.0
+        self._hs[:] = 0.0
         self._sway_on = False
         out.u[:] = 0.0
         out.u_raw[:] = 0.0
@@ -736,6 +809,7 @@ class Controller:
             self._t_prev = math.nan
             self._ef[:] = np.nan  # HOLD is the paper's P on the raw error; RUN restarts the filter
             self._u_prev[:] = out.u
+            self._hs[:] = 0.0
         else:
             out.u[:] = compensate(out.u_raw, a.u_plus, a.u_minus, a.cfg.u_tilde, a.comp)
         out.x_ref[:] = self._x_hold

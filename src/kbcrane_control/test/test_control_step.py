@@ -77,8 +77,8 @@ def test_the_cases_cover_every_region() -> None:
 from kbcrane_control.control_step import Beyond, control_step_beyond  # noqa: E402
 from kbcrane_control.deadband import compensate_beyond  # noqa: E402
 
-#: The options at planned rest off (rebound_in, rebound_out, rest_window).
-OFF3 = (np.zeros(N), np.zeros(N), np.zeros(N))
+#: Beyond's last fields off: rebound_in, rebound_out, rest_window, motion_hold, rate_step, retreat.
+OFF_TAIL = (np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N), np.full(N, -1.0), np.ones(N))
 
 
 @st.composite
@@ -101,7 +101,7 @@ def test_compiled_options_step_equals_the_numpy_twin(c: dict) -> None:
     node's Controller): the same valve inputs and the same adapted offsets, cycle after cycle."""
     coeffs = eq34(c["u_plus"], c["u_minus"], c["u_tilde"], c["enabled"])
     on = c["enabled"]
-    o = Beyond(np.where(on, c["band"], 0.0), np.where(on, c["adapt"], 0.0), c["adapt_max"], 0.001, np.ones(N), *OFF3)
+    o = Beyond(np.where(on, c["band"], 0.0), np.where(on, c["adapt"], 0.0), c["adapt_max"], 0.001, np.ones(N), *OFF_TAIL)
     d_c = np.zeros((1, N, 2))
     d_n = np.zeros((N, 2))
     e_out, ur_out, u_out = (np.full((1, N), np.nan) for _ in range(3))
@@ -111,8 +111,8 @@ def test_compiled_options_step_equals_the_numpy_twin(c: dict) -> None:
         u = compensate_beyond(u_raw, c["u_plus"], c["u_minus"], c["u_tilde"], c["band"], d_n, c["x_ref"] - x[0],
                               c["adapt"], c["adapt_max"], 0.001, on)
         ff = c["v_ref"] * np.where(c["v_ref"] >= 0.0, c["v_ff_out"], c["v_ff_in"])
-        control_step_beyond(c["x_ref"], ff, x, c["k_p"], coeffs, o, d_c, np.full((1, N), np.nan), np.zeros((1, N)), e_out,
-                            ur_out, u_out)
+        control_step_beyond(c["x_ref"], np.zeros(N), ff, x, c["k_p"], coeffs, o, d_c, np.full((1, N), np.nan),
+                            np.zeros((1, N)), np.zeros((1, N)), e_out, ur_out, u_out)
         np.testing.assert_array_equal(ur_out[0], u_raw)
         np.testing.assert_array_equal(u_out[0], u)
         np.testing.assert_array_equal(d_c[0], d_n)
@@ -128,9 +128,9 @@ def test_options_off_is_the_papers_step(c: dict) -> None:
     a = [np.full((k, N), np.nan) for _ in range(3)]
     b = [np.full((k, N), np.nan) for _ in range(3)]
     control_step(c["x_ref"], ff, c["x"], c["k_p"], coeffs, *a)
-    off = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001, np.ones(N), *OFF3)
-    control_step_beyond(c["x_ref"], ff, c["x"], c["k_p"], coeffs, off, np.zeros((k, N, 2)), np.full((k, N), np.nan),
-                        np.zeros((k, N)), *b)
+    off = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001, np.ones(N), *OFF_TAIL)
+    control_step_beyond(c["x_ref"], np.zeros(N), ff, c["x"], c["k_p"], coeffs, off, np.zeros((k, N, 2)),
+                        np.full((k, N), np.nan), np.zeros((k, N)), np.zeros((k, N)), *b)
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
 
@@ -160,10 +160,10 @@ def test_smooth_band_is_continuous_and_adaptation_moves_the_edge() -> None:
 def _filter_step(alpha: np.ndarray, x: np.ndarray, ef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One control_step_beyond cycle with only the error filter on (weights ``alpha``), at
     x_ref = 0, k_p = 1 and no feed-forward: returns (e_out, u_raw)."""
-    o = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001, alpha, *OFF3)
+    o = Beyond(np.zeros(N), np.zeros(N), np.full(N, 0.05), 0.001, alpha, *OFF_TAIL)
     e, ur, u = (np.full((1, N), np.nan) for _ in range(3))
-    control_step_beyond(np.zeros(N), np.zeros(N), x[None, :], np.ones((1, N)), eq34([0.2] * 3, [-0.3] * 3, 0.0),
-                        o, np.zeros((1, N, 2)), ef, np.zeros((1, N)), e, ur, u)
+    control_step_beyond(np.zeros(N), np.zeros(N), np.zeros(N), x[None, :], np.ones((1, N)), eq34([0.2] * 3, [-0.3] * 3, 0.0),
+                        o, np.zeros((1, N, 2)), ef, np.zeros((1, N)), np.zeros((1, N)), e, ur, u)
     return e[0], ur[0]
 
 

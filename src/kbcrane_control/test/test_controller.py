@@ -369,7 +369,8 @@ def test_options_step_smooth_band_adaptation_and_hold() -> None:
     use, HOLD keeps the adapted edge without adapting, and the result equals compensate_beyond."""
     from kbcrane_control.deadband import compensate_beyond
 
-    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), error_filter=(0.0, 0.0, 0.0), extrapolation_horizon=0.005)
+    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), error_filter=(0.0, 0.0, 0.0), extrapolation_horizon=0.005,
+                            valve_rate_limit=(0.0, 0.0, 0.0))  # the band's own output, not rate-limited
     c = running(cfg)
     x = X0 - np.array([0.002, 0.0005, 0.0002])  # u_raw = k_p e: 0.012, 0.0075, 0.005
     out = c.step(0.001, state(0.001, x), sp(0.001))
@@ -412,12 +413,14 @@ def test_error_filter_in_the_node_equals_the_compiled_step() -> None:
     d = np.zeros((1, 3, 2))
     ef = np.zeros((1, 3))  # running() took one cycle on the setpoint at X0: the filter starts at e = 0
     up = np.zeros((1, 3))  # and its valve commands were 0
+    hs = np.zeros((1, 3))
     e, ur, u = (np.empty((1, 3)) for _ in range(3))
     for i in range(1, 400):
         t = i * 0.001
         x = X0 + rng.normal(0.0, 5e-5, 3)
         out = c.step(t, state(t, x), sp(t, x_ref))
-        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, e, ur, u)
+        control_step_beyond(x_ref, np.zeros(3), np.zeros(3), x[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, hs, e,
+                            ur, u)
         np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(out.error, x_ref - x)
@@ -431,7 +434,8 @@ def test_error_filter_in_the_node_equals_the_compiled_step() -> None:
         t = i * 0.001
         x = X0 + rng.normal(0.0, 5e-5, 3)
         out = c.step(t, state(t, x), sp(t, x_ref))
-        control_step_beyond(x_ref, np.zeros(3), x[None, :], np.array([mixed.k_p]), coeffs, o, d, ef, up, e, ur, u)
+        control_step_beyond(x_ref, np.zeros(3), np.zeros(3), x[None, :], np.array([mixed.k_p]), coeffs, o, d, ef, up, hs,
+                            e, ur, u)
         assert out.u_raw[1] == ur[0, 1] and out.u[1] == u[0, 1]
         np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
     for bad in ((-0.01, 0.0, 0.0), (0.0, 0.2, 0.0)):
@@ -445,10 +449,14 @@ def test_rest_options_in_the_node_equal_the_compiled_step() -> None:
     outside [0, resume_tolerance] are refused by name."""
     from kbcrane_control.control_step import beyond, control_step_beyond, eq34_of
 
-    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), rebound_in=(0.0, 0.0015, 0.0), rest_window=(0.0, 0.002, 0.0))
+    # The options at rest with the band, adaptation and filter (the hold and the rate limit have
+    # their own twin test: a rate-limited ramp lands on VALVE_OPEN to the last bit, where the
+    # node's measured dt and the step's fixed one part).
+    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), rebound_in=(0.0, 0.0015, 0.0), rest_window=(0.0, 0.002, 0.0),
+                            motion_hold=(0.0, 0.0, 0.0), valve_rate_limit=(0.0, 0.0, 0.0))
     c = running(cfg)
     o, coeffs = beyond(cfg, 0.001), eq34_of(cfg)
-    d, ef, up = np.zeros((1, 3, 2)), np.zeros((1, 3)), np.zeros((1, 3))
+    d, ef, up, hs = np.zeros((1, 3, 2)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
     e, ur, u = (np.empty((1, 3)) for _ in range(3))
     rng = np.random.default_rng(2)
     x = X0.copy()
@@ -463,7 +471,7 @@ def test_rest_options_in_the_node_equal_the_compiled_step() -> None:
         out = c.step(t, state(t, xm), sp(t, x_ref, tuple(v)))
         ff = v * np.where(v >= 0.0, cfg.v_ff_out, cfg.v_ff_in)
         was_open = up[0, 1] <= -0.05
-        control_step_beyond(x_ref, ff, xm[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, e, ur, u)
+        control_step_beyond(x_ref, v, ff, xm[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, hs, e, ur, u)
         np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(out.error, x_ref - xm)
@@ -477,6 +485,43 @@ def test_rest_options_in_the_node_equal_the_compiled_step() -> None:
     for key in ("rebound_in", "rebound_out", "rest_window"):
         assert f"{key} of 'main'" in (cfg.replace(**{key: (0.0, 0.006, 0.0)}).validate() or "")
         assert f"{key} of 'slew'" in (cfg.replace(**{key: (-0.001, 0.0, 0.0)}).validate() or "")
+
+
+def test_motion_hold_in_the_node_equals_the_compiled_step() -> None:
+    """motion_hold and valve_rate_limit (with the preset's band, adaptation and filter): the
+    node's Controller gives the compiled step's valve inputs and adapted edges cycle after cycle
+    while the reference moves out, stands, moves in and the actuators run behind and ahead of
+    it; while held the valve never closes; the rate limit holds; bad values are refused by name."""
+    from kbcrane_control.control_step import beyond, control_step_beyond, eq34_of
+
+    cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), motion_hold=(0.5, 0.5, 0.5), valve_rate_limit=(5.0, 5.0, 5.0))
+    c = running(cfg)
+    o, coeffs = beyond(cfg, 0.001), eq34_of(cfg)
+    d, ef, up, hs = np.zeros((1, 3, 2)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
+    e, ur, u = (np.empty((1, 3)) for _ in range(3))
+    rng = np.random.default_rng(3)
+    x_ref = X0.copy()
+    held_open = 0
+    for i in range(1, 3000):
+        t = i * 0.001
+        v = np.array([0.01, 0.002, -0.002]) * (1.0 if i < 1200 else (0.0 if i < 1800 else -1.0))
+        x_ref = x_ref + v * 0.001
+        # the actuators wander behind and ahead of the reference by a few mm
+        xm = x_ref + 0.004 * np.sin(np.array([1.0, 1.7, 2.3]) * t * 3.0) + rng.normal(0.0, 5e-6, 3)
+        out = c.step(t, state(t, xm), sp(t, x_ref, tuple(v)))
+        ff = v * np.where(v >= 0.0, cfg.v_ff_out, cfg.v_ff_in)
+        control_step_beyond(x_ref, v, ff, xm[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, hs, e, ur, u)
+        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(c.adapted_deadband - np.stack([cfg.deadband_out, cfg.deadband_in], axis=1), d[0],
+                                   rtol=1e-9, atol=1e-12)
+        if i > 200 and (i < 1200 or 1900 <= i):  # held (after the rate limit's ramp to the edge)
+            assert np.all(np.abs(out.u) >= 0.1), (i, out.u)
+            held_open += 1
+    assert held_open > 2000
+    for key, bad in (("motion_hold", (0.0, 6.0, 0.0)), ("valve_rate_limit", (0.0, -1.0, 0.0)),
+                     ("motion_hold_retreat", (1.0, 0.5, 1.0))):
+        assert f"{key} of 'main'" in (cfg.replace(**{key: bad}).validate() or "")
 
 
 def test_error_filter_restarts_after_hold() -> None:

@@ -150,6 +150,7 @@ def test_small_ga_tunes_the_option_genes(preset_problem, tmp_path: Path) -> None
         assert gene.lower - 1e-9 <= value <= gene.upper + 1e-9
     assert tuned.deadband_adapt_max == preset.deadband_adapt_max and tuned.error_filter == preset.error_filter
     assert (tuned.rebound_in, tuned.rest_window) == (preset.rebound_in, preset.rest_window) and any(tuned.rest_window)
+    assert (tuned.motion_hold, tuned.valve_rate_limit) == (preset.motion_hold, preset.valve_rate_limit) and any(tuned.motion_hold)
     assert summary["tuned_options"]["ff_lead"] == pytest.approx(list(tuned.ff_lead), rel=1e-5)
 
     report = (tmp_path / "report.md").read_text()

@@ -286,6 +286,7 @@ def run_closed_loop(
     adapted = np.zeros((k, n, 2))  # the adapted deadband offsets (control_step_beyond's d)
     filtered = np.full((k, n), np.nan)  # the error filter's state (control_step_beyond's ef)
     last_u = np.zeros((k, n))  # the last valve commands (control_step_beyond's up)
+    holds = np.zeros((k, n))  # the valve holds in the direction of motion (control_step_beyond's hs)
 
     steps = math.ceil((plan.duration + settle) / dt) + 1
     acc = ObjectiveAccumulator((k, n), dt, C1[:n] if len(C1) >= n else np.ones(n), C2[:n] if len(C2) >= n else np.ones(n))
@@ -341,14 +342,15 @@ def run_closed_loop(
                         control_step(pos[j], ffs[c], x_meas[rows], gains[rows], coeffs, Em[j, rows], UR[j, rows],
                                      U[j, rows])
                     else:
-                        control_step_beyond(pos[j], ffs[c], x_meas[rows], gains[rows], coeffs, opts, adapted[rows], filtered[rows],
-                                            last_u[rows], Em[j, rows], UR[j, rows], U[j, rows])
+                        control_step_beyond(pos[j], vel[j], ffs[c], x_meas[rows], gains[rows], coeffs, opts, adapted[rows],
+                                            filtered[rows], last_u[rows], holds[rows], Em[j, rows], UR[j, rows], U[j, rows])
                 plant.step(U[j])
                 continue
             if opts is None:
                 control_step(pos[j], ff_j, x_meas, gains, coeffs, Em[j], UR[j], U[j])
             else:
-                control_step_beyond(pos[j], ff_j, x_meas, gains, coeffs, opts, adapted, filtered, last_u, Em[j], UR[j], U[j])
+                control_step_beyond(pos[j], vel[j], ff_j, x_meas, gains, coeffs, opts, adapted, filtered, last_u, holds, Em[j],
+                                    UR[j], U[j])
             plant.step(U[j])
         np.subtract(pos[:nb, None, :], X[:nb], out=E[:nb])
         acc.add(Em[:nb], UR[:nb])

@@ -49,6 +49,9 @@ OPTION_COMMENTS = {
     "rebound_in": "counterbalance spring-back aimed past at rest, moving in [rad, m, m]: not a gene, the starting file's",
     "rebound_out": "the same moving out [rad, m, m]: not a gene, the starting file's",
     "rest_window": "in-position window at planned rest [rad, m, m]: not a gene, the starting file's",
+    "motion_hold": "valve held open in the direction of motion, and this long after [s]: not a gene, the starting file's",
+    "valve_rate_limit": "largest rate of change of the valve input [1/s]: not a gene, the starting file's",
+    "motion_hold_retreat": "the held edge's adaptation this many times faster while ahead [-]: not a gene, the starting file's",
 }
 
 
@@ -259,7 +262,8 @@ def report_markdown(data: ReportData) -> str:
             "",
             "The options' own gains, tuned with k_p (bounds: docs/tuning.md, 'Tuning the options beyond the "
             "paper'); generation 0 starts from the starting file's values. deadband_adapt_max, error_filter and the "
-            "options at rest (rebound_in, rebound_out, rest_window) are not genes.",
+            "options at rest (rebound_in, rebound_out, rest_window), motion_hold, valve_rate_limit and motion_hold_retreat are "
+            "not genes.",
             "",
             _row(["gene", "unit", "lower bound", "upper bound", "start", "tuned"]),
             _row(["---"] * 6),

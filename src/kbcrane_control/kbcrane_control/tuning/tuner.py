@@ -213,7 +213,7 @@ _accumulate = jit(_accumulate_impl, inline=True)  # a helper of the two kernels:
 
 
 def _kernel_impl(
-    x_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray, c: Eq34, o: Beyond, sim: BatchState,
+    x_ref: np.ndarray, v_ref: np.ndarray, ff: np.ndarray, gains: np.ndarray, c: Eq34, o: Beyond, sim: BatchState,
     se: np.ndarray, sdu: np.ndarray, max_e: np.ndarray, max_u: np.ndarray,
     stride: int, rec_x: np.ndarray, rec_u: np.ndarray,
 ) -> int:
@@ -231,13 +231,14 @@ def _kernel_impl(
     last = np.zeros((n_k, n))
     adapted = np.zeros((n_k, n, 2))  # the adapted deadband offsets (options beyond the paper)
     filtered = np.full((n_k, n), np.nan)  # the error filter's state
-    last_u = np.zeros((n_k, n))  # the last valve commands (the options at planned rest)
+    last_u = np.zeros((n_k, n))  # the last valve commands (the options at planned rest, the rate limit)
+    holds = np.zeros((n_k, n))  # the valve holds in the direction of motion
     head = sim.head
     for t in range(n_t):
         x_true = batch.true_positions(sim)
         # With every option off (the paper's method) this is control_step bit for bit.
-        control_step_beyond(x_ref[t], ff[t], batch.measured_positions(sim), gains, c, o, adapted, filtered, last_u, em,
-                            ur, u)
+        control_step_beyond(x_ref[t], v_ref[t], ff[t], batch.measured_positions(sim), gains, c, o, adapted, filtered,
+                            last_u, holds, em, ur, u)
         _accumulate(t, stride, x_ref[t], x_true, em, ur, last, se, sdu, max_e, max_u, rec_x, rec_u)
         head = batch.advance(u, sim, head)
     return head
@@ -269,6 +270,7 @@ def _kernel_options_impl(
     adapted = np.zeros((n_k, n, 2))
     filtered = np.full((n_k, n), np.nan)
     last_u = np.zeros((n_k, n))
+    holds = np.zeros((n_k, n))
     ff = np.empty(n)
     head = sim.head
     for t in range(n_t):
@@ -278,9 +280,10 @@ def _kernel_options_impl(
             for i in range(n):
                 v = v_ref[t, i] + lead[k, i] * a_ref[t, i]
                 ff[i] = v * (v_ff_out[i] if v >= 0.0 else v_ff_in[i])
-            ok = Beyond(band[k], adapt[k], o.adapt_max, o.dt, o.error_alpha, o.rebound_in, o.rebound_out, o.rest_window)
-            control_step_beyond(x_ref[t], ff, x_meas[k:k + 1], gains[k:k + 1], c, ok, adapted[k:k + 1], filtered[k:k + 1],
-                                last_u[k:k + 1], em[k:k + 1], ur[k:k + 1], u[k:k + 1])
+            ok = Beyond(band[k], adapt[k], o.adapt_max, o.dt, o.error_alpha, o.rebound_in, o.rebound_out, o.rest_window,
+                        o.motion_hold, o.rate_step, o.retreat)
+            control_step_beyond(x_ref[t], v_ref[t], ff, x_meas[k:k + 1], gains[k:k + 1], c, ok, adapted[k:k + 1],
+                                filtered[k:k + 1], last_u[k:k + 1], holds[k:k + 1], em[k:k + 1], ur[k:k + 1], u[k:k + 1])
         _accumulate(t, stride, x_ref[t], x_true, em, ur, last, se, sdu, max_e, max_u, rec_x, rec_u)
         head = batch.advance(u, sim, head)
     return head
@@ -357,7 +360,7 @@ def evaluate_population(
         ru = np.zeros((n_rec, hi - lo, n))
         if options is None:
             _kernel(
-                problem.x_ref, problem.ff, gains[s], coeffs, opts, state.part(lo, hi),
+                problem.x_ref, problem.v_ref, problem.ff, gains[s], coeffs, opts, state.part(lo, hi),
                 se[s], sdu[s], max_e[s], max_u[s], stride, rx, ru,
             )
         else:
@@ -659,7 +662,8 @@ def write_run(
         options = {key: tuned_params[key] for key in ("deadband_band", "deadband_adapt_rate", "ff_lead")}
         # Not genes, written so the file carries every option value it was tuned with.
         options["deadband_adapt_max"] = [float(v) for v in problem.controller.deadband_adapt_max]
-        for key in ("error_filter", "rebound_in", "rebound_out", "rest_window"):
+        for key in ("error_filter", "rebound_in", "rebound_out", "rest_window", "motion_hold", "valve_rate_limit",
+                    "motion_hold_retreat"):
             options[key] = [float(v) for v in getattr(problem.controller, key)]
     gains_path = write_gains_fragment(d / GAINS_FILE, tuned_params["k_p"], header, options=options)
     info = {
