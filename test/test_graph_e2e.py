@@ -353,11 +353,13 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     seeded random waypoint list: DONE, max |e| within 0.02 rad / 5 mm / 5 mm, at most 2 valve
     entries into open per segment and actuator. Then the paper's method (the crane file's
     controller, set at runtime) on a second list: still within 0.04 rad / 0.01 m, and the
-    preset's RMS du/dt of the valve inputs at most half the paper method's. (Before the valve
+    preset's RMS du/dt of the valve inputs at most half the paper method's, and its plan within
+    1.05 of the paper's planner. (Before the valve
     hold in the direction of motion the main's 5 mm and the 2 entries were a known defect here:
     main 4.3-5.2 mm, 3 and 7 entries in runs with setpoint-stream stalls.)"""
     from kbcrane_base.params_file import load_node_params
     from kbcrane_base.share import config_file
+    from kbcrane_path.planner import PlannerConfig, plan_waypoints
 
     rng = np.random.default_rng(1717)
     sim = load_node_params("kbcrane_sim_node")
@@ -415,5 +417,8 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     # crane (on the second list: the paper's valves chatter there, 12-49 entries per segment).
     assert e1[0] <= 0.02 and e1[1] <= 0.005 and e1[2] <= 0.005, e1
     assert entries1.max() <= 2, (entries1.tolist(), f"{stalls1} setpoint-stream gaps >= 15 ms")
+    # The plan the path node made for the preset's goal against the paper's (the crane file's) planner.
+    paper_plan = plan_waypoints(start, wps1, PlannerConfig.from_params(load_node_params("kbcrane_path_node")))
+    assert res.duration <= 1.05 * paper_plan.duration, (res.duration, paper_plan.duration)
     assert np.all(dudt1 <= 0.5 * dudt2), (dudt1, dudt2)
     assert e2[0] <= 0.04 and e2[1] <= 0.01 and e2[2] <= 0.01, e2
