@@ -132,8 +132,8 @@ class Beyond(NamedTuple):
     rebound_in: NDArray[np.float64]
     rebound_out: NDArray[np.float64]
     rest_window: NDArray[np.float64]
-    #: the valve held open in the reference's direction while it moves and this long after [s]
-    #: (:mod:`kbcrane_control.motion_hold`; 0: off)
+    #: the valve held open in the reference's direction while it moves and, once it stands, while
+    #: the actuator is behind it for at most this long [s] (:mod:`kbcrane_control.motion_hold`; 0: off)
     motion_hold: NDArray[np.float64]
     #: largest change of the valve input per cycle, valve_rate_limit * dt [-] (< 0: off)
     rate_step: NDArray[np.float64]
@@ -215,8 +215,9 @@ def control_step_beyond(
       is open in its direction, and inside the in-position window it sees no error
       (``o.rebound_in``, ``o.rebound_out``, ``o.rest_window``;
       :func:`kbcrane_control.rest_target.rest_target`);
-    - while the reference moves and ``o.motion_hold`` seconds after, eq 34's line of its
-      direction on the adapted edge, never below that edge, the adaptation on that edge
+    - while the reference moves (and after it stops, while the actuator is behind it, at most
+      ``o.motion_hold`` seconds), eq 34's line of its direction on the adapted edge, never below
+      that edge, the adaptation on that edge, ``o.retreat`` times faster while ahead
       (:mod:`kbcrane_control.motion_hold`); then the valve input's rate limit ``o.rate_step``.
 
     :param v_ref: the reference's velocity (N,) [rad/s, m/s] (its sign: the held direction).

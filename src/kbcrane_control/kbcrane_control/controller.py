@@ -110,8 +110,9 @@ OPTION_PARAMS: dict[str, str] = {
     "rebound_out": "beyond the paper: the same after moving out [rad, m]; eq 29 aims that far above (0: off)",
     "rest_window": "beyond the paper: in-position window at planned rest per actuator [rad, m]; within it the valve "
                    "stays shut (0: off)",
-    "motion_hold": "beyond the paper: while the reference moves and this long after it stops [s], the valve stays "
-                   "open in its direction, eq 34's line on the adapted edge, never below that edge (0: off)",
+    "motion_hold": "beyond the paper: while the reference moves, the valve stays open in its direction, eq 34's line "
+                   "on the adapted edge, never below that edge; once it stands, while the actuator is behind it, at "
+                   "most this long [s] (0: off)",
     "valve_rate_limit": "beyond the paper: largest rate of change of the valve input per actuator [1/s] (0: off); "
                         "not in HOLD or NEUTRAL",
     "motion_hold_retreat": "beyond the paper: with motion_hold, the held edge's adaptation this many times faster "
@@ -191,8 +192,8 @@ class ControllerConfig:
     rebound_out: tuple[float, ...] = ()
     #: in-position window at planned rest [rad, m]: within it the valve stays shut
     rest_window: tuple[float, ...] = ()
-    #: hold [s]: while the reference moves and this long after, the valve stays open in its
-    #: direction (kbcrane_control.motion_hold); 0: off
+    #: hold [s]: while the reference moves, and once it stands while the actuator is behind it
+    #: for at most this long, the valve stays open in its direction (kbcrane_control.motion_hold); 0: off
     motion_hold: tuple[float, ...] = ()
     #: largest rate of change of the valve input in RUN [1/s]; 0: off
     valve_rate_limit: tuple[float, ...] = ()

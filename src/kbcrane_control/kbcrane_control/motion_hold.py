@@ -5,7 +5,7 @@ valve at its edge, so the boom lags about w / k_p; and wherever the output wande
 the band the valve closes. A valve that closes while a boom lowers through its counterbalance
 valve lets the boom spring back up (kbcrane_control.rest_target), the P term opens it again,
 and on a slow lowering the two make a 1-2 Hz relaxation cycle (bench/results.md, 'The preset
-on 60 draws'). So while the reference moves, and for ``motion_hold`` seconds after it stops:
+on 60 draws'). So while the reference moves (and, once it stands, as below):
 
 - the valve input is eq 34's line of the reference's direction on the adapted edge, never
   below that edge: ``a + b * max(u_raw, u~)`` moving out, ``a + b * min(u_raw, -u~)`` moving
