@@ -440,8 +440,9 @@ class _Arrays:
         self.rest = tuple((i, ri, ro, w) for i, (ri, ro, w) in enumerate(zip(cfg.rebound_in, cfg.rebound_out, cfg.rest_window))
                           if ri or ro or w)
         # The valve held in the direction of motion (where eq 34 is on, as control_step.beyond)
-        # and the rate limit: (actuator, hold [s]) and (actuator, rate [1/s]) where on.
-        self.held = tuple((i, h) for i, (h, on) in enumerate(zip(cfg.motion_hold, cfg.deadband_compensation))
+        # and the rate limit: (actuator, hold [s], retreat) and (actuator, rate [1/s]) where on.
+        self.held = tuple((i, h, r) for i, (h, r, on) in enumerate(zip(cfg.motion_hold, cfg.motion_hold_retreat,
+                                                                         cfg.deadband_compensation))
                           if h > 0.0 and on)
         self.rate = tuple((i, r) for i, r in enumerate(cfg.valve_rate_limit) if r > 0.0)
         # Sway feedback (issue 18): the slew's index.
@@ -507,7 +508,7 @@ class Controller:
         self._ef = np.full(self._a.n, np.nan)  # the error filter's state [rad, m]; NaN: restart
         self._u_prev = np.zeros(self._a.n)  # the last valve command (the options at planned rest, the rate limit)
         self._hs = np.zeros(self._a.n)  # the valve holds in the direction of motion [s] (motion_hold)
-        self._d0 = np.zeros((self._a.n, 2))  # the adapted offsets before this cycle's update
+        self._adapt = np.zeros(self._a.n)  # this cycle's adaptation rates: 0 on the held actuators
         # Sway feedback: the newest valid rope sample, and whether the last cycle applied it.
         self._sway: SwaySample | None = None
         self._sway_seen: object = None
@@ -657,12 +658,11 @@ class Controller:
                 e = self._filter_error(e, dt)
             # eq 29 on e (x = 0: e - 0 is e exactly, so unfiltered it is eq 29 on x_ref - x bit for bit)
             control_law(e, v_eq29, a.zeros, a.k_p, a.v_ff_out, a.v_ff_in, out=out.u_raw)
-            if a.held:
-                np.copyto(self._d0, self._d)
+            adapt = self._update_holds(v_ref, e, dt) if a.held else a.adapt
             out.u[:] = compensate_beyond(out.u_raw, a.u_plus, a.u_minus, cfg.u_tilde, a.band, self._d,
-                                         e, a.adapt, a.adapt_max, dt, a.comp)
+                                         e, adapt, a.adapt_max, dt, a.comp)
             if a.held:
-                self._motion_hold(out, e, v_ref, dt)
+                self._held_inputs(out, e, dt)
             up = self._u_prev
             for i, r in a.rate:
                 out.u[i] = rate_limited(float(out.u[i]), float(up[i]), r * dt)
@@ -690,31 +690,40 @@ class Controller:
             e[i] = rest_target(float(x_ref[i]), float(v_eq29[i]), float(x[i]), float(up[i]), ri, ro, w) - x[i]
         return e
 
-    def _motion_hold(self, out: ControlOutput, e: NDArray[np.float64], v_ref: NDArray[np.float64], dt: float) -> None:
-        """The valve held open in the reference's direction (option motion_hold; the functions
-        control_step_beyond compiles): on each held actuator eq 34's line of that direction on
-        the adapted edge, never below it, and the adaptation on that edge alone (``self._d0``:
-        the offsets before compensate_beyond's update of this cycle)."""
+    def _update_holds(self, v_ref: NDArray[np.float64], e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """This cycle's holds in the direction of motion (option motion_hold; the functions
+        control_step_beyond compiles), into ``self._hs``; returns the adaptation rates for
+        compensate_beyond, 0 on the held actuators (their edge adapts in :meth:`_held_inputs`)."""
         a = self._a
-        cfg = a.cfg
-        d, d0, u_t = self._d, self._d0, cfg.u_tilde
-        for i, hold_time in a.held:
+        adapt = self._adapt
+        adapt[:] = a.adapt
+        for i, hold_time, _ in a.held:
             h = hold_state(float(self._hs[i]), float(v_ref[i]), float(e[i]), hold_time, dt)
             self._hs[i] = h
+            if h != 0.0:
+                adapt[i] = 0.0
+        return adapt
+
+    def _held_inputs(self, out: ControlOutput, e: NDArray[np.float64], dt: float) -> None:
+        """On each held actuator eq 34's line of its direction on the adapted edge, never below
+        it, and the adaptation of that edge alone (``retreat`` times faster while ahead)."""
+        a = self._a
+        d, u_t = self._d, a.cfg.u_tilde
+        for i, _, retreat in a.held:
+            h = float(self._hs[i])
             if h == 0.0:
                 continue
-            d[i] = d0[i]
             side = 0 if h > 0.0 else 1
             if h > 0.0:
-                edge, slope = a.u_plus[i] + d0[i, 0], 1.0 - a.u_plus[i] - d0[i, 0]
+                edge, slope = a.u_plus[i] + d[i, 0], 1.0 - a.u_plus[i] - d[i, 0]
             else:
-                edge, slope = a.u_minus[i] + d0[i, 1], 1.0 + a.u_minus[i] + d0[i, 1]
+                edge, slope = a.u_minus[i] + d[i, 1], 1.0 + a.u_minus[i] + d[i, 1]
             u_raw = float(out.u_raw[i])
             out.u[i] = held_input(u_raw, h, u_t, float(edge), float(slope))
             if a.adapt[i] > 0.0 and abs(u_raw) < 1.0:
                 m = a.adapt_max[i]
-                rate = held_adapt_rate(float(a.adapt[i]), float(e[i]), h, float(cfg.motion_hold_retreat[i]))
-                d[i, side] = min(max(d0[i, side] + rate * e[i] * dt, -m), m)
+                rate = held_adapt_rate(float(a.adapt[i]), float(e[i]), h, retreat)
+                d[i, side] = min(max(d[i, side] + rate * e[i] * dt, -m), m)
 
     def _filter_error(self, e: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
         """The error filter (option error_filter), in place: ef += dt / (tau + dt) (e - ef) where

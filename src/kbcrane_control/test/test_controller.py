@@ -397,47 +397,59 @@ def test_options_step_smooth_band_adaptation_and_hold() -> None:
     assert out.u[1] == pytest.approx(edges[1, 0] + (1 - edges[1, 0]) * out.u_raw[1])
 
 
+class _CompiledTwin:
+    """control_step_beyond (the closed loop's, the tuner's and compare_methods' step) for one
+    copy of ``cfg``, with its state, as the twin of a Controller that ran one cycle at X0 with
+    no error (``running``): the filter starts at e = 0 and the last valve commands are 0."""
+
+    def __init__(self, cfg: ControllerConfig) -> None:
+        from kbcrane_control.control_step import beyond, eq34_of
+
+        self.cfg, self.o, self.coeffs = cfg, beyond(cfg, 0.001), eq34_of(cfg)
+        self.k_p = np.array([cfg.k_p])
+        self.d = np.zeros((1, 3, 2))  # the adapted offsets
+        self.ef, self.up, self.hs = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
+        self.e, self.ur, self.u = (np.empty((1, 3)) for _ in range(3))
+
+    def step(self, x_ref: np.ndarray, v: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One cycle on the reference (x_ref, v) and the measured x (N,); :returns: (u_raw, u)."""
+        from kbcrane_control.control_step import control_step_beyond
+
+        cfg = self.cfg
+        ff = v * np.where(v >= 0.0, cfg.v_ff_out, cfg.v_ff_in)
+        control_step_beyond(x_ref, v, ff, x[None, :], self.k_p, self.coeffs, self.o, self.d, self.ef, self.up, self.hs,
+                            self.e, self.ur, self.u)
+        return self.ur[0], self.u[0]
+
+
 def test_error_filter_in_the_node_equals_the_compiled_step() -> None:
     """error_filter: the node's Controller gives the compiled step's (control_step_beyond, the
     closed loop's and the tuner's) valve inputs cycle after cycle at 1 kHz on noisy states; the
     published error stays the unfiltered x_ref - x; a tau outside [0, 0.1] s is refused by name."""
-    from kbcrane_control.control_step import beyond, control_step_beyond, eq34_of
-
     cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), deadband_adapt_rate=(0.0, 0.0, 0.0))
     assert cfg.error_filter == (0.01, 0.01, 0.01)
-    c = running(cfg)
+    c, twin = running(cfg), _CompiledTwin(cfg)
     x_ref = X0 + np.array([0.003, 0.0004, -0.0003])  # u_raw across the band and the line
     rng = np.random.default_rng(1)
-    o = beyond(cfg, 0.001)
-    coeffs = eq34_of(cfg)
-    d = np.zeros((1, 3, 2))
-    ef = np.zeros((1, 3))  # running() took one cycle on the setpoint at X0: the filter starts at e = 0
-    up = np.zeros((1, 3))  # and its valve commands were 0
-    hs = np.zeros((1, 3))
-    e, ur, u = (np.empty((1, 3)) for _ in range(3))
     for i in range(1, 400):
         t = i * 0.001
         x = X0 + rng.normal(0.0, 5e-5, 3)
         out = c.step(t, state(t, x), sp(t, x_ref))
-        control_step_beyond(x_ref, np.zeros(3), np.zeros(3), x[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, hs, e,
-                            ur, u)
-        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
+        ur, u = twin.step(x_ref, np.zeros(3), x)
+        np.testing.assert_allclose(out.u_raw, ur, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.u, u, rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(out.error, x_ref - x)
     assert np.abs(out.u_raw - np.array(cfg.k_p) * (x_ref - x)).max() > 1e-4  # it did filter
     # An actuator with tau 0 beside filtered ones takes its error exactly, as the compiled step.
     mixed = cfg.replace(error_filter=(0.01, 0.0, 0.01))
-    c, o = running(mixed), beyond(mixed, 0.001)
-    ef = np.zeros((1, 3))
-    up = np.zeros((1, 3))
+    c, twin = running(mixed), _CompiledTwin(mixed)
     for i in range(1, 50):
         t = i * 0.001
         x = X0 + rng.normal(0.0, 5e-5, 3)
         out = c.step(t, state(t, x), sp(t, x_ref))
-        control_step_beyond(x_ref, np.zeros(3), np.zeros(3), x[None, :], np.array([mixed.k_p]), coeffs, o, d, ef, up, hs,
-                            e, ur, u)
-        assert out.u_raw[1] == ur[0, 1] and out.u[1] == u[0, 1]
-        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
+        ur, u = twin.step(x_ref, np.zeros(3), x)
+        assert out.u_raw[1] == ur[1] and out.u[1] == u[1]
+        np.testing.assert_allclose(out.u_raw, ur, rtol=1e-9, atol=1e-12)
     for bad in ((-0.01, 0.0, 0.0), (0.0, 0.2, 0.0)):
         assert "error_filter of" in (cfg.replace(error_filter=bad).validate() or "")
 
@@ -447,17 +459,13 @@ def test_rest_options_in_the_node_equal_the_compiled_step() -> None:
     cycle after cycle, through a lowering at planned rest (aimed past the spring-back), the
     spring-back (inside the window: shut), a move (the reference as it is) and HOLD; values
     outside [0, resume_tolerance] are refused by name."""
-    from kbcrane_control.control_step import beyond, control_step_beyond, eq34_of
-
     # The options at rest with the band, adaptation and filter (the hold and the rate limit have
     # their own twin test: a rate-limited ramp lands on VALVE_OPEN to the last bit, where the
     # node's measured dt and the step's fixed one part).
     cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), rebound_in=(0.0, 0.0015, 0.0), rest_window=(0.0, 0.002, 0.0),
                             motion_hold=(0.0, 0.0, 0.0), valve_rate_limit=(0.0, 0.0, 0.0))
-    c = running(cfg)
-    o, coeffs = beyond(cfg, 0.001), eq34_of(cfg)
-    d, ef, up, hs = np.zeros((1, 3, 2)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
-    e, ur, u = (np.empty((1, 3)) for _ in range(3))
+    c, twin = running(cfg), _CompiledTwin(cfg)
+    u = np.zeros(3)
     rng = np.random.default_rng(2)
     x = X0.copy()
     seen = {"aimed past": 0, "window": 0, "moving": 0}
@@ -465,15 +473,14 @@ def test_rest_options_in_the_node_equal_the_compiled_step() -> None:
         t = i * 0.001
         v = np.array([0.0, -0.002, 0.0]) if 900 <= i < 1100 else np.zeros(3)
         # the main 4 mm above its reference, lowered by its valve; then 1.2 mm (a spring-back)
-        x[1] += -0.00002 * (u[0, 1] < -0.05) + (0.0012 / 100 if 600 <= i < 700 else 0.0)
+        x[1] += -0.00002 * (u[1] < -0.05) + (0.0012 / 100 if 600 <= i < 700 else 0.0)
         xm = x + rng.normal(0.0, 5e-6, 3)
         x_ref = X0 - np.array([0.0, 0.004, 0.0]) + v * t
         out = c.step(t, state(t, xm), sp(t, x_ref, tuple(v)))
-        ff = v * np.where(v >= 0.0, cfg.v_ff_out, cfg.v_ff_in)
-        was_open = up[0, 1] <= -0.05
-        control_step_beyond(x_ref, v, ff, xm[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, hs, e, ur, u)
-        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
+        was_open = twin.up[0, 1] <= -0.05
+        ur, u = twin.step(x_ref, v, xm)
+        np.testing.assert_allclose(out.u_raw, ur, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.u, u, rtol=1e-9, atol=1e-12)
         np.testing.assert_array_equal(out.error, x_ref - xm)
         if v[1] != 0.0:
             seen["moving"] += 1
@@ -492,13 +499,8 @@ def test_motion_hold_in_the_node_equals_the_compiled_step() -> None:
     node's Controller gives the compiled step's valve inputs and adapted edges cycle after cycle
     while the reference moves out, stands, moves in and the actuators run behind and ahead of
     it; while held the valve never closes; the rate limit holds; bad values are refused by name."""
-    from kbcrane_control.control_step import beyond, control_step_beyond, eq34_of
-
     cfg = _preset().replace(ff_lead=(0.0, 0.0, 0.0), motion_hold=(0.5, 0.5, 0.5), valve_rate_limit=(5.0, 5.0, 5.0))
-    c = running(cfg)
-    o, coeffs = beyond(cfg, 0.001), eq34_of(cfg)
-    d, ef, up, hs = np.zeros((1, 3, 2)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
-    e, ur, u = (np.empty((1, 3)) for _ in range(3))
+    c, twin = running(cfg), _CompiledTwin(cfg)
     rng = np.random.default_rng(3)
     x_ref = X0.copy()
     held_open = 0
@@ -509,11 +511,10 @@ def test_motion_hold_in_the_node_equals_the_compiled_step() -> None:
         # the actuators wander behind and ahead of the reference by a few mm
         xm = x_ref + 0.004 * np.sin(np.array([1.0, 1.7, 2.3]) * t * 3.0) + rng.normal(0.0, 5e-6, 3)
         out = c.step(t, state(t, xm), sp(t, x_ref, tuple(v)))
-        ff = v * np.where(v >= 0.0, cfg.v_ff_out, cfg.v_ff_in)
-        control_step_beyond(x_ref, v, ff, xm[None, :], np.array([cfg.k_p]), coeffs, o, d, ef, up, hs, e, ur, u)
-        np.testing.assert_allclose(out.u_raw, ur[0], rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(out.u, u[0], rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(c.adapted_deadband - np.stack([cfg.deadband_out, cfg.deadband_in], axis=1), d[0],
+        ur, u = twin.step(x_ref, v, xm)
+        np.testing.assert_allclose(out.u_raw, ur, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(out.u, u, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(c.adapted_deadband - np.stack([cfg.deadband_out, cfg.deadband_in], axis=1), twin.d[0],
                                    rtol=1e-9, atol=1e-12)
         if i > 200 and (i < 1200 or 1900 <= i):  # held (after the rate limit's ramp to the edge)
             assert np.all(np.abs(out.u) >= 0.1), (i, out.u)
