@@ -43,6 +43,7 @@ import time
 import numpy as np
 
 from kbcrane_base.params_file import load_node_params, load_with_overrides
+from kbcrane_cli.summary import sway_figures
 from kbcrane_control.control_step import (
     beyond,
     control_step,
@@ -160,14 +161,11 @@ def closed_loop(sim: CraneSim, plan, start: np.ndarray, settle: float, period: f
         sim.step(u)
     if trace is not None:
         trace.update(t=ts, angle=angle, moving=np.abs(vel).max(axis=1) > 0)
-    omega = 2.0 * math.pi / period
-    amp = np.sqrt((angle**2).sum(axis=1) + (rate**2).sum(axis=1) / omega**2)
-    arrive = np.minimum(np.round(np.cumsum(plan.segment_times) / dt).astype(int), steps - 1)
-    after = ts >= plan.duration
+    at_waypoints, after_goal = sway_figures(ts, angle, rate, np.cumsum(plan.segment_times), plan.duration, period)
     return {
         "duration": float(plan.duration),
-        "sway_at_waypoints": float(amp[arrive].max()),
-        "sway_after_goal": float(np.abs(angle[after]).max()),
+        "sway_at_waypoints": at_waypoints,
+        "sway_after_goal": after_goal,
         "sway_peak": float(np.abs(angle).max()),
         "max_abs_e": np.abs(pos - x_true).max(axis=0).tolist(),
     }
@@ -192,6 +190,10 @@ def plot_demo(sim: CraneSim, paper: PlannerConfig, suppressed: PlannerConfig, na
         plan = plan_waypoints(demo.start, demo.waypoints, cfg)
         tr: dict = {}
         r = closed_loop(sim, plan, np.asarray(demo.start, dtype=float), settle, period, tr, ctrl=controller)
+        after = tr["t"] >= plan.duration
+        print(f"demo path, {label}: plan {plan.duration:.1f} s, sway at the waypoints {np.degrees(r['sway_at_waypoints']):.2f} deg, "
+              f"after the goal {np.degrees(r['sway_after_goal']):.2f} deg (radial {np.degrees(np.abs(tr['angle'][after, 0]).max()):.2f}, "
+              f"tangential {np.degrees(np.abs(tr['angle'][after, 1]).max()):.2f})")
         for j, ax in enumerate(axes):
             ax.plot(tr["t"], np.degrees(tr["angle"][:, j]), color=color, lw=0.8,
                     label=f"{label}: {plan.duration:.0f} s, at waypoints <= {np.degrees(r['sway_at_waypoints']):.2f} deg")

@@ -150,6 +150,28 @@ def valve_entries_per_segment(t: np.ndarray, u: np.ndarray, edges: np.ndarray,
     return out
 
 
+def sway_figures(t: np.ndarray, angle: np.ndarray, rate: np.ndarray, arrivals: Sequence[float],
+                 end: float, period: float) -> tuple[float, float]:
+    """Issue #18's two figures of a payload on a rope: the worst sway amplitude at the waypoints
+    and the worst swing after the goal [rad].
+
+    The amplitude is sqrt(|phi|^2 + |phi'|^2 / omega_p^2) (radial and tangential together; the
+    swing's peak angle for a free small-angle pendulum, omega_p = 2 pi / ``period``), taken at
+    the first sample at or after each instant the plan reaches a waypoint; after the goal, the
+    largest |angle| of either direction from ``end`` on.
+
+    :param t: sample times (T,) [s]; :param angle: rope angles (T, 2) [rad]; :param rate: their
+        rates (T, 2) [rad/s]; :param arrivals: the waypoints' arrival times [s] (the plan's
+        cumulative segment times after its start); :param end: the plan's end [s];
+        :param period: the pendulum period [s].
+    """
+    omega = 2.0 * math.pi / period
+    amp = np.sqrt((angle**2).sum(axis=1) + (rate**2).sum(axis=1) / omega**2)
+    idx = np.clip(np.searchsorted(t, np.asarray(arrivals, dtype=float)), 0, t.size - 1)
+    after = t >= end
+    return float(amp[idx].max()), float(np.abs(angle[after]).max()) if after.any() else 0.0
+
+
 def reference_at(t_ref: np.ndarray, x_ref: np.ndarray, t: np.ndarray, max_gap: float = DEFAULT_MAX_GAP) -> np.ndarray:
     """Position reference at the times ``t``: linear between setpoints at most ``max_gap`` apart,
     otherwise the earlier setpoint held; NaN before the first setpoint; held after the last.

@@ -125,3 +125,28 @@ def test_valve_entries_count_openings_after_closing_per_segment() -> None:
     u = np.stack([u0, [0.09] * 10], axis=1)
     got = valve_entries_per_segment(t, u, np.array([0.0, 6.0, 10.0]))
     assert got.tolist() == [[2, 0], [1, 0]]
+
+
+def test_sway_figures_of_a_free_swing_and_after_the_goal() -> None:
+    """A free small-angle swing of amplitude A: sqrt(phi^2 + (phi'/omega)^2) is A at any
+    instant (radial and tangential together); the figure after the goal is the largest |angle|
+    from the plan's end on, of either direction."""
+    from kbcrane_cli.summary import sway_figures
+
+    period = 3.5
+    omega = 2.0 * math.pi / period
+    t = np.arange(0.0, 10.0, 0.01)
+    angle = np.zeros((t.size, 2))
+    rate_ = np.zeros((t.size, 2))
+    radial = t < 5.0  # a radial swing of 0.03 rad before 5 s, then a tangential one of 0.01 rad
+    angle[radial, 0] = 0.03 * np.sin(omega * t[radial] + 0.4)
+    rate_[radial, 0] = 0.03 * omega * np.cos(omega * t[radial] + 0.4)
+    angle[~radial, 1] = -0.01 * np.cos(omega * t[~radial])
+    rate_[~radial, 1] = 0.01 * omega * np.sin(omega * t[~radial])
+    at_waypoints, after_goal = sway_figures(t, angle, rate_, [1.234, 7.0], 6.0, period)
+    assert at_waypoints == pytest.approx(0.03, rel=1e-9)
+    assert after_goal == pytest.approx(0.01, rel=1e-3)
+    # the first sample at or after each arrival: 7.0 alone gives the tangential swing's 0.01
+    assert sway_figures(t, angle, rate_, [7.0], 6.0, period)[0] == pytest.approx(0.01, rel=1e-9)
+    # a plan that ends after the last sample has no swing after its goal
+    assert sway_figures(t, angle, rate_, [1.0], 20.0, period)[1] == 0.0
