@@ -10,7 +10,6 @@ reaction: a swinging load changes the tracking error.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -18,7 +17,8 @@ import pytest
 pytest.importorskip("kbcrane_sim.plant")
 
 from kbcrane_base.params_file import load_node_params, load_with_overrides
-from kbcrane_control.controller import ControllerConfig
+from kbcrane_cli.summary import sway_figures
+from kbcrane_control.controller import OPTIONS_OFF, ControllerConfig
 from kbcrane_control.tuning.closed_loop import run_closed_loop
 from kbcrane_path.planner import PlannerConfig, pendulum_period, plan_waypoints
 from kbcrane_sim.plant import CraneSim, SimParams
@@ -26,7 +26,7 @@ from kbcrane_sim.plant import CraneSim, SimParams
 ROPE = 3.0  #: [m]
 PAYLOAD = 200.0  #: [kg]
 SETTLE = 8.0  #: [s] after the plan's end, > 2 pendulum periods
-#: The hanging-load preset beside the crane file: spacing+zv_fit, ff_lead and the sway feedback.
+#: The hanging-load preset beside the crane file: spacing+zv_fit, ff_lead, the sway feedback, the valve hold.
 PRESET = "hanging_load.yaml"
 
 
@@ -76,18 +76,6 @@ class SwayRecorder:
         return self.sim.position
 
 
-def sway_figures(rec: SwayRecorder, plan_times: np.ndarray, duration: float) -> tuple[float, float]:
-    """Worst sway amplitude sqrt(phi^2 + (phi'/omega)^2) at the waypoints (the instants the plan
-    reaches them) and worst |angle| after the plan's end [rad]."""
-    t = np.array(rec.t)
-    angle = np.array(rec.angle)
-    rate = np.array(rec.rate)
-    omega = 2.0 * math.pi / pendulum_period(ROPE)
-    amp = np.sqrt((angle**2).sum(axis=1) + (rate**2).sum(axis=1) / omega**2)
-    idx = np.clip(np.searchsorted(t, np.cumsum(plan_times)), 0, t.size - 1)
-    return float(amp[idx].max()), float(np.abs(angle[t >= duration]).max())
-
-
 def random_lists(cfg: PlannerConfig, count: int, waypoints: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """(start, waypoints) uniform in the position box with a 5 % margin."""
     rng = np.random.default_rng(seed)
@@ -126,7 +114,8 @@ def _run_lists(sim_params, paper: PlannerConfig, seed: int,
             plan = plan_waypoints(start, wps, cfg)
             rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
             r = run_closed_loop(start=start, waypoints=wps, planner=cfg, plant=rec, settle=SETTLE, controller=ctrl)
-            at_wp, after = sway_figures(rec, plan.segment_times, plan.duration)
+            at_wp, after = sway_figures(np.array(rec.t), np.array(rec.angle), np.array(rec.rate),
+                                         np.cumsum(plan.segment_times), plan.duration, pendulum_period(ROPE))
             row[name] = {"duration": plan.duration, "at_waypoints": at_wp, "after_goal": after,
                          "max_abs_e": r.max_abs_e[0].copy()}
             print(f"{name}: plan {plan.duration:.2f} s, sway at waypoints {at_wp:.4f} rad, after the goal "
@@ -175,9 +164,9 @@ def test_sway_suppression_reduces_the_residual_sway(runs) -> None:
 @pytest.mark.slow
 def test_issue_target_with_the_preset_quarter_sway_within_1_2x_the_plan_time(runs) -> None:
     """Issue #18's targets at once with the hanging-load preset (hanging_load.yaml:
-    spacing+zv_fit, ff_lead, the sway feedback): the worst sway at the waypoints and after the
-    goal at most a quarter of the paper's, every plan at most 1.2x the paper's. Measured on
-    these lists: 0.17 and 0.13 of the paper's worst, plans at most 1.17x; other draws:
+    spacing+zv_fit, ff_lead, the sway feedback, the valve hold): the worst sway at the waypoints
+    and after the goal at most a quarter of the paper's, every plan at most 1.2x the paper's.
+    Measured on these lists: 0.18 and 0.12 of the paper's worst, plans at most 1.17x; other draws:
     test_preset_on_another_draw, bench/results.md 'Hanging payload'."""
     for key in ("at_waypoints", "after_goal"):
         assert _worst(runs, "preset", key) <= 0.25 * _worst(runs, "paper", key), key
@@ -190,7 +179,7 @@ def test_preset_on_another_draw(setup) -> None:
     """The quarter and the 1.2x on a draw spacing+zv_booms missed (seed 29: 0.27 of the paper's
     worst sway at the waypoints and after the goal; its booms' ZV in actuator space leaves the
     radial swing of a long boom move, bench/results.md 'Hanging payload'): spacing+zv_fit shapes
-    every actuator there. Measured with the preset: 0.15 / 0.11 of the paper's worst at the
+    every actuator there. Measured with the preset: 0.12 / 0.13 of the paper's worst at the
     waypoints / after the goal, plans at most 1.199x (the tightest of 21 draws on time). Seed 7,
     the other draw spacing+zv_booms missed, and the rest: bench/bench_sway.py --seed S."""
     sim_params, paper = setup
@@ -203,6 +192,31 @@ def test_preset_on_another_draw(setup) -> None:
         assert r["preset"]["duration"] <= 1.2 * r["paper"]["duration"] * (1 + 1e-12)
     for key in ("at_waypoints", "after_goal"):
         assert _worst(rows, "preset", key) <= 0.25 * _worst(rows, "paper", key), key
+
+
+@pytest.mark.slow  # one list, two runs of 47 s at 1 kHz: about 8 s
+def test_the_valve_hold_takes_out_the_swing_of_a_boom_springing_back(setup) -> None:
+    """The preset's valve hold (issue 17's motion_hold, hanging_load.yaml): on slow lowerings the
+    smooth band let a boom's valve close and the boom spring back through its counterbalance
+    valve, a jolt at the tool that swings the load radially. On seed 8's third list (the draw's
+    worst without the hold) the sway at the waypoints is 0.0198 rad without it and 0.0036 with
+    it (the paper's segments: 0.078; bench_sway.py's loop: 0.0215 / 0.0036); bench/results.md
+    'Hanging payload'."""
+    sim_params, paper = setup
+    preset_path, preset = _preset()
+    assert preset.motion_hold == (2.0, 2.0, 2.0)
+    no_hold = preset.replace(**{k: [OPTIONS_OFF[k]] * 3 for k in ("motion_hold", "motion_hold_retreat", "valve_rate_limit")})
+    start, wps = random_lists(paper, LISTS, 3, 8)[2]
+    plan = plan_waypoints(start, wps, preset_path)
+    sway = {}
+    for name, ctrl in (("hold", preset), ("no hold", no_hold)):
+        rec = SwayRecorder(CraneSim(sim_params, k=1, seed=0))
+        r = run_closed_loop(start=start, waypoints=wps, planner=preset_path, plant=rec, settle=SETTLE, controller=ctrl)
+        sway[name] = sway_figures(np.array(rec.t), np.array(rec.angle), np.array(rec.rate),
+                                  np.cumsum(plan.segment_times), plan.duration, pendulum_period(ROPE))
+        assert r.max_abs_e[0][0] < 0.04 and np.all(r.max_abs_e[0][1:] < 0.01), (name, r.max_abs_e[0])
+    print(sway)
+    assert sway["hold"][0] <= 0.4 * sway["no hold"][0], sway
 
 
 class FlippedSensor(SwayRecorder):

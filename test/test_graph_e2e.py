@@ -422,3 +422,85 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     assert res.duration <= 1.05 * paper_plan.duration, (res.duration, paper_plan.duration)
     assert np.all(dudt1 <= 0.5 * dudt2), (dudt1, dudt2)
     assert e2[0] <= 0.04 and e2[1] <= 0.01 and e2[2] <= 0.01, e2
+
+
+def test_hanging_load_a_quarter_of_the_papers_sway_on_a_random_list(ros_isolated, tmp_path):
+    """Issue 18 on the sim graph: 200 kg on a 3 m rope, a seeded random list of two waypoints
+    from the sim's initial position, once with the paper's method (the crane file: its segments,
+    Table 4's controller) and once with the hanging-load preset (hanging_load.yaml), each on a
+    graph of its own so that both start with the rope at rest. From the recorded payload_state:
+    the preset's worst sway at the waypoints and after the goal at most a quarter of the
+    paper's; its plan at most 1.2 times the paper's; both within the paper's tracking bounds
+    (0.04 rad, 0.01 m). ROS-free, the same list gives 0.10 / 0.11 of the paper's; such short
+    lists meet the quarter 5 times in 8, and draws of 6 lists across the whole position box 16
+    times in 21 (bench/results.md 'Hanging payload', README 'Hanging payload': the limits).
+    The booms' moves are small so that the paper's method tracks within 2.5 mm, half its
+    resume_tolerance: a 2-core machine that stalls the graph for a few 20 ms state timeouts
+    in a row (seen once, on a list with 4.8 mm) leaves the controller NEUTRAL and the goal
+    aborted on path_tolerance, by design."""
+    import dataclasses
+
+    from kbcrane_base.params_file import load_node_params
+    from kbcrane_base.share import config_file
+    from kbcrane_cli.summary import summarize, sway_figures
+    from kbcrane_path.planner import PlannerConfig, pendulum_period, plan_waypoints
+
+    rope, settle = 3.0, 7.5  # [m], [s] after the goal: over two pendulum periods
+    rng = np.random.default_rng(8)
+    start = np.array([0.0, 1.5, 1.4])  # the sim's initial position (the middle of each range)
+    lo, hi = np.array([-1.5, 1.32, 1.22]), np.array([1.5, 1.68, 1.58])
+    lo, hi = lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo)
+    span = np.array([0.8, 0.06, 0.06])  # moderate moves: the test's time budget
+    w1 = np.clip(start + rng.uniform(-span, span), lo, hi)
+    wps = [w1.round(3).tolist(), np.clip(w1 + rng.uniform(-span, span), lo, hi).round(3).tolist()]
+    on_rope = {"rope_length": rope}
+    preset = {node: load_node_params(f"kbcrane_{node}_node", config_file("hanging_load.yaml"), include_shared=False)
+              for node in ("path", "control")}
+    runs = {
+        "paper": {"sim": {**on_rope, "payload_mass": 200.0}, "path": on_rope, "control": on_rope},
+        "preset": {"sim": {**on_rope, "payload_mass": 200.0}, "path": {**preset["path"], **on_rope},
+                   "control": {**preset["control"], **on_rope}},
+    }
+    figures = {}
+    for name, overrides in runs.items():
+        out = tmp_path / name
+        out.mkdir()
+        graph = Graph(out, overrides=overrides)
+        try:
+            rec = graph.start_recorder(out / "run.mcap")
+            with e2e_client(graph.ns) as client:
+                wait_graph_ready(client, graph)
+                res = client.move(wps)
+                assert res.accepted, res.message
+                final = client.wait_done(res.goal_id, timeout=res.duration + 15.0)
+                assert final.state_name == "DONE", final.describe()
+                client.spin_for(settle)
+            rec.signal(signal.SIGINT)
+            rec.proc.wait(15)
+            assert graph.all_alive(), graph.logs()
+        finally:
+            graph.stop()
+        run = load_run(out / "run.mcap")
+        moving = run.sp_t[run.sp_moving.astype(bool) & (run.sp_goal == res.goal_id)]
+        t0 = float(moving[0])
+        x0 = run.state_x[np.searchsorted(run.state_t, t0) - 1]  # where the path node planned from
+        cfg = PlannerConfig.from_params(load_node_params("kbcrane_path_node"))
+        if name == "preset":
+            cfg = PlannerConfig.from_params({**load_node_params("kbcrane_path_node"), **preset["path"]})
+        plan = plan_waypoints(x0, wps, dataclasses.replace(cfg, rope_length=rope))
+        assert res.duration == pytest.approx(plan.duration, abs=0.05), (res.duration, plan.duration)
+        arrivals = t0 + np.cumsum(plan.segment_times)
+        at_wp, after = sway_figures(run.payload_t, run.payload_x, run.payload_v, arrivals, t0 + plan.duration,
+                                    pendulum_period(rope))
+        summary = summarize(run.names, run.sp_t, run.sp_x, run.state_t, run.state_x, run.cmd_t, run.cmd_u,
+                            run.cmd_u_raw, window=(t0, t0 + plan.duration + 1.0))
+        e = np.array([s.max_abs_e for s in summary.actuators])
+        figures[name] = {"duration": res.duration, "at_waypoints": at_wp, "after_goal": after, "max_abs_e": e}
+        print(f"{name}: plan {res.duration:.2f} s, sway at the waypoints {at_wp:.4f} rad, after the goal "
+              f"{after:.4f} rad, max|e| {e.round(4).tolist()}")
+    paper, mine = figures["paper"], figures["preset"]
+    for name, f in figures.items():
+        assert f["max_abs_e"][0] < 0.04 and np.all(f["max_abs_e"][1:] < 0.01), (name, f["max_abs_e"])
+    assert mine["duration"] <= 1.2 * paper["duration"], (mine["duration"], paper["duration"])
+    assert mine["at_waypoints"] <= 0.25 * paper["at_waypoints"], (mine, paper)
+    assert mine["after_goal"] <= 0.25 * paper["after_goal"], (mine, paper)

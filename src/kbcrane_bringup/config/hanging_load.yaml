@@ -17,7 +17,9 @@
 #     booms follow a segment's start instead of being held back by their counterbalance valves;
 #   - the controller's sway feedback: the slew follows the load's tangential swing, which damps
 #     it (needs payload_state: the sim publishes it with a rope; on the real crane a sensor on
-#     the hook, src/kbcrane_hw/README.md).
+#     the hook, src/kbcrane_hw/README.md);
+#   - the controller's valve hold in the direction of motion (issue 17's motion_hold, as in
+#     beyond_paper.yaml): a boom lowering slowly no longer closes its valve and springs back.
 # Every value here is an ASSUMPTION chosen by measurement on the sim (bench/bench_sway.py,
 # 3 m and 200 kg; bench/results.md, 'Hanging payload'), not from the paper.
 
@@ -39,3 +41,11 @@
     sway_feedback_gain: 0.3
     # Bound of the added slew velocity [rad/s]: a fifth of the slew's top speed (Table 2).
     sway_feedback_limit: 0.02
+    # The valve held open in the direction of motion (issue 17's option, kbcrane_control.motion_hold;
+    # the values of beyond_paper.yaml): on a slow lowering the smooth band let the valve close and
+    # the boom spring back through its counterbalance valve, a jolt at the tool that swung the load
+    # radially (bench/results.md, 'Hanging payload'). 16 of 21 draws meet the quarter with it, 14
+    # without.
+    motion_hold: [2.0, 2.0, 2.0]
+    motion_hold_retreat: [4.0, 4.0, 4.0]
+    valve_rate_limit: [5.0, 5.0, 5.0]
