@@ -199,8 +199,8 @@ def test_the_valve_hold_takes_out_the_swing_of_a_boom_springing_back(setup) -> N
     """The preset's valve hold (issue 17's motion_hold, hanging_load.yaml): on slow lowerings the
     smooth band let a boom's valve close and the boom spring back through its counterbalance
     valve, a jolt at the tool that swings the load radially. On seed 8's third list (the draw's
-    worst without the hold) the sway at the waypoints is 0.0198 rad without it and 0.0036 with
-    it (the paper's segments: 0.078; bench_sway.py's loop: 0.0215 / 0.0036); bench/results.md
+    worst without the hold) the sway at the waypoints is 0.0198 rad without it and 0.0035 with
+    it (the paper's segments: 0.078; bench_sway.py's loop: 0.0215 / 0.0035); bench/results.md
     'Hanging payload'."""
     sim_params, paper = setup
     preset_path, preset = _preset()

@@ -56,7 +56,8 @@
     rebound_out: [0.0, 0.0, 0.0]
     rest_window: [0.0, 0.002, 0.0]
     # While the reference moves, the valve stays open in its direction (kbcrane_control.motion_hold):
-    # eq 34's line on the adapted edge, never below that edge, the adaptation learning that edge
+    # eq 34's line on the adapted edge, at least its least opening (u~) while the actuator is behind
+    # its reference and never past the edge while it is ahead, the adaptation learning that edge
     # from the error whatever its sign. In the smooth band a slow move needed u_raw near w to
     # reach the edge (the boom lagged about w / k_p), and a lowering valve that closed let the
     # boom spring back, the two making a 1-2 Hz cycle on slow lowerings (bench/results.md).

@@ -262,7 +262,7 @@ def control_step_beyond(
                 else:
                     a = c.a_m[i] + d[j, i, 1]
                     b = c.b_m[i] + d[j, i, 1]
-                u_out[j, i] = _held_input(u, held, a, b)
+                u_out[j, i] = _held_input(u, held, e, ut, a, b)
                 if o.adapt[i] > 0.0 and not sat:
                     z = d[j, i, side] + _held_adapt_rate(o.adapt[i], e, held, o.retreat[i]) * e * o.dt
                     m = o.adapt_max[i]

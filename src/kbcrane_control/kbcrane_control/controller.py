@@ -708,7 +708,7 @@ class Controller:
         """On each held actuator eq 34's line of its direction on the adapted edge, never below
         it, and the adaptation of that edge alone (``retreat`` times faster while ahead)."""
         a = self._a
-        d = self._d
+        d, u_t = self._d, a.cfg.u_tilde
         for i, _, retreat in a.held:
             h = float(self._hs[i])
             if h == 0.0:
@@ -719,7 +719,7 @@ class Controller:
             else:
                 edge, slope = a.u_minus[i] + d[i, 1], 1.0 + a.u_minus[i] + d[i, 1]
             u_raw = float(out.u_raw[i])
-            out.u[i] = held_input(u_raw, h, float(edge), float(slope))
+            out.u[i] = held_input(u_raw, h, float(e[i]), u_t, float(edge), float(slope))
             if a.adapt[i] > 0.0 and abs(u_raw) < 1.0:
                 m = a.adapt_max[i]
                 rate = held_adapt_rate(float(a.adapt[i]), float(e[i]), h, retreat)

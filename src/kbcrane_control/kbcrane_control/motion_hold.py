@@ -7,13 +7,15 @@ valve lets the boom spring back up (kbcrane_control.rest_target), the P term ope
 and on a slow lowering the two make a 1-2 Hz relaxation cycle (bench/results.md, 'The preset
 on 60 draws'). So while the reference moves (and, once it stands, as below):
 
-- the valve input is eq 34's line of the reference's direction on the adapted edge, never
-  below that edge: ``a + b * max(u_raw, 0)`` moving out, ``a + b * min(u_raw, 0)`` moving in
-  (no band, no reversal across the deadband while the reference moves one way). Where eq 29
-  asks for the other way (the actuator ahead), the valve waits on the edge, where no oil is
-  meant to flow: held at eq 34's least opening, a + b u~ (which flows a little), an actuator
-  ahead went on moving away from a slow reference, the knuckle by 12 mm on one hanging-load
-  draw (bench/results.md, 'Hanging payload');
+- the valve input is eq 34's line of the reference's direction on the adapted edge (no band,
+  no reversal across the deadband while the reference moves one way): while the actuator is
+  behind, at least eq 34's least opening, ``a + b * max(u_raw, u~)`` moving out, ``a + b *
+  min(u_raw, -u~)`` moving in, so that it arrives; while it is ahead, never past the edge,
+  ``a + b * max(u_raw, 0)`` (``min`` in), so that where eq 29 asks for the other way the valve
+  waits on the edge, where no oil is meant to flow. Held at the least opening also while ahead
+  (a + b u~ flows a little), an actuator went on moving away from a slow reference, the knuckle
+  by 12 mm on one hanging-load draw; held on the edge also while behind, the main took 2 s past
+  the plan to creep into goal_tolerance (bench/results.md, 'Hanging payload');
 - the deadband adaptation learns that edge from e whatever e's sign: a boom behind its
   reference opens the edge, one ahead of it (the edge too wide) closes it back;
 - the adaptation closes the edge ``motion_hold_retreat`` times faster than it opens it;
@@ -47,13 +49,16 @@ def hold_state(state: float, v_ref: float, e: float, hold_time: float, dt: float
     return 0.0
 
 
-def held_input(u_raw: float, held: float, a: float, b: float) -> float:
-    """Eq 34's line of the held direction on the adapted edge ``a`` (slope ``b``), never below
-    the edge: ``a + b * max(u_raw, 0)`` for ``held`` > 0 (out), ``a + b * min(u_raw, 0)`` for
-    ``held`` < 0 (in) [-]."""
+def held_input(u_raw: float, held: float, e: float, u_tilde: float, a: float, b: float) -> float:
+    """Eq 34's line of the held direction on the adapted edge ``a`` (slope ``b``) [-]: while the
+    actuator is behind its reference (``e`` = x_ref - x in the held direction) at least eq 34's
+    least opening, ``a + b * max(u_raw, u~)`` for ``held`` > 0 (out), ``a + b * min(u_raw, -u~)``
+    for ``held`` < 0 (in); while it is ahead, never past the edge itself, ``a + b * max(u_raw,
+    0)`` (out), ``a + b * min(u_raw, 0)`` (in)."""
+    floor = u_tilde if e * held > 0.0 else 0.0
     if held > 0.0:
-        return a + b * (u_raw if u_raw > 0.0 else 0.0)
-    return a + b * (u_raw if u_raw < 0.0 else 0.0)
+        return a + b * (u_raw if u_raw > floor else floor)
+    return a + b * (u_raw if u_raw < -floor else -floor)
 
 
 def held_adapt_rate(rate: float, e: float, held: float, retreat: float) -> float:

@@ -31,24 +31,32 @@ def test_the_hold_ends_once_the_actuator_reaches_the_standing_reference() -> Non
 
 
 def test_the_held_input_is_eq34s_line_never_below_the_edge() -> None:
-    a, b = 0.25, 0.75
-    assert held_input(0.2, 0.5, a, b) == pytest.approx(a + b * 0.2)  # out: eq 34's line
-    assert held_input(0.005, 0.5, a, b) == pytest.approx(a + b * 0.005)  # inside u~ too: no band
-    for u_raw in (0.0, -0.3, -1.0):  # the other way (ahead): on the edge, no flow meant
-        assert held_input(u_raw, 0.5, a, b) == a
-    a_m, b_m = -0.22, 0.78
-    assert held_input(-0.2, -0.5, a_m, b_m) == pytest.approx(a_m + b_m * -0.2)
+    a, b, u_t = 0.25, 0.75, 0.01
+    behind, ahead = 0.002, -0.002  # e out: x_ref - x
+    assert held_input(0.2, 0.5, behind, u_t, a, b) == pytest.approx(a + b * 0.2)  # out: eq 34's line
+    assert held_input(0.2, 0.5, ahead, u_t, a, b) == pytest.approx(a + b * 0.2)
+    for u_raw in (0.005, 0.0, -0.3):  # behind: at least eq 34's least opening, so it arrives
+        assert held_input(u_raw, 0.5, behind, u_t, a, b) == pytest.approx(a + b * u_t)
+    assert held_input(0.005, 0.5, ahead, u_t, a, b) == pytest.approx(a + b * 0.005)  # no band
+    for u_raw in (0.0, -0.3, -1.0):  # ahead and eq 29 the other way: on the edge, no flow meant
+        assert held_input(u_raw, 0.5, ahead, u_t, a, b) == a
+    a_m, b_m = -0.22, 0.78  # in: e < 0 is behind
+    assert held_input(-0.2, -0.5, -0.002, u_t, a_m, b_m) == pytest.approx(a_m + b_m * -0.2)
+    for u_raw in (-0.005, 0.3):
+        assert held_input(u_raw, -0.5, -0.002, u_t, a_m, b_m) == pytest.approx(a_m - b_m * u_t)
     for u_raw in (0.0, 0.3, 1.0):
-        assert held_input(u_raw, -0.5, a_m, b_m) == a_m
+        assert held_input(u_raw, -0.5, 0.002, u_t, a_m, b_m) == a_m
 
 
-@given(st.floats(-1, 1), st.floats(0.01, 0.5), st.floats(0.0, 0.4), st.booleans())
+@given(st.floats(-1, 1), st.floats(0.01, 0.5), st.floats(0.0, 0.4), st.floats(-0.05, 0.05), st.booleans())
 def test_the_held_input_never_crosses_the_edge_and_rises_with_u_raw(u_raw: float, du: float, edge: float,
-                                                                     out: bool) -> None:
+                                                                     e: float, out: bool) -> None:
     a, b, held = (edge, 1.0 - edge, 0.5) if out else (-edge, 1.0 - edge, -0.5)
-    u = held_input(u_raw, held, a, b)
+    u = held_input(u_raw, held, e, 0.01, a, b)
     assert (u >= a) if out else (u <= a)
-    assert held_input(u_raw + du, held, a, b) >= u - 1e-12  # monotonic in u_raw: eq 34's line
+    assert held_input(u_raw + du, held, e, 0.01, a, b) >= u - 1e-12  # monotonic in u_raw: eq 34's line
+    if e * held < 0.0 and u_raw * held <= 0.0:  # ahead, eq 29 the other way: exactly on the edge
+        assert u == a
 
 
 @given(st.floats(-1, 1), st.floats(-1, 1), st.floats(0, 0.5))
