@@ -10,6 +10,7 @@ import signal
 import pytest
 
 from kbcrane_base.share import default_crane_file
+from kbcrane_base.testing.machine_load import MachineLoad
 from kbcrane_base.testing.processes import Graph, Proc, executable
 from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
 from kbcrane_hw.bus import ensure_multicast_route
@@ -32,18 +33,24 @@ def hw_graph(ros_isolated, tmp_path):
     g.stop()
 
 
-# No xfail mark: a CAN path starved below 1 kHz after the other graph tests (seen on 2026-12-17,
-# cause not shown; README, 'Limits and known gaps') must fail the suite so it can be looked at.
+# No xfail mark: a CAN path starved below 1 kHz after the other graph tests (seen on 2026-12-17
+# and once on 2026-12-25, cause not shown; README, 'Limits and known gaps') must fail the suite
+# so it can be looked at; the failure message says what the machine's CPU did meanwhile.
 def test_move_through_can_and_the_emulator_tracks_like_the_sim(hw_graph, tmp_path):
-    rec = hw_graph.start_recorder(tmp_path / "hw.mcap")
-    with e2e_client(hw_graph.ns) as client:
-        wait_graph_ready(client, hw_graph, timeout=40.0)
-        res = client.move(E2E_WAYPOINTS)
-        assert res.accepted, res.message
-        final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)
-        assert final.state_name == "DONE", final.describe() + "\n" + hw_graph.logs()
-        wait_at_rest(client, E2E_WAYPOINTS[-1])  # the final check is of the crane at rest
-    rec.signal(signal.SIGINT)
-    rec.proc.wait(15)
-    assert hw_graph.all_alive(), hw_graph.logs()
-    assert_tracks_like_the_paper(tmp_path / "hw.mcap", E2E_WAYPOINTS)
+    load = MachineLoad().start()
+    try:
+        rec = hw_graph.start_recorder(tmp_path / "hw.mcap")
+        with e2e_client(hw_graph.ns) as client:
+            wait_graph_ready(client, hw_graph, timeout=40.0)
+            res = client.move(E2E_WAYPOINTS)
+            assert res.accepted, res.message
+            final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)
+            assert final.state_name == "DONE", final.describe() + "\n" + hw_graph.logs()
+            wait_at_rest(client, E2E_WAYPOINTS[-1])  # the final check is of the crane at rest
+        rec.signal(signal.SIGINT)
+        rec.proc.wait(15)
+        assert hw_graph.all_alive(), hw_graph.logs()
+        assert_tracks_like_the_paper(tmp_path / "hw.mcap", E2E_WAYPOINTS)
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}\n{load.report()}") from None
+    print(load.report())
