@@ -705,8 +705,9 @@ class Controller:
         return adapt
 
     def _held_inputs(self, out: ControlOutput, e: NDArray[np.float64], dt: float) -> None:
-        """On each held actuator eq 34's line of its direction on the adapted edge, never below
-        it, and the adaptation of that edge alone (``retreat`` times faster while ahead)."""
+        """On each held actuator eq 34's line of its direction on the adapted edge (at least its
+        least opening while behind, never past the edge while ahead: motion_hold.held_input),
+        and the adaptation of that edge alone (``retreat`` times faster while ahead)."""
         a = self._a
         d, u_t = self._d, a.cfg.u_tilde
         for i, _, retreat in a.held:

@@ -57,6 +57,8 @@ def test_the_held_input_never_crosses_the_edge_and_rises_with_u_raw(u_raw: float
     assert held_input(u_raw + du, held, e, 0.01, a, b) >= u - 1e-12  # monotonic in u_raw: eq 34's line
     if e * held < 0.0 and u_raw * held <= 0.0:  # ahead, eq 29 the other way: exactly on the edge
         assert u == a
+    if e * held > 0.0:  # behind: at least eq 34's least opening (a + b u~ out, a - b u~ in)
+        assert (u >= a + b * 0.01 - 1e-12) if out else (u <= a - b * 0.01 + 1e-12)
 
 
 @given(st.floats(-1, 1), st.floats(-1, 1), st.floats(0, 0.5))
