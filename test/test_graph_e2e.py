@@ -431,8 +431,8 @@ def test_hanging_load_a_quarter_of_the_papers_sway_on_a_random_list(ros_isolated
     graph of its own so that both start with the rope at rest. From the recorded payload_state:
     the preset's worst sway at the waypoints and after the goal at most a quarter of the
     paper's; its plan at most 1.2 times the paper's; both within the paper's tracking bounds
-    (0.04 rad, 0.01 m). ROS-free, the same list gives 0.10 / 0.11 of the paper's; such short
-    lists meet the quarter 5 times in 8, and draws of 6 lists across the whole position box 16
+    (0.04 rad, 0.01 m). ROS-free, the same list gives 0.10 / 0.12 of the paper's; such short
+    lists meet the quarter 4 times in 8, and draws of 6 lists across the whole position box 16
     times in 21 (bench/results.md 'Hanging payload', README 'Hanging payload': the limits).
     The booms' moves are small so that the paper's method tracks within 2.5 mm, half its
     resume_tolerance: a 2-core machine that stalls the graph for a few 20 ms state timeouts
