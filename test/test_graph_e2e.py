@@ -21,7 +21,14 @@ from kbcrane_base.testing.processes import Graph, NodeProcess, graph_cmd, wait_u
 from kbcrane_cli.client import CraneClient
 from kbcrane_cli.recording import load_run
 from kbcrane_cli.summary import valve_entries_per_segment
-from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
+from kbcrane_cli.testing import (
+    E2E_WAYPOINTS,
+    assert_tracks_like_the_paper,
+    e2e_client,
+    move_to_done,
+    wait_at_rest,
+    wait_graph_ready,
+)
 from kbcrane_control.controller import OPTIONS_OFF
 
 pytestmark = [pytest.mark.e2e]
@@ -37,11 +44,8 @@ def test_multi_waypoint_goal_tracks_like_the_paper(graph, tmp_path):
     rec = graph.start_recorder(tmp_path / "run.mcap")
     with e2e_client(graph.ns) as client:
         wait_graph_ready(client, graph)
-        res = client.move(E2E_WAYPOINTS)
-        assert res.accepted, res.message
+        res = move_to_done(client, E2E_WAYPOINTS)
         assert 5.0 < res.duration < 120.0
-        final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)
-        assert final.state_name == "DONE", final.describe()
         wait_at_rest(client, E2E_WAYPOINTS[-1])  # the final check is of the crane at rest
     rec.signal(signal.SIGINT)
     rec.proc.wait(15)
@@ -69,10 +73,23 @@ def test_bad_goals_are_rejected_by_name_and_the_graph_still_works(graph):
             for word in words:
                 assert word.lower() in text, f"{label}: message {res.message!r} does not name {word!r}"
         assert graph.all_alive(), graph.logs()
-        res = client.move([[0.05, 1.51, 1.41]])
-        assert res.accepted, res.message
-        final = client.wait_done(res.goal_id, timeout=res.duration + 20.0)
-        assert final.state_name == "DONE", final.describe()
+        move_to_done(client, [[0.05, 1.51, 1.41]], margin=20.0)
+
+
+#: The sim's initial position, the middle of each range [rad, m, m].
+SIM_START = np.array([0.0, 1.5, 1.4])
+
+
+def _seeded_steps(rng: np.random.Generator, span: np.ndarray, n: int) -> list[list[float]]:
+    """``n`` waypoints from SIM_START, each a uniform step of up to +-``span`` from the one
+    before, clipped to the inner 80 % of the position box; rounded to 1 mm / 1 mrad."""
+    lo, hi = np.array([-1.5, 1.32, 1.22]), np.array([1.5, 1.68, 1.58])
+    lo, hi = lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo)
+    w, out = SIM_START, []
+    for _ in range(n):
+        w = np.clip(w + rng.uniform(-span, span), lo, hi)
+        out.append(w.round(3).tolist())
+    return out
 
 
 def _max_gap(t: np.ndarray, after: float) -> float:
@@ -372,26 +389,16 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     }
     preset = load_node_params("kbcrane_control_node", config_file("beyond_paper.yaml"), include_shared=False)
     paper = load_node_params("kbcrane_control_node")
-    start = np.array([0.0, 1.5, 1.4])  # the sim's initial position (the middle of each range)
-    # Two seeded waypoint lists of two waypoints each in the inner 80 % of the position box.
-    lo, hi = np.array([-1.5, 1.32, 1.22]), np.array([1.5, 1.68, 1.58])
-    lo, hi = lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo)
-    span = np.array([0.3, 0.1, 0.1])  # short moves: the test's time budget
-    wps1 = [np.clip(start + rng.uniform(-span, span), lo, hi)]
-    wps1.append(np.clip(wps1[0] + rng.uniform(-span, span), lo, hi))
-    wps2 = [np.clip(wps1[-1] + rng.uniform(-span, span), lo, hi)]
-    wps1 = [w.round(3).tolist() for w in wps1]
-    wps2 = [w.round(3).tolist() for w in wps2]
+    # A seeded list of two waypoints for the preset, then one more for the paper's method.
+    wps = _seeded_steps(rng, np.array([0.3, 0.1, 0.1]), 3)  # short moves: the test's time budget
+    wps1, wps2 = wps[:2], wps[2:]
 
     graph = Graph(tmp_path, overrides={"sim": mismatched, "control": preset})
     try:
         rec = graph.start_recorder(tmp_path / "run.mcap")
         with e2e_client(graph.ns) as client:
             wait_graph_ready(client, graph)
-            res = client.move(wps1)
-            assert res.accepted, res.message
-            final = client.wait_done(res.goal_id, timeout=res.duration + 15.0)
-            assert final.state_name == "DONE", final.describe()
+            res = move_to_done(client, wps1, margin=15.0)
             client.spin_for(1.5)  # the preset's window (the plan + 1 s) ends before the switch
             # The paper's method on the same crane: the crane file's controller values.
             # Every option beyond the paper off (the adaptation's bound is unused without its rate).
@@ -409,7 +416,7 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
         graph.stop()
     run = load_run(tmp_path / "run.mcap")
     moving1 = run.sp_t[run.sp_moving.astype(bool) & (run.sp_goal == res.goal_id)]
-    e1, entries1, stalls1, dudt1 = _goal_figures(run, res.goal_id, start, wps1, float(moving1[-1]) + 1.0)
+    e1, entries1, stalls1, dudt1 = _goal_figures(run, res.goal_id, SIM_START, wps1, float(moving1[-1]) + 1.0)
     print("preset: max |e|", e1, "valve entries per segment", entries1.tolist())
     e2, entries2, _, dudt2 = _goal_figures(run, res2.goal_id, np.array(wps1[-1]), wps2, float(run.cmd_t[-1]))
     print("paper's method: max |e|", e2, "valve entries per segment", entries2.tolist())
@@ -418,7 +425,7 @@ def test_beyond_paper_preset_on_a_mismatched_crane(ros_isolated, tmp_path):
     assert e1[0] <= 0.02 and e1[1] <= 0.005 and e1[2] <= 0.005, e1
     assert entries1.max() <= 2, (entries1.tolist(), f"{stalls1} setpoint-stream gaps >= 15 ms")
     # The plan the path node made for the preset's goal against the paper's (the crane file's) planner.
-    paper_plan = plan_waypoints(start, wps1, PlannerConfig.from_params(load_node_params("kbcrane_path_node")))
+    paper_plan = plan_waypoints(SIM_START, wps1, PlannerConfig.from_params(load_node_params("kbcrane_path_node")))
     assert res.duration <= 1.05 * paper_plan.duration, (res.duration, paper_plan.duration)
     assert np.all(dudt1 <= 0.5 * dudt2), (dudt1, dudt2)
     assert e2[0] <= 0.04 and e2[1] <= 0.01 and e2[2] <= 0.01, e2
@@ -446,13 +453,8 @@ def test_hanging_load_a_quarter_of_the_papers_sway_on_a_random_list(ros_isolated
     from kbcrane_path.planner import PlannerConfig, pendulum_period, plan_waypoints
 
     rope, settle = 3.0, 7.5  # [m], [s] after the goal: over two pendulum periods
-    rng = np.random.default_rng(8)
-    start = np.array([0.0, 1.5, 1.4])  # the sim's initial position (the middle of each range)
-    lo, hi = np.array([-1.5, 1.32, 1.22]), np.array([1.5, 1.68, 1.58])
-    lo, hi = lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo)
-    span = np.array([0.8, 0.06, 0.06])  # moderate moves: the test's time budget
-    w1 = np.clip(start + rng.uniform(-span, span), lo, hi)
-    wps = [w1.round(3).tolist(), np.clip(w1 + rng.uniform(-span, span), lo, hi).round(3).tolist()]
+    # moderate moves: the test's time budget
+    wps = _seeded_steps(np.random.default_rng(8), np.array([0.8, 0.06, 0.06]), 2)
     on_rope = {"rope_length": rope}
     preset = {node: load_node_params(f"kbcrane_{node}_node", config_file("hanging_load.yaml"), include_shared=False)
               for node in ("path", "control")}
@@ -470,10 +472,7 @@ def test_hanging_load_a_quarter_of_the_papers_sway_on_a_random_list(ros_isolated
             rec = graph.start_recorder(out / "run.mcap")
             with e2e_client(graph.ns) as client:
                 wait_graph_ready(client, graph)
-                res = client.move(wps)
-                assert res.accepted, res.message
-                final = client.wait_done(res.goal_id, timeout=res.duration + 15.0)
-                assert final.state_name == "DONE", final.describe()
+                res = move_to_done(client, wps, margin=15.0)
                 client.spin_for(settle)
             rec.signal(signal.SIGINT)
             rec.proc.wait(15)

@@ -12,7 +12,14 @@ import pytest
 from kbcrane_base.share import default_crane_file
 from kbcrane_base.testing.machine_load import MachineLoad
 from kbcrane_base.testing.processes import Graph, Proc, executable
-from kbcrane_cli.testing import E2E_WAYPOINTS, assert_tracks_like_the_paper, e2e_client, wait_at_rest, wait_graph_ready
+from kbcrane_cli.testing import (
+    E2E_WAYPOINTS,
+    assert_tracks_like_the_paper,
+    e2e_client,
+    move_to_done,
+    wait_at_rest,
+    wait_graph_ready,
+)
 from kbcrane_hw.bus import ensure_multicast_route
 
 pytestmark = [pytest.mark.e2e]
@@ -42,10 +49,7 @@ def test_move_through_can_and_the_emulator_tracks_like_the_sim(hw_graph, tmp_pat
         rec = hw_graph.start_recorder(tmp_path / "hw.mcap")
         with e2e_client(hw_graph.ns) as client:
             wait_graph_ready(client, hw_graph, timeout=40.0)
-            res = client.move(E2E_WAYPOINTS)
-            assert res.accepted, res.message
-            final = client.wait_done(res.goal_id, timeout=res.duration + 30.0)
-            assert final.state_name == "DONE", final.describe() + "\n" + hw_graph.logs()
+            move_to_done(client, E2E_WAYPOINTS, logs=hw_graph.logs)
             wait_at_rest(client, E2E_WAYPOINTS[-1])  # the final check is of the crane at rest
         rec.signal(signal.SIGINT)
         rec.proc.wait(15)

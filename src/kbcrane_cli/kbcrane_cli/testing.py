@@ -4,6 +4,7 @@ eq 29's valve-input bound, and the crane at rest at the last waypoint."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,18 @@ def assert_tracks_like_the_paper(mcap: Path, waypoints: list[list[float]], min_s
     final_error = np.abs(np.mean(run.state_x[rest], axis=0) - np.array(waypoints[-1]))
     print("final |e|:", final_error, "band:", CLOSED_VALVE_BAND + SENSOR_ALLOWANCE)
     assert np.all(final_error < CLOSED_VALVE_BAND + SENSOR_ALLOWANCE), final_error
+
+
+def move_to_done(client: CraneClient, waypoints: list[list[float]], margin: float = 30.0,
+                 logs: Callable[[], str] | None = None):
+    """Send a goal and wait for its end: asserts it was accepted and ended DONE within its plan's
+    duration + ``margin`` [s]; on a failure ``logs()`` (e.g. ``Graph.logs``, read then) goes
+    into the message. Returns the move's result (goal id, planned duration)."""
+    res = client.move(waypoints)
+    assert res.accepted, res.message
+    final = client.wait_done(res.goal_id, timeout=res.duration + margin)
+    assert final.state_name == "DONE", final.describe() + (f"\n{logs()}" if logs else "")
+    return res
 
 
 def e2e_client(ns: str, timeout: float = 10.0) -> CraneClient:

@@ -1,7 +1,11 @@
 """What the machine did while a timing-sensitive test ran: CPU time by kind (user, system,
 idle, steal) and the processes that took the most of it, from ``/proc`` at the start and the
 end. A test whose graph may starve on a loaded machine puts this in its failure message, so
-that a failure says whether the graph or something beside it had the CPU."""
+that a failure says whether the graph or something beside it had the CPU.
+
+The kinds are the kernel's tick samples, which a 1 kHz loop's short bursts can fall between or
+on (README, 'Limits and known gaps', the CAN path); a process's own time is scaled to the scheduler's exact runtime, so the per-process figures
+and their sum are the ones to read for the graph, the kinds for steal and iowait."""
 
 from __future__ import annotations
 
@@ -69,6 +73,7 @@ class MachineLoad:
                 used.append((delta, pid, name))
         used.sort(reverse=True)
         procs = ", ".join(f"{name}[{pid}] {d / hz / span:.2f}" for d, pid, name in used[:top])
+        total = sum(d for d, _, _ in used) / hz / span
         load = (self.proc / "loadavg").read_text().split()[:3]
         return (f"machine over {span:.1f} s, in cores of {os.cpu_count()}: {kinds}; "
-                f"top processes still running: {procs}; load average {' '.join(load)}")
+                f"processes still running {total:.2f} together, the top ones: {procs}; load average {' '.join(load)}")
